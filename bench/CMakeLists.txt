@@ -1,0 +1,2 @@
+add_executable(softcam_bench bench_main.cpp)
+target_link_libraries(softcam_bench PRIVATE softcam::pipeline softcam_flags nlohmann_json::nlohmann_json TBB::tbb)

@@ -1,0 +1,16 @@
+softcam_add_library(core
+  SOURCES
+    color.cpp
+    camera.cpp
+    image.cpp
+    image_compare.cpp
+    image_io.cpp
+    exr_validate.cpp
+    input_mapping.cpp
+    lens.cpp
+    math.cpp
+    mip.cpp
+    patterns.cpp
+    view.cpp
+  PUBLIC_DEPS glm::glm
+  PRIVATE_DEPS OpenImageIO::OpenImageIO OpenEXR::OpenEXR PkgConfig::LCMS2 TBB::tbb)

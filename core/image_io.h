@@ -1,0 +1,98 @@
+// Reading and writing images through OpenImageIO and OpenEXR, hardened against hostile files.
+//
+// Reading (DECISIONS D6, D7, D21, D22):
+//  - Anything OpenImageIO reads: EXR (scanline, tiled, mip-mapped), Radiance HDR, TIFF, PNG,
+//    JPEG, ... into linear float RGBA. 8-bit (and 16-bit integer) sRGB-encoded data is decoded
+//    to linear. Grey images are expanded to RGB; a missing alpha becomes 1.
+//  - Sanitised at load (D6): NaN -> 0, values above 65504 (and +Inf) -> 65504, below -65504
+//    (and -Inf) -> -65504. Negative values are kept.
+//  - Alpha is coverage (D7): colour is premultiplied on load (EXR data already is).
+//  - Hostile files (D22): the header is validated before any pixel is decoded: deep images,
+//    implausible channel lists, absurd dimensions, claimed decoded sizes far beyond what the file
+//    size and compression could hold, and broken chunk tables are refused with a FormatError
+//    naming the file and the cause. Whole images are decoded only under a memory cap.
+//
+// Writing: PNG (8 or 16 bit, display-referred, tagged with its colour space) and OpenEXR (half or
+// float, scene-referred, `chromaticities` set). Files are written atomically (a temporary name in
+// the same folder, then rename) and a write never replaces one of the program's inputs.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/color.h"
+#include "core/image.h"
+
+namespace softcam {
+
+/// What a file says about itself, read from its header without decoding pixels.
+struct ImageInfo {
+    std::string path;
+    std::string format;       ///< OpenImageIO format name: "openexr", "png", "hdr", "jpeg", ...
+    int width = 0;            ///< level 0, data window
+    int height = 0;
+    int channels = 0;         ///< channels in the file
+    bool hasAlpha = false;
+    std::string pixelType;    ///< "half", "float", "uint8", "uint16", ...
+    bool tiled = false;
+    int tileWidth = 0;
+    int tileHeight = 0;
+    int mipLevels = 1;        ///< number of levels stored in the file
+    std::optional<color::Chromaticities> chromaticities;  ///< EXR `chromaticities`
+    std::vector<uint8_t> iccProfile;                       ///< embedded ICC profile (D21)
+    std::string colorSpace;   ///< OpenImageIO's `oiio:ColorSpace` ("sRGB", "Linear", ...)
+    bool srgbEncoded = false; ///< integer data that is decoded from sRGB to linear on read
+    std::string envmap;       ///< "latlong", "cube" or "" (OpenEXR `envmap`, D12)
+    std::map<std::string, std::string> attributes;  ///< other string/number metadata, "softcam:*" included
+};
+
+struct ReadOptions {
+    /// Refuse to decode a whole image whose float RGBA copy would exceed this (D22).
+    uint64_t maxDecodedBytes = uint64_t{4} << 30;
+    /// Mip level to read from a mip-mapped file (0 = finest).
+    int mipLevel = 0;
+};
+
+struct LoadedImage {
+    ImageInfo info;
+    ImageRGBA pixels;        ///< linear, premultiplied, sanitised
+    uint64_t sanitizedCount = 0;  ///< how many channel values D6 replaced (NaN, Inf, > 65504)
+};
+
+/// Reads and validates the header. Throws IoError (missing/unreadable) or FormatError.
+ImageInfo ProbeImage(const std::string& path);
+
+/// Reads the whole image (one mip level) as linear premultiplied float RGBA.
+/// Throws IoError or FormatError; never crashes, hangs or allocates without bound on bad files.
+LoadedImage ReadImage(const std::string& path, const ReadOptions& options = {});
+
+/// Display-referred PNG output. `pixels` holds width*height*channels values, row-major, top row
+/// first, straight (not premultiplied) alpha, already encoded for the display. bits is 8 or 16
+/// (16-bit values in native endianness). channels is 3 or 4.
+struct PngImage {
+    int width = 0;
+    int height = 0;
+    int channels = 4;
+    int bits = 8;
+    std::vector<uint16_t> pixels;  ///< one value per channel, 0..255 or 0..65535
+    std::string colorSpace = "srgb";  ///< tagged in the file (sRGB chunk / iCCP / cICP, D21)
+};
+void WritePng(const std::string& path, const PngImage& image);
+
+struct ExrWriteOptions {
+    bool halfFloat = true;
+    bool writeAlpha = true;
+    color::Chromaticities chromaticities = color::Rec709();
+    std::map<std::string, std::string> attributes;  ///< extra string attributes ("softcam:*")
+};
+/// Scene-referred EXR output (premultiplied, as OpenEXR expects).
+void WriteExr(const std::string& path, const ImageRGBA& image, const ExrWriteOptions& options = {});
+
+/// Throws UsageError when `output` names the same file as any of `inputs` (also through links),
+/// so that nothing ever overwrites an input.
+void RefuseToOverwriteInputs(const std::string& output, const std::vector<std::string>& inputs);
+
+}  // namespace softcam

@@ -1,0 +1,47 @@
+include(doctest)
+
+set(SOFTCAM_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
+    "The project's shared test data (../shared/data beside the repository)")
+
+add_library(softcam_test_util STATIC main.cpp test_util.cpp)
+target_link_libraries(softcam_test_util PUBLIC softcam::core doctest::doctest hwy::hwy softcam_flags)
+target_include_directories(softcam_test_util PUBLIC "${PROJECT_SOURCE_DIR}")
+target_compile_definitions(softcam_test_util PUBLIC
+  SOFTCAM_SHARED_DATA_DIR="${SOFTCAM_SHARED_DATA_DIR}"
+  SOFTCAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  SOFTCAM_EXE="$<TARGET_FILE:softcam>")
+add_dependencies(softcam_test_util softcam)
+
+function(softcam_add_test_executable name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE softcam_test_util ${ARG_DEPS})
+  doctest_discover_tests(${name} TEST_PREFIX "${name}:" ADD_LABELS 1)
+endfunction()
+
+softcam_add_test_executable(softcam_core_tests
+  SOURCES
+    core/camera_test.cpp
+    core/color_test.cpp
+    core/damaged_files_test.cpp
+    core/image_compare_test.cpp
+    core/image_io_test.cpp
+    core/input_mapping_test.cpp
+    core/lens_test.cpp
+    core/math_test.cpp
+    core/mip_test.cpp
+    core/patterns_test.cpp
+    core/view_test.cpp
+  DEPS OpenImageIO::OpenImageIO OpenEXR::OpenEXR TBB::tbb)
+
+softcam_add_test_executable(softcam_raster_tests
+  SOURCES raster/exact_renderer_test.cpp
+  DEPS softcam::raster)
+
+softcam_add_test_executable(softcam_tonemap_tests
+  SOURCES tonemap/display_test.cpp
+  DEPS softcam::tonemap)
+
+softcam_add_test_executable(softcam_cli_tests
+  SOURCES cli/cli_test.cpp
+  DEPS OpenImageIO::OpenImageIO)

@@ -1,0 +1,113 @@
+#include "tests/test_util.h"
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <hwy/targets.h>
+#include <mutex>
+
+namespace softcam::test {
+
+std::string SharedData(const std::string& relative) {
+    return std::string(SOFTCAM_SHARED_DATA_DIR) + "/" + relative;
+}
+
+namespace {
+struct TempDirHolder {
+    std::filesystem::path path;
+    TempDirHolder() {
+        std::string pattern =
+            (std::filesystem::temp_directory_path() / "softcam-test-XXXXXX").string();
+        if (mkdtemp(pattern.data()) == nullptr) std::abort();
+        path = pattern;
+    }
+    ~TempDirHolder() {
+        std::error_code ec;
+        std::filesystem::remove_all(path, ec);
+    }
+};
+}  // namespace
+
+std::string TempDir() {
+    static TempDirHolder holder;
+    return holder.path.string();
+}
+
+std::vector<std::string> ForEachSimdTarget(const std::function<void(const std::string&)>& f) {
+    std::vector<std::string> ran;
+    for (int64_t target : hwy::SupportedAndGeneratedTargets()) {
+        hwy::SetSupportedTargetsForTest(target);
+        const std::string name = hwy::TargetName(target);
+        f(name);
+        ran.push_back(name);
+    }
+    hwy::SetSupportedTargetsForTest(0);
+    return ran;
+}
+
+ProcessResult RunProcess(const std::vector<std::string>& argv, double timeoutSeconds,
+                         unsigned long long addressSpaceLimit) {
+    ProcessResult result;
+    int pipeFds[2];
+    if (pipe2(pipeFds, O_CLOEXEC) != 0) return result;
+    const pid_t pid = fork();
+    if (pid < 0) return result;
+    if (pid == 0) {
+        dup2(pipeFds[1], 1);
+        dup2(pipeFds[1], 2);
+        if (addressSpaceLimit != 0) {
+            rlimit limit{addressSpaceLimit, addressSpaceLimit};
+            setrlimit(RLIMIT_AS, &limit);
+        }
+        std::vector<char*> args;
+        for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+        args.push_back(nullptr);
+        execv(args[0], args.data());
+        _exit(127);
+    }
+    close(pipeFds[1]);
+    const auto deadline = std::chrono::steady_clock::now() +
+                          std::chrono::milliseconds(static_cast<long long>(timeoutSeconds * 1000));
+    char buffer[4096];
+    bool open = true;
+    while (open) {
+        const auto now = std::chrono::steady_clock::now();
+        if (now >= deadline) {
+            result.timedOut = true;
+            kill(pid, SIGKILL);
+            break;
+        }
+        pollfd p{pipeFds[0], POLLIN, 0};
+        const int wait = static_cast<int>(
+            std::chrono::duration_cast<std::chrono::milliseconds>(deadline - now).count());
+        if (poll(&p, 1, wait > 100 ? 100 : wait) > 0) {
+            const ssize_t n = read(pipeFds[0], buffer, sizeof buffer);
+            if (n <= 0) {
+                open = false;
+            } else if (result.output.size() < (1u << 20)) {
+                result.output.append(buffer, static_cast<size_t>(n));
+            }
+        }
+    }
+    close(pipeFds[0]);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    if (WIFEXITED(status)) result.exitCode = WEXITSTATUS(status);
+    if (WIFSIGNALED(status)) result.signal = WTERMSIG(status);
+    return result;
+}
+
+ProcessResult RunSoftcam(const std::vector<std::string>& args, double timeoutSeconds) {
+    std::vector<std::string> argv{SOFTCAM_EXE};
+    argv.insert(argv.end(), args.begin(), args.end());
+    return RunProcess(argv, timeoutSeconds);
+}
+
+}  // namespace softcam::test

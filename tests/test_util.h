@@ -1,0 +1,32 @@
+// Shared helpers for softcam's tests.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace softcam::test {
+
+/// ../shared/data, the project's read-only test data (present in CI at the same relative path).
+std::string SharedData(const std::string& relative);
+/// A fresh, empty temporary folder for this test process (removed at exit).
+std::string TempDir();
+/// Runs f once per Highway target that is both compiled in and supported here, restricting
+/// dispatch to that target (RASTER_RULES R22). Returns the names of the targets that ran.
+std::vector<std::string> ForEachSimdTarget(const std::function<void(const std::string& target)>& f);
+
+/// Result of running a child process.
+struct ProcessResult {
+    int exitCode = -1;      ///< exit status, or -1 if it did not exit normally
+    int signal = 0;         ///< the signal that killed it, or 0
+    bool timedOut = false;
+    std::string output;     ///< stdout and stderr together
+};
+/// Runs argv[0] with arguments (no shell), with an optional wall-clock timeout in seconds and
+/// an optional address-space limit in bytes (0 = none).
+ProcessResult RunProcess(const std::vector<std::string>& argv, double timeoutSeconds = 60,
+                         unsigned long long addressSpaceLimit = 0);
+/// Runs the softcam executable with these arguments.
+ProcessResult RunSoftcam(const std::vector<std::string>& args, double timeoutSeconds = 120);
+
+}  // namespace softcam::test

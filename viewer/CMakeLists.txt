@@ -1,0 +1,18 @@
+# The frame pipeline (D24) and the one executable, softcam: CLI subcommands and (issue 6) the viewer.
+softcam_add_library(pipeline
+  SOURCES
+    pipeline.cpp
+  PUBLIC_DEPS softcam::core softcam::raster softcam::tonemap)
+
+add_executable(softcam
+  main.cpp
+  cli_common.cpp
+  cmd_compare.cpp
+  cmd_info.cpp
+  cmd_pattern.cpp
+  cmd_render.cpp
+  cmd_version.cpp)
+target_link_libraries(softcam PRIVATE softcam::pipeline softcam_flags CLI11::CLI11
+  nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO OpenEXR::OpenEXR OpenColorIO::OpenColorIO
+  TBB::tbb hwy::hwy SDL2::SDL2)
+target_compile_definitions(softcam PRIVATE SOFTCAM_VERSION="${PROJECT_VERSION}")

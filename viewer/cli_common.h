@@ -1,0 +1,20 @@
+// Pieces shared by softcam's subcommands.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <string>
+
+namespace softcam::cli {
+
+// Each subcommand registers itself on the top-level app; its callback runs the command and
+// throws softcam::Error (or a subclass) on failure. main() maps errors to exit codes (D20).
+void AddRenderCommand(CLI::App& app);
+void AddCompareCommand(CLI::App& app);
+void AddInfoCommand(CLI::App& app);
+void AddPatternCommand(CLI::App& app);
+void AddVersionCommand(CLI::App& app);
+
+/// Prints a one-line notice on stderr ("softcam: ..."), e.g. what was inferred (D20).
+void Notice(const std::string& message);
+
+}  // namespace softcam::cli

@@ -1,0 +1,5 @@
+// Placeholder: being written.
+#include "viewer/cli_common.h"
+namespace softcam::cli {
+void AddCompareCommand(CLI::App& app) { (void)app; }
+}  // namespace softcam::cli
