@@ -1,11 +1,12 @@
 softcam_add_library(core
   SOURCES
     color.cpp
-    camera.cpp
+    bitmap_font.cpp
     image.cpp
     image_compare.cpp
     image_io.cpp
     exr_validate.cpp
+    geometry.cpp
     input_mapping.cpp
     lens.cpp
     math.cpp

@@ -21,7 +21,6 @@ endfunction()
 
 softcam_add_test_executable(softcam_core_tests
   SOURCES
-    core/camera_test.cpp
     core/color_test.cpp
     core/damaged_files_test.cpp
     core/image_compare_test.cpp

@@ -1,0 +1,38 @@
+// In-memory mip chains for plain images (DECISIONS D5): the floor chain of GPU mip semantics,
+// W_{l+1} = max(1, floor(W_l / 2)), down to 1x1.
+//
+// Filter: each texel of level l+1 is the area average of the part of level l it covers. Level
+// l+1 texel i covers level-l coordinates [i W_l / W_{l+1}, (i+1) W_l / W_{l+1}), which is two
+// texels exactly when W_l is even and a little under three (with fractional end weights) when it
+// is odd, so no texel of an odd-sized level is dropped. The filter is separable, in double, on
+// premultiplied linear values (D7), rows in a fixed order: bit-identical for any thread count.
+// Coordinates scale as u_l = u_0 W_l / W_0 in every path (D5).
+#pragma once
+
+#include <vector>
+
+#include "core/image.h"
+
+namespace softcam {
+
+class MipChain {
+public:
+    MipChain() = default;
+    /// Builds every level from level 0 (taken over). Multithreaded (oneTBB), deterministic.
+    explicit MipChain(ImageRGBA level0);
+
+    int LevelCount() const { return static_cast<int>(levels_.size()); }
+    const ImageRGBA& Level(int l) const { return levels_[static_cast<size_t>(l)]; }
+    int Width(int l = 0) const { return levels_[static_cast<size_t>(l)].Width(); }
+    int Height(int l = 0) const { return levels_[static_cast<size_t>(l)].Height(); }
+
+    /// The floor-chain size of level l for a level-0 size.
+    static int LevelSize(int size0, int level);
+    /// Downsamples one level to the next with the area filter above.
+    static ImageRGBA Downsample(const ImageRGBA& level);
+
+private:
+    std::vector<ImageRGBA> levels_;
+};
+
+}  // namespace softcam
