@@ -1,9 +1,49 @@
 #include "viewer/cli_common.h"
 
+#include <charconv>
 #include <cstdio>
+
+#include "core/error.h"
 
 namespace softcam::cli {
 
 void Notice(const std::string& message) { std::fprintf(stderr, "softcam: %s\n", message.c_str()); }
+
+void AddInputMappingOptions(CLI::App* command, InputMappingOptions* o) {
+    const std::string group = "Input mapping (explicit flags win over metadata; angles in degrees)";
+    command->add_option("--projection", o->projection,
+                        "How the input's texels map to directions: planar, cylindrical or spherical "
+                        "(default: the file's softcam metadata or OpenEXR envmap, else 2:1 -> spherical)")
+        ->group(group)
+        ->check(CLI::IsMember({"planar", "cylindrical", "spherical", "perspective", "equirectangular", "latlong"}));
+    command->add_option("--theta-min", o->thetaMin, "Longitude at the left edge (curved inputs; default -180)")->group(group);
+    command->add_option("--theta-max", o->thetaMax, "Longitude at the right edge (curved inputs; default 180)")->group(group);
+    command->add_option("--phi-min", o->phiMin,
+                        "Latitude (spherical) or elevation (cylindrical) at the bottom edge "
+                        "(default: square texels centred on the horizon)")->group(group);
+    command->add_option("--phi-max", o->phiMax, "Latitude or elevation at the top edge")->group(group);
+    command->add_option("--hfov", o->hfov,
+                        "Planar: horizontal field of view. Curved: longitude extent centred on 0")->group(group);
+    command->add_option("--vfov", o->vfov,
+                        "Planar: vertical field of view. Curved: vertical extent centred on 0")->group(group);
+    command->add_option("--cx", o->cx, "Planar: principal point x in texels (default: the centre)")->group(group);
+    command->add_option("--cy", o->cy, "Planar: principal point y in texels (default: the centre)")->group(group);
+    command->add_option("--pose", o->pose, "Input orientation correction as yaw,pitch,roll")->group(group);
+    command->add_option("--colorspace,--input-colorspace", o->colorspace,
+                        "Input colour space: srgb (rec709), prophoto, p3, rec2020, acescg "
+                        "(default: EXR chromaticities, else sRGB)")->group(group);
+}
+
+void ParseSize(const std::string& text, const std::string& flag, int* width, int* height) {
+    const size_t x = text.find('x');
+    auto parse = [&](const std::string& part, int* out) {
+        const auto r = std::from_chars(part.data(), part.data() + part.size(), *out);
+        return !part.empty() && r.ec == std::errc() && r.ptr == part.data() + part.size() && *out >= 1 &&
+               *out <= 65536;
+    };
+    if (x == std::string::npos || !parse(text.substr(0, x), width) || !parse(text.substr(x + 1), height)) {
+        throw UsageError(flag + " expects WxH with each between 1 and 65536, got '" + text + "'");
+    }
+}
 
 }  // namespace softcam::cli

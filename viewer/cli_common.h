@@ -4,6 +4,8 @@
 #include <CLI/CLI.hpp>
 #include <string>
 
+#include "viewer/pipeline.h"
+
 namespace softcam::cli {
 
 // Each subcommand registers itself on the top-level app; its callback runs the command and
@@ -16,5 +18,11 @@ void AddVersionCommand(CLI::App& app);
 
 /// Prints a one-line notice on stderr ("softcam: ..."), e.g. what was inferred (D20).
 void Notice(const std::string& message);
+
+/// Adds the one option group that describes the input mapping for every subcommand (D20).
+void AddInputMappingOptions(CLI::App* command, InputMappingOptions* options);
+
+/// Parses "WxH" (each 1..65536); throws UsageError naming the flag.
+void ParseSize(const std::string& text, const std::string& flag, int* width, int* height);
 
 }  // namespace softcam::cli

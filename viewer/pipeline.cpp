@@ -1,1 +1,206 @@
-// Placeholder
+#include "viewer/pipeline.h"
+
+#include <cmath>
+#include <cstdlib>
+#include <sstream>
+
+#include "core/error.h"
+#include "core/math.h"
+
+namespace softcam {
+
+namespace {
+
+std::optional<double> Attribute(const ImageInfo& info, const std::string& key) {
+    const auto it = info.attributes.find(key);
+    if (it == info.attributes.end()) return std::nullopt;
+    char* end = nullptr;
+    const double v = std::strtod(it->second.c_str(), &end);
+    if (end == it->second.c_str() || !std::isfinite(v)) {
+        throw FormatError(info.path + ": metadata " + key + " = '" + it->second + "' is not a number");
+    }
+    return v;
+}
+
+Mat3 ParsePose(const std::string& text) {
+    std::stringstream s(text);
+    double angles[3];
+    char comma;
+    if (!(s >> angles[0] >> comma >> angles[1] >> comma >> angles[2]) || !s.eof() ||
+        !std::isfinite(angles[0] + angles[1] + angles[2])) {
+        throw UsageError("--pose expects yaw,pitch,roll in degrees, got '" + text + "'");
+    }
+    return YawPitchRoll(angles[0] * kDegrees, angles[1] * kDegrees, angles[2] * kDegrees);
+}
+
+std::string Degrees(double v) {
+    std::ostringstream s;
+    s << v;
+    return s.str();
+}
+
+}  // namespace
+
+InputMapping ResolveInputMapping(const ImageInfo& info, const InputMappingOptions& o,
+                                 std::vector<std::string>* notes) {
+    const int w = info.width, h = info.height;
+    InputMappingOptions m = o;  // explicit flags, completed from metadata below
+    bool fromMetadata = false;
+    if (!m.projection) {
+        if (const auto it = info.attributes.find("softcam:projection"); it != info.attributes.end()) {
+            m.projection = it->second;
+            fromMetadata = true;
+            auto fill = [&](std::optional<double>& field, const char* key) {
+                if (!field) field = Attribute(info, key);
+            };
+            fill(m.thetaMin, "softcam:theta_min");
+            fill(m.thetaMax, "softcam:theta_max");
+            fill(m.phiMin, "softcam:phi_min");
+            fill(m.phiMax, "softcam:phi_max");
+            fill(m.hfov, "softcam:hfov");
+            fill(m.cx, "softcam:cx");
+            fill(m.cy, "softcam:cy");
+            if (!m.pose) {
+                if (const auto p = info.attributes.find("softcam:pose"); p != info.attributes.end()) m.pose = p->second;
+            }
+        }
+    }
+    if (!m.projection && info.envmap == "latlong" && !o.thetaMin && !o.thetaMax && !o.phiMin &&
+        !o.phiMax && !o.hfov && !o.vfov) {
+        // D12: OpenEXR's own lat-long convention.
+        InputMapping mapping = InputMapping::OpenExrLatLong(w, h);
+        if (m.pose) mapping.pose = ParsePose(*m.pose);
+        mapping.Validate();
+        return mapping;
+    }
+    if (!m.projection) {
+        if (w == 2 * h) {
+            m.projection = "spherical";
+            notes->push_back("no projection metadata; " + std::to_string(w) + "x" + std::to_string(h) +
+                             " is 2:1, inferring a full spherical panorama (override with --projection)");
+        } else if (!o.thetaMin && !o.thetaMax && !o.phiMin && !o.phiMax) {
+            m.projection = "planar";
+            if (!m.hfov && !m.vfov) {
+                m.hfov = 60.0;
+                notes->push_back("no projection metadata; inferring a planar image with a 60 degree "
+                                 "horizontal field of view (override with --projection and --hfov)");
+            } else {
+                notes->push_back("no projection metadata; inferring a planar image");
+            }
+        } else {
+            m.projection = "spherical";
+            notes->push_back("no projection metadata; longitude/latitude extents given, inferring spherical");
+        }
+    }
+    const std::optional<Projection> projection = ParseProjection(*m.projection);
+    if (!projection) {
+        if (fromMetadata) throw FormatError(info.path + ": unknown softcam:projection '" + *m.projection + "'");
+        throw UsageError("--projection must be planar, cylindrical or spherical, not '" + *m.projection + "'");
+    }
+
+    InputMapping mapping;
+    if (*projection == Projection::Planar) {
+        if (m.thetaMin || m.thetaMax || m.phiMin || m.phiMax) {
+            throw UsageError("--theta-min/--theta-max/--phi-min/--phi-max describe curved inputs; a planar "
+                             "input takes --hfov or --vfov");
+        }
+        double hfov;
+        if (m.hfov && m.vfov) {
+            // Both given: they must agree with the image's aspect ratio for square texels.
+            const double fromV = 2.0 * dmath::Atan(dmath::Tan(0.5 * *m.vfov * kDegrees) * w / h) / kDegrees;
+            if (std::fabs(fromV - *m.hfov) > 0.01 * *m.hfov) {
+                throw UsageError("--hfov " + Degrees(*m.hfov) + " and --vfov " + Degrees(*m.vfov) +
+                                 " disagree for a " + std::to_string(w) + "x" + std::to_string(h) +
+                                 " image (square texels would need --vfov for hfov " + Degrees(fromV) + ")");
+            }
+            hfov = *m.hfov;
+        } else if (m.vfov) {
+            hfov = 2.0 * dmath::Atan(dmath::Tan(0.5 * *m.vfov * kDegrees) * w / h) / kDegrees;
+        } else if (m.hfov) {
+            hfov = *m.hfov;
+        } else {
+            throw UsageError("a planar input needs --hfov or --vfov");
+        }
+        if (!(hfov > 0 && hfov < 180)) throw UsageError("--hfov must be within (0, 180) degrees for a planar input");
+        mapping = InputMapping::Planar(w, h, hfov * kDegrees, m.cx ? *m.cx : NAN, m.cy ? *m.cy : NAN);
+    } else {
+        if (m.cx || m.cy) throw UsageError("--cx/--cy (principal point) apply to planar inputs only");
+        if (m.hfov && (m.thetaMin || m.thetaMax)) {
+            throw UsageError("give the longitude extent either as --hfov or as --theta-min/--theta-max, not both");
+        }
+        if (m.vfov && (m.phiMin || m.phiMax)) {
+            throw UsageError("give the vertical extent either as --vfov or as --phi-min/--phi-max, not both");
+        }
+        if (m.thetaMin.has_value() != m.thetaMax.has_value()) throw UsageError("--theta-min and --theta-max go together");
+        if (m.phiMin.has_value() != m.phiMax.has_value()) throw UsageError("--phi-min and --phi-max go together");
+        double thetaMin = -180, thetaMax = 180;
+        if (m.hfov) thetaMin = -0.5 * *m.hfov, thetaMax = 0.5 * *m.hfov;
+        if (m.thetaMin) thetaMin = *m.thetaMin, thetaMax = *m.thetaMax;
+        if (!(thetaMax > thetaMin)) throw UsageError("--theta-max must exceed --theta-min");
+        const double extent = (thetaMax - thetaMin) * kDegrees;
+        if (*projection == Projection::Spherical) {
+            double phiMin, phiMax;
+            if (m.phiMin) {
+                phiMin = *m.phiMin, phiMax = *m.phiMax;
+            } else if (m.vfov) {
+                phiMin = -0.5 * *m.vfov, phiMax = 0.5 * *m.vfov;
+            } else {  // square texels, centred on the horizon
+                const double half = 0.5 * extent * h / w / kDegrees;
+                phiMin = -std::min(90.0, half), phiMax = std::min(90.0, half);
+            }
+            if (!(phiMax > phiMin) || phiMax > 90 || phiMin < -90)
+                throw UsageError("the latitude extent must lie within [-90, 90] degrees with --phi-max > --phi-min");
+            mapping = InputMapping::Spherical(w, h, thetaMin * kDegrees, thetaMax * kDegrees, phiMax * kDegrees,
+                                              phiMin * kDegrees);
+        } else {
+            if (m.phiMin || m.vfov) {
+                const double lo = m.phiMin ? *m.phiMin : -0.5 * *m.vfov, hi = m.phiMin ? *m.phiMax : 0.5 * *m.vfov;
+                if (!(hi > lo) || hi >= 90 || lo <= -90)
+                    throw UsageError("cylinder elevations must lie within (-90, 90) degrees with --phi-max > --phi-min");
+                mapping = InputMapping::Cylindrical(w, h, thetaMin * kDegrees, thetaMax * kDegrees, hi * kDegrees, lo * kDegrees);
+            } else {  // square texels: the cylinder's radius is W / extent texels
+                mapping = InputMapping::Cylindrical(w, h, thetaMin * kDegrees, thetaMax * kDegrees, 0, 0);
+                const double half = 0.5 * h * extent / w;
+                mapping.top = half;
+                mapping.bottom = -half;
+            }
+        }
+    }
+    if (m.pose) mapping.pose = ParsePose(*m.pose);
+    mapping.Validate();
+    return mapping;
+}
+
+color::Chromaticities ResolveInputPrimaries(const ImageInfo& info, const InputMappingOptions& options,
+                                            std::vector<std::string>* notes) {
+    if (options.colorspace) {
+        const auto c = color::ChromaticitiesByName(*options.colorspace);
+        if (!c) {
+            throw UsageError("unknown colour space '" + *options.colorspace +
+                             "' (known: srgb, rec709, prophoto, p3, rec2020, acescg)");
+        }
+        return *c;
+    }
+    if (info.chromaticities) return *info.chromaticities;
+    if (!info.iccProfile.empty()) {
+        notes->push_back("the embedded ICC profile is not interpreted yet; assuming sRGB primaries "
+                         "(override with --colorspace)");
+    }
+    return color::Rec709();
+}
+
+Scene LoadScene(const std::string& path, const InputMappingOptions& options) {
+    LoadedImage loaded = ReadImage(path);
+    Scene scene;
+    scene.info = loaded.info;
+    scene.mapping = ResolveInputMapping(scene.info, options, &scene.notes);
+    scene.primaries = ResolveInputPrimaries(scene.info, options, &scene.notes);
+    if (loaded.sanitizedCount > 0) {
+        scene.notes.push_back(std::to_string(loaded.sanitizedCount) +
+                              " non-finite or out-of-range values were replaced (NaN -> 0, beyond +-65504 -> +-65504)");
+    }
+    scene.mips = MipChain(std::move(loaded.pixels));
+    return scene;
+}
+
+}  // namespace softcam

@@ -1,0 +1,56 @@
+// The display end of the pipeline (ALGORITHMS §7): exposure scale, the input -> display colour
+// matrix, per-channel clip, the display's encoding curve, deterministic TPDF dither and
+// quantisation (DECISIONS D15). Issue 5 adds the automatic tone modes and OpenColorIO; this is the
+// fixed-exposure path they end in.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include "core/color.h"
+#include "core/image.h"
+#include "core/image_io.h"
+
+namespace softcam::tonemap {
+
+enum class EncodingCurve {
+    Srgb,      ///< IEC 61966-2-1 (sRGB and Display P3)
+    Gamma24,   ///< inverse BT.1886 with zero black, V = L^(1/2.4) (Rec.2020 SDR displays)
+};
+
+struct DisplayTarget {
+    std::string name;  ///< "srgb", "p3", "rec2020"
+    color::Chromaticities primaries;
+    EncodingCurve curve = EncodingCurve::Srgb;
+};
+/// "srgb", "p3" (alias "display-p3"), "rec2020"; nullopt otherwise.
+std::optional<DisplayTarget> DisplayByName(const std::string& name);
+
+/// The encoding curve, in double with the project's math (D2): linear [0, 1] -> code value [0, 1].
+double Encode(EncodingCurve curve, double linear);
+
+/// The dither noise for one channel of one pixel: TPDF in (-1, 1) LSB, n = r1 + r2 - 1 with r1, r2
+/// uniform in [0, 1) from an integer hash of (x, y, channel). Deterministic: a static view does not
+/// shimmer and tests are reproducible.
+double DitherNoise(uint32_t x, uint32_t y, uint32_t channel);
+
+struct EncodeOptions {
+    double exposureScale = 1.0;                        ///< radiance multiplier (2^EV)
+    color::Chromaticities inputPrimaries = color::Rec709();
+    DisplayTarget display{"srgb", color::Rec709(), EncodingCurve::Srgb};
+    int bits = 8;                                      ///< 8 (dithered) or 16 (not dithered)
+    bool dither = true;
+};
+
+/// Scene-referred premultiplied RGBA -> display-encoded PNG pixels with straight alpha.
+/// 8-bit: q = clamp(floor(255 V + 0.5 + n), 0, 255), no noise where V is exactly 0 or 1 or alpha
+/// is 0 (D15), so constant input gives constant output. 16-bit: round(65535 V).
+/// Multithreaded, deterministic.
+PngImage EncodeForDisplay(const ImageRGBA& scene, const EncodeOptions& options);
+
+/// Multiplies colour (not alpha) by scale: the scene-referred EXR output "after the exposure
+/// scale, before any tone curve".
+void ScaleExposure(ImageRGBA& image, double scale);
+
+}  // namespace softcam::tonemap
