@@ -70,7 +70,7 @@ PngImage EncodeForDisplay(const ImageRGBA& scene, const EncodeOptions& options) 
                 const double clipped = std::clamp(rgb[c], 0.0, 1.0);  // NaN-free: inputs are sanitised
                 const double v = Encode(options.display.curve, clipped);
                 double q = maxCode * v + 0.5;
-                if (dither && alpha > 0 && v != 0.0 && v != 1.0) {
+                if (dither && alpha > 0 && clipped != 0.0 && clipped != 1.0) {
                     q += DitherNoise(uint32_t(x), uint32_t(y), uint32_t(c));
                 }
                 out[4 * x + c] = static_cast<uint16_t>(std::clamp(std::floor(q), 0.0, maxCode));
