@@ -43,4 +43,4 @@ softcam_add_test_executable(softcam_tonemap_tests
 
 softcam_add_test_executable(softcam_cli_tests
   SOURCES cli/cli_test.cpp
-  DEPS OpenImageIO::OpenImageIO)
+  DEPS softcam::raster OpenImageIO::OpenImageIO)

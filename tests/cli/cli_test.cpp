@@ -1,1 +1,152 @@
+// End-to-end tests of the softcam executable: flags, exit codes (D20), outputs.
 #include <doctest/doctest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include "core/image_io.h"
+#include "core/math.h"
+#include "core/mip.h"
+#include "raster/exact_renderer.h"
+#include "tests/test_util.h"
+
+using namespace softcam;
+using test::RunSoftcam;
+
+namespace {
+std::string Forest() { return test::SharedData("hdri/forest.exr"); }
+std::string Out(const std::string& name) { return test::TempDir() + "/" + name; }
+std::string FileBytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+}
+bool Exists(const std::string& path) { return std::filesystem::exists(path); }
+}  // namespace
+
+TEST_CASE("softcam --help and render --help exit 0 and document the subcommands and --fov") {
+    test::ProcessResult r = RunSoftcam({"--help"});
+    CHECK(r.exitCode == 0);
+    CHECK(r.output.find("render") != std::string::npos);
+    CHECK(r.output.find("compare") != std::string::npos);
+    r = RunSoftcam({"render", "--help"});
+    CHECK(r.exitCode == 0);
+    CHECK(r.output.find("Hugin") != std::string::npos);
+    CHECK(r.output.find("--view") != std::string::npos);
+    CHECK(r.output.find("--projection") != std::string::npos);
+}
+
+TEST_CASE("softcam version prints the dependency versions and the SIMD targets, best first") {
+    const test::ProcessResult r = RunSoftcam({"version"});
+    CHECK(r.exitCode == 0);
+    CHECK(r.output.find("OpenImageIO") != std::string::npos);
+    CHECK(r.output.find("Highway 1.0.3") != std::string::npos);
+    const size_t simd = r.output.find("simd: ");
+    REQUIRE(simd != std::string::npos);
+    CHECK(r.output.find("SCALAR", simd) != std::string::npos);
+}
+
+TEST_CASE("Bad flags and values exit 2 and write nothing (D20)") {
+    const std::string out = Out("never.png");
+    for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
+             {"render", Forest(), "-o", out, "--bogus"},
+             {"render", Forest(), "-o", out, "--size", "0x5"},
+             {"render", Forest(), "-o", out, "--size", "12"},
+             {"render", Forest(), "-o", out, "--fov", "abc"},
+             {"render", Forest(), "-o", out, "--lens", "perspective", "--fov", "179"},
+             {"render", Forest(), "-o", out, "--lens", "toric"},
+             {"render", Forest(), "-o", out, "--view", "lens=auto,zoom=2"},
+             {"render", Forest(), "-o", Out("never.jpg")},
+             {"render", Forest(), "-o", out, "--projection", "planar", "--theta-min", "-10", "--theta-max", "10"},
+             {"render", Forest(), "-o", out, "--hfov", "90", "--theta-min", "-45", "--theta-max", "45"},
+             {"render", Forest(), "-o", out, "--pose", "1,2"},
+             {"render", Forest()},
+             {"nosuchcommand"},
+         }) {
+        std::string joined;
+        for (const auto& a : args) joined += a + " ";
+        CAPTURE(joined);
+        const test::ProcessResult r = RunSoftcam(args);
+        CHECK(r.exitCode == 2);
+        CHECK(r.signal == 0);
+        CHECK_FALSE(r.output.empty());
+        CHECK_FALSE(Exists(out));
+    }
+}
+
+TEST_CASE("A missing or unreadable input exits 1 with a message naming the file") {
+    const std::string missing = Out("no-such-file.exr");
+    test::ProcessResult r = RunSoftcam({"render", missing, "-o", Out("x.png")});
+    CHECK(r.exitCode == 1);
+    CHECK(r.output.find("no-such-file.exr") != std::string::npos);
+    const std::string garbage = Out("garbage.exr");
+    std::ofstream(garbage) << "this is not an image";
+    r = RunSoftcam({"render", garbage, "-o", Out("x.png")});
+    CHECK(r.exitCode == 1);
+    CHECK(r.output.find("garbage.exr") != std::string::npos);
+    CHECK_FALSE(Exists(Out("x.png")));
+}
+
+TEST_CASE("softcam render refuses to overwrite its input") {
+    const std::string copy = Out("input-copy.exr");
+    std::filesystem::copy_file(Forest(), copy, std::filesystem::copy_options::overwrite_existing);
+    const std::string before = FileBytes(copy);
+    const test::ProcessResult r = RunSoftcam({"render", copy, "-o", copy});
+    CHECK(r.exitCode == 2);
+    CHECK(FileBytes(copy) == before);
+}
+
+TEST_CASE("render --lens perspective --fov 90 --yaw 30 shows the forest 30 degrees to the right") {
+    const std::string out = Out("yaw30.exr");
+    const test::ProcessResult r = RunSoftcam({"render", Forest(), "--lens", "perspective", "--fov", "90", "--yaw",
+                                              "30", "--size", "1279x719", "--float", "-o", out});
+    REQUIRE(r.exitCode == 0);
+    LoadedImage rendered = ReadImage(out);
+    REQUIRE(rendered.pixels.Width() == 1279);
+    LoadedImage input = ReadImage(Forest());
+    const MipChain chain(std::move(input.pixels));
+    // The centre pixel looks at longitude 30 degrees on the horizon: u = (30 + 180) / 360 W.
+    const auto expected = raster::SampleBilinear(chain, 0, 210.0 / 360.0 * 1024, 256, true);
+    for (int c = 0; c < 3; ++c) CHECK(rendered.pixels.Pixel(639, 359)[c] == doctest::Approx(expected[c]).epsilon(1e-4));
+    CHECK(rendered.info.chromaticities.has_value());
+    CHECK(rendered.info.attributes.count("softcam:view") == 1);
+}
+
+TEST_CASE("render --lens spherical --fov 360 at the input's size shows the whole panorama") {
+    const std::string out = Out("whole.exr");
+    REQUIRE(RunSoftcam({"render", Forest(), "--lens", "spherical", "--fov", "360", "--size", "1024x512", "--float",
+                        "-o", out}).exitCode == 0);
+    LoadedImage rendered = ReadImage(out);
+    LoadedImage input = ReadImage(Forest());
+    double worst = 0;
+    for (int y = 0; y < 512; ++y)
+        for (int x = 0; x < 1024; ++x)
+            for (int c = 0; c < 3; ++c) {
+                const double a = rendered.pixels.Pixel(x, y)[c], b = input.pixels.Pixel(x, y)[c];
+                worst = std::max(worst, std::fabs(a - b) / std::max(1.0, std::fabs(b)));
+            }
+    CHECK(worst < 1e-4);
+}
+
+TEST_CASE("render gives the same bytes for --view and for the same flags, and for any thread count") {
+    const std::string a = Out("view-a.png"), b = Out("view-b.png"), c = Out("view-c.png");
+    REQUIRE(RunSoftcam({"render", Forest(), "--size", "320x200", "--view", "lens=auto,fov=130,yaw=-40,pitch=15,roll=0",
+                        "-o", a, "--threads", "1"}).exitCode == 0);
+    REQUIRE(RunSoftcam({"render", Forest(), "--size", "320x200", "--lens", "auto", "--fov", "130", "--yaw", "-40",
+                        "--pitch", "15", "-o", b, "--threads", "2"}).exitCode == 0);
+    REQUIRE(RunSoftcam({"render", Forest(), "--size", "320x200", "--view", "lens=auto,fov=10,yaw=-40", "--fov", "130",
+                        "--pitch", "15", "-o", c, "--threads", "3"}).exitCode == 0);
+    CHECK(FileBytes(a) == FileBytes(b));
+    CHECK(FileBytes(a) == FileBytes(c));
+}
+
+TEST_CASE("render infers a full sphere from a 2:1 image and says so (D20)") {
+    const test::ProcessResult r = RunSoftcam({"render", Forest(), "--size", "64x32", "-o", Out("infer.png")});
+    CHECK(r.exitCode == 0);
+    CHECK(r.output.find("inferring a full spherical panorama") != std::string::npos);
+    const test::ProcessResult explicitFlag =
+        RunSoftcam({"render", Forest(), "--size", "64x32", "--projection", "spherical", "-o", Out("explicit.png")});
+    CHECK(explicitFlag.exitCode == 0);
+    CHECK(explicitFlag.output.find("inferring") == std::string::npos);
+}
