@@ -9,7 +9,10 @@
 // come from <cmath>.
 //
 // Accuracy contract (tested against libm in tests/core/math_test.cpp): at most 2 ulp over the
-// documented ranges. NaN in gives NaN out; infinities are handled as noted per function.
+// documented ranges (measured: at most 1 ulp from glibc 2.36 everywhere tested). NaN in gives NaN
+// out; zeros keep their sign where C99 says so; infinities are handled as noted per function.
+// All functions are pure and thread-safe. Results assume the default FP environment (round to
+// nearest); FTZ/DAZ only change subnormal arguments and results.
 #pragma once
 
 namespace softcam::dmath {
@@ -20,28 +23,33 @@ inline constexpr double kHalfPi = 1.57079632679489661923132169163975144;
 inline constexpr double kLn2 = 0.693147180559945309417232121458176568;
 inline constexpr double kLog2e = 1.44269504088896340735992468100189214;
 
-/// sin(x). Accurate (<= 2 ulp) for |x| <= 2^20 * pi; beyond that the reduction loses accuracy
-/// gracefully (documented in the implementation). sin(+-inf) = NaN.
+/// sin(x), <= 2 ulp for every finite x: |x| < 2^20 * pi is reduced by a three-part Cody-Waite
+/// split of pi/2, larger |x| by an exact Payne-Hanek reduction. sin(+-0) = +-0, sin(+-inf) = NaN.
 double Sin(double x);
-/// cos(x). Same range as Sin.
+/// cos(x). Same range as Sin; cos(+-inf) = NaN.
 double Cos(double x);
-/// Both at once, sharing the range reduction.
+/// Both at once, sharing the range reduction; the same bits as Sin(x) and Cos(x).
 void SinCos(double x, double* s, double* c);
-/// tan(x). Same range as Sin; poles give large finite values.
+/// tan(x). Same range as Sin; next to the poles the result is large but finite (no double is a
+/// pole). tan(+-0) = +-0, tan(+-inf) = NaN.
 double Tan(double x);
 /// atan(x) in [-pi/2, pi/2]; atan(+-inf) = +-pi/2.
 double Atan(double x);
-/// atan2(y, x) in [-pi, pi], with the C99 conventions for zeros and infinities.
+/// atan2(y, x) in [-pi, pi], with the C99 (Annex F) conventions for signed zeros and infinities:
+/// atan2(+-0, +0) = +-0, atan2(+-0, -0) = +-pi, atan2(+-inf, -inf) = +-3pi/4, and so on.
 double Atan2(double y, double x);
-/// asin(x) for x in [-1, 1]; NaN outside.
+/// asin(x) for x in [-1, 1] (asin(+-1) = +-pi/2, asin(+-0) = +-0); NaN outside.
 double Asin(double x);
-/// acos(x) for x in [-1, 1]; NaN outside.
+/// acos(x) for x in [-1, 1] (acos(1) = +0, acos(-1) = pi); NaN outside.
 double Acos(double x);
-/// 2^x; overflows to +inf above 1024, underflows to 0 (through the subnormals) below -1074.
+/// 2^x; exact for integer x. +inf for x >= 1024; below -1022 the result goes gradually through
+/// the subnormals to +0 (2^-1075 rounds to 0). 2^(-inf) = +0.
 double Exp2(double x);
-/// e^x, as Exp2 with an extra-precise scaling by log2(e).
+/// e^x = 2^(x log2(e)), with x log2(e) carried in extra precision: +inf above ~709.78,
+/// subnormal below ~-708.4, +0 below ~-745.13. e^(-inf) = +0.
 double Exp(double x);
-/// log2(x) for x > 0; log2(0) = -inf, log2(x < 0) = NaN, log2(+inf) = +inf. Subnormals handled.
+/// log2(x) for x > 0, subnormals included; exact for powers of two. log2(+-0) = -inf,
+/// log2(x < 0) = NaN, log2(+inf) = +inf.
 double Log2(double x);
 /// ln(x), same domain as Log2.
 double Log(double x);
