@@ -32,7 +32,9 @@ std::vector<std::pair<std::string, InputMapping>> Mappings() {
 TEST_CASE("Input mappings round-trip texel to direction to texel for every projection") {
     std::mt19937_64 rng(99);
     std::uniform_real_distribution<double> uniform(0.0, 1.0);
-    for (const auto& [name, m] : Mappings()) {
+    for (const auto& entry : Mappings()) {
+        const std::string& name = entry.first;
+        const InputMapping& m = entry.second;
         CAPTURE(name);
         m.Validate();
         double worstTexel = 0, worstAngle = 0;
