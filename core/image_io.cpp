@@ -1,1 +1,776 @@
-// Placeholder: being written.
+// Image reading and writing (DECISIONS D6, D7, D21, D22). See image_io.h.
+//
+// OpenEXR files never reach OpenImageIO: they are recognised by their magic number (whatever
+// their name), validated structurally by exr_validate.cpp, and only then decoded with OpenEXR's
+// C++ API into the float RGBA buffer directly (tiled parts through TiledInputPart, so no
+// row-of-tiles cache whose size depends on the image width). Everything else goes through
+// OpenImageIO's ImageInput, with alpha kept unassociated so that premultiplication happens
+// here, in linear light, after the exact sRGB decode.
+#include "core/image_io.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <ImfChannelList.h>
+#include <ImfChromaticities.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputPart.h>
+#include <ImfMultiPartInputFile.h>
+#include <ImfOutputFile.h>
+#include <ImfRgbaFile.h>
+#include <ImfStandardAttributes.h>
+#include <ImfStringAttribute.h>
+#include <ImfThreading.h>
+#include <ImfTiledInputPart.h>
+#include <lcms2.h>
+#include <half.h>
+
+#include <OpenImageIO/imageio.h>
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <tuple>
+
+#include "core/error.h"
+#include "core/exr_validate.h"
+
+namespace softcam {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr float kHalfMax = 65504.0f;
+
+/// Threads OpenEXR may use to decode one file.
+int ExrThreads() {
+    static const int threads = [] {
+        const unsigned n = std::thread::hardware_concurrency();
+        const int t = static_cast<int>(std::clamp(n, 1u, 8u));
+        Imf::setGlobalThreadCount(t);
+        return t;
+    }();
+    return threads;
+}
+
+std::string MiB(uint64_t bytes) {
+    return std::to_string((bytes + (uint64_t{1} << 20) - 1) >> 20) + " MiB";
+}
+
+/// D6 on every channel value of the image; returns the number of values replaced.
+uint64_t Sanitize(ImageRGBA& image) {
+    uint64_t count = 0;
+    float* p = image.Data();
+    const size_t n = image.PixelCount() * ImageRGBA::kChannels;
+    for (size_t i = 0; i < n; ++i) {
+        const float v = p[i];
+        if (std::isnan(v)) {
+            p[i] = 0.0f;
+            ++count;
+        } else if (v > kHalfMax) {
+            p[i] = kHalfMax;
+            ++count;
+        } else if (v < -kHalfMax) {
+            p[i] = -kHalfMax;
+            ++count;
+        }
+    }
+    return count;
+}
+
+/// Throws IoError when the file is missing or cannot be opened for reading.
+void CheckReadable(const std::string& path) {
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) {
+        const int e = errno;
+        if (e == ENOENT || e == ENOTDIR) throw IoError(path + ": file not found");
+        throw IoError(path + ": cannot open: " + std::strerror(e));
+    }
+    struct stat st {};
+    const bool regular = ::fstat(fd, &st) == 0 && S_ISREG(st.st_mode);
+    ::close(fd);
+    if (!regular) throw IoError(path + ": not a regular file");
+}
+
+std::string LowerExtension(const std::string& path) {
+    std::string ext = fs::path(path).extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    return ext;
+}
+
+// ------------------------------------------------------------------------------------------
+// OpenEXR
+
+/// The channels of an EXR part that become R, G, B, A.
+struct ExrPick {
+    std::string r, g, b, a;  // grey: r holds the Y (or only) channel, g and b are empty
+    bool grey = false;
+    bool yc = false;  // luminance/chroma (Y, RY, BY): decoded by RgbaInputFile
+};
+
+const exr::Channel* FindChannel(const exr::Part& p, const std::string& name) {
+    for (const exr::Channel& c : p.channels) {
+        if (c.name == name) return &c;
+    }
+    return nullptr;
+}
+
+std::string AlphaName(const exr::Part& p, const std::string& prefix) {
+    return FindChannel(p, prefix + "A") ? prefix + "A" : "";
+}
+
+/// Chooses the channels to read; nullopt when the part has none softcam can show.
+std::optional<ExrPick> PickExrChannels(const exr::Part& p) {
+    ExrPick pick;
+    if (FindChannel(p, "R") && FindChannel(p, "G") && FindChannel(p, "B")) {
+        pick.r = "R", pick.g = "G", pick.b = "B", pick.a = AlphaName(p, "");
+        return pick;
+    }
+    if (FindChannel(p, "Y")) {
+        pick.grey = true;
+        pick.r = "Y";
+        pick.a = AlphaName(p, "");
+        pick.yc = FindChannel(p, "RY") && FindChannel(p, "BY");
+        return pick;
+    }
+    // Layered files ("diffuse.R", ...): the first layer with all three colour channels.
+    for (const exr::Channel& c : p.channels) {
+        const std::string& n = c.name;
+        if (n.size() > 2 && n.compare(n.size() - 2, 2, ".R") == 0) {
+            const std::string prefix = n.substr(0, n.size() - 1);
+            if (FindChannel(p, prefix + "G") && FindChannel(p, prefix + "B")) {
+                pick.r = prefix + "R", pick.g = prefix + "G", pick.b = prefix + "B";
+                pick.a = AlphaName(p, prefix);
+                return pick;
+            }
+        }
+    }
+    if (p.channels.size() == 1) {
+        pick.grey = true;
+        pick.r = p.channels[0].name;
+        return pick;
+    }
+    return std::nullopt;
+}
+
+std::string PixelTypeName(exr::PixelType t) {
+    switch (t) {
+        case exr::PixelType::kHalf: return "half";
+        case exr::PixelType::kFloat: return "float";
+        default: return "uint";
+    }
+}
+
+ImageInfo ExrInfo(const std::string& path, const exr::File& file) {
+    const exr::Part& p = file.parts.front();
+    ImageInfo info;
+    info.path = path;
+    info.format = "openexr";
+    info.width = static_cast<int>(p.dataWindow.Width());
+    info.height = static_cast<int>(p.dataWindow.Height());
+    info.channels = static_cast<int>(p.channels.size());
+    const std::optional<ExrPick> pick = PickExrChannels(p);
+    info.hasAlpha = pick ? !pick->a.empty() : FindChannel(p, "A") != nullptr;
+    // The pixel type of the colour channels (the widest when they differ).
+    const exr::Channel* typed = pick ? FindChannel(p, pick->r) : &p.channels.front();
+    exr::PixelType type = typed->type;
+    if (pick && !pick->grey) {
+        for (const std::string* n : {&pick->g, &pick->b}) {
+            const exr::PixelType t = FindChannel(p, *n)->type;
+            if (t == exr::PixelType::kFloat || (t == exr::PixelType::kUint && type == exr::PixelType::kHalf)) {
+                type = t;
+            }
+        }
+    }
+    info.pixelType = PixelTypeName(type);
+    info.tiled = p.tiled;
+    info.tileWidth = p.tiled ? static_cast<int>(p.tileWidth) : 0;
+    info.tileHeight = p.tiled ? static_cast<int>(p.tileHeight) : 0;
+    info.mipLevels = p.MipLevels();
+    info.chromaticities = p.chromaticities;
+    info.colorSpace = "Linear";
+    info.srgbEncoded = false;
+    info.envmap = p.envmap;
+    for (const exr::Attribute& a : p.attributes) info.attributes[a.name] = a.value;
+    if (file.parts.size() > 1) info.attributes["openexr:parts"] = std::to_string(file.parts.size());
+    if (p.tiled) {
+        info.attributes["openexr:levelmode"] =
+            p.levelMode == 0 ? "one level" : p.levelMode == 1 ? "mipmap" : "ripmap";
+        info.attributes["openexr:roundingmode"] = p.roundingMode == 0 ? "down" : "up";
+    }
+    return info;
+}
+
+LoadedImage ReadExr(const std::string& path, const ReadOptions& options) {
+    const exr::File file = exr::ValidateExr(path);
+    const exr::Part& p = file.parts.front();
+    LoadedImage result;
+    result.info = ExrInfo(path, file);
+
+    const std::optional<ExrPick> pick = PickExrChannels(p);
+    if (!pick) {
+        std::string names;
+        for (const exr::Channel& c : p.channels) names += (names.empty() ? "" : ", ") + c.name;
+        throw FormatError(path + ": no R, G, B or Y channels to read (channels: " + names + ")");
+    }
+    if (pick->yc && file.multiPart) {
+        throw FormatError(path + ": luminance/chroma images in multi-part files are not supported");
+    }
+    for (const std::string* n : {&pick->r, &pick->g, &pick->b, &pick->a}) {
+        if (n->empty() || pick->yc) continue;
+        const exr::Channel* c = FindChannel(p, *n);
+        if (c->xSampling != 1 || c->ySampling != 1) {
+            throw FormatError(path + ": subsampled channel '" + *n + "' is not supported");
+        }
+    }
+    const int levels = p.MipLevels();
+    if (options.mipLevel < 0 || options.mipLevel >= levels) {
+        throw UsageError(path + ": mip level " + std::to_string(options.mipLevel) +
+                         " does not exist (the file has " + std::to_string(levels) + ")");
+    }
+    if (pick->yc && options.mipLevel != 0) {
+        throw FormatError(path + ": mip levels of luminance/chroma images are not supported");
+    }
+    const auto [lw, lh] = p.LevelSize(options.mipLevel);
+
+    // Memory: the float RGBA result, plus OpenEXR's chunk buffers (packed, unpacked and codec
+    // scratch for two chunks per thread), plus the half RGBA copy of the luminance/chroma path.
+    const int threads = ExrThreads();
+    const uint64_t outBytes = static_cast<uint64_t>(lw) * static_cast<uint64_t>(lh) * 16;
+    const uint64_t estimate = outBytes +
+                              p.maxChunkUnpackedBytes * 3 * (2 * static_cast<uint64_t>(threads) + 1) +
+                              (pick->yc ? outBytes / 2 : 0);
+    if (estimate > options.maxDecodedBytes) {
+        throw FormatError(path + ": decoding " + std::to_string(lw) + "x" + std::to_string(lh) +
+                          " pixels needs about " + MiB(estimate) + ", more than the limit of " +
+                          MiB(options.maxDecodedBytes));
+    }
+
+    try {
+        result.pixels = ImageRGBA(static_cast<int>(lw), static_cast<int>(lh));
+        const Imath::Box2i box(
+            Imath::V2i(static_cast<int>(p.dataWindow.xMin), static_cast<int>(p.dataWindow.yMin)),
+            Imath::V2i(static_cast<int>(p.dataWindow.xMin + lw - 1),
+                       static_cast<int>(p.dataWindow.yMin + lh - 1)));
+        if (pick->yc) {
+            Imf::RgbaInputFile in(path.c_str(), threads);
+            std::vector<Imf::Rgba> buffer(static_cast<size_t>(lw) * static_cast<size_t>(lh));
+            // Base pointer for data window coordinates, computed without pointer overflow.
+            const intptr_t origin = static_cast<intptr_t>(box.min.y) * static_cast<intptr_t>(lw) +
+                                    static_cast<intptr_t>(box.min.x);
+            auto* base = reinterpret_cast<Imf::Rgba*>(
+                reinterpret_cast<uintptr_t>(buffer.data()) -
+                static_cast<uintptr_t>(origin * static_cast<intptr_t>(sizeof(Imf::Rgba))));
+            in.setFrameBuffer(base, 1, static_cast<size_t>(lw));
+            in.readPixels(box.min.y, box.max.y);
+            float* out = result.pixels.Data();
+            for (const Imf::Rgba& px : buffer) {
+                out[0] = px.r, out[1] = px.g, out[2] = px.b;
+                out[3] = pick->a.empty() ? 1.0f : static_cast<float>(px.a);
+                out += 4;
+            }
+        } else {
+            Imf::MultiPartInputFile in(path.c_str(), threads, /*reconstructChunkOffsetTable=*/false);
+            char* base = reinterpret_cast<char*>(result.pixels.Data());
+            const size_t xs = 4 * sizeof(float), ys = xs * static_cast<size_t>(lw);
+            Imf::FrameBuffer fb;
+            fb.insert(pick->r, Imf::Slice::Make(Imf::FLOAT, base, box, xs, ys, 1, 1, 0.0));
+            if (!pick->grey) {
+                fb.insert(pick->g, Imf::Slice::Make(Imf::FLOAT, base + 4, box, xs, ys, 1, 1, 0.0));
+                fb.insert(pick->b, Imf::Slice::Make(Imf::FLOAT, base + 8, box, xs, ys, 1, 1, 0.0));
+            }
+            // A missing alpha channel is filled with 1 by OpenEXR.
+            fb.insert(pick->a.empty() ? std::string("A") : pick->a,
+                      Imf::Slice::Make(Imf::FLOAT, base + 12, box, xs, ys, 1, 1, 1.0));
+            if (p.tiled) {
+                Imf::TiledInputPart part(in, 0);
+                part.setFrameBuffer(fb);
+                const int l = options.mipLevel;
+                part.readTiles(0, part.numXTiles(l) - 1, 0, part.numYTiles(l) - 1, l, l);
+            } else {
+                Imf::InputPart part(in, 0);
+                part.setFrameBuffer(fb);
+                part.readPixels(box.min.y, box.max.y);
+            }
+            if (pick->grey) {
+                float* px = result.pixels.Data();
+                for (size_t i = 0; i < result.pixels.PixelCount(); ++i, px += 4) px[1] = px[2] = px[0];
+            }
+        }
+    } catch (const std::bad_alloc&) {
+        throw FormatError(path + ": out of memory while decoding");
+    } catch (const Error&) {
+        throw;
+    } catch (const std::exception& e) {
+        throw FormatError(path + ": " + e.what());
+    }
+    result.sanitizedCount = Sanitize(result.pixels);
+    return result;
+}
+
+// ------------------------------------------------------------------------------------------
+// Everything else, through OpenImageIO
+
+/// How the integer code values of a file map to linear light.
+enum class Encoding { kLinear, kSrgb, kGamma };
+
+Encoding EncodingOf(const OIIO::ImageSpec& spec, float* gamma) {
+    const OIIO::TypeDesc f = spec.format;
+    const bool integer = f.basetype != OIIO::TypeDesc::FLOAT && f.basetype != OIIO::TypeDesc::HALF &&
+                         f.basetype != OIIO::TypeDesc::DOUBLE;
+    if (!integer) return Encoding::kLinear;
+    std::string cs = spec.get_string_attribute("oiio:ColorSpace");
+    std::transform(cs.begin(), cs.end(), cs.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    if (cs == "linear" || cs == "scene_linear" || cs == "lin_srgb" || cs == "lin_rec709") {
+        return Encoding::kLinear;
+    }
+    if (cs.rfind("gamma", 0) == 0) {
+        const float g = spec.get_float_attribute("oiio:Gamma", 2.2f);
+        // A PNG gAMA of 1/2.2 is what the PNG specification has sRGB writers emit beside (or
+        // instead of) the sRGB chunk: decode it with the sRGB curve.
+        if (std::fabs(g - 2.2f) < 0.01f) return Encoding::kSrgb;
+        if (g > 0.1f && g < 10.0f) {
+            *gamma = g;
+            return Encoding::kGamma;
+        }
+    }
+    return Encoding::kSrgb;
+}
+
+/// Exact decoding tables for 8- and 16-bit code values.
+const std::vector<float>& DecodeTable(int bits, Encoding e, float gamma) {
+    static std::mutex mutex;
+    static std::map<std::tuple<int, int, float>, std::vector<float>> tables;
+    std::lock_guard<std::mutex> lock(mutex);
+    auto& t = tables[{bits, static_cast<int>(e), e == Encoding::kGamma ? gamma : 0.0f}];
+    if (t.empty()) {
+        const int n = 1 << bits;
+        t.resize(static_cast<size_t>(n));
+        for (int i = 0; i < n; ++i) {
+            const double v = static_cast<double>(i) / (n - 1);
+            t[static_cast<size_t>(i)] = static_cast<float>(
+                e == Encoding::kSrgb ? color::SrgbDecode(v) : e == Encoding::kGamma ? std::pow(v, gamma) : v);
+        }
+    }
+    return t;
+}
+
+float DecodeValue(double v, Encoding e, float gamma) {
+    v = std::clamp(v, 0.0, 1.0);
+    if (e == Encoding::kSrgb) return static_cast<float>(color::SrgbDecode(v));
+    if (e == Encoding::kGamma) return static_cast<float>(std::pow(v, gamma));
+    return static_cast<float>(v);
+}
+
+std::unique_ptr<OIIO::ImageInput> OpenOiio(const std::string& path) {
+    OIIO::ImageSpec config;
+    config.attribute("oiio:UnassociatedAlpha", 1);  // premultiply here, in linear light (D7)
+    auto in = OIIO::ImageInput::open(path, &config);
+    if (!in) {
+        std::string err = OIIO::geterror();
+        if (err.empty()) err = "unknown or unsupported image format";
+        throw FormatError(path + ": " + err);
+    }
+    return in;
+}
+
+ImageInfo OiioInfo(const std::string& path, OIIO::ImageInput& in) {
+    const OIIO::ImageSpec& spec = in.spec();
+    ImageInfo info;
+    info.path = path;
+    info.format = in.format_name();
+    if (spec.deep) throw FormatError(path + ": deep images are not supported");
+    if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) {
+        throw FormatError(path + ": invalid image size or channel count");
+    }
+    if (spec.nchannels > 64) throw FormatError(path + ": implausible channel count");
+    info.width = spec.width;
+    info.height = spec.height;
+    info.channels = spec.nchannels;
+    info.hasAlpha = spec.alpha_channel >= 0;
+    info.pixelType = spec.format.c_str();
+    info.tiled = spec.tile_width > 0;
+    info.tileWidth = spec.tile_width;
+    info.tileHeight = spec.tile_height;
+    info.colorSpace = spec.get_string_attribute("oiio:ColorSpace");
+    float gamma = 1.0f;
+    info.srgbEncoded = EncodingOf(spec, &gamma) == Encoding::kSrgb;
+    if (const OIIO::ParamValue* icc = spec.find_attribute("ICCProfile")) {
+        if (icc->type().basetype == OIIO::TypeDesc::UINT8 || icc->type().basetype == OIIO::TypeDesc::INT8) {
+            const auto* bytes = static_cast<const uint8_t*>(icc->data());
+            info.iccProfile.assign(bytes, bytes + icc->type().numelements() * icc->nvalues());
+        }
+    }
+    for (const OIIO::ParamValue& pv : spec.extra_attribs) {
+        const std::string name = pv.name().string();
+        if (name == "ICCProfile" || name == "oiio:ColorSpace") continue;
+        const OIIO::TypeDesc t = pv.type();
+        const bool text = t == OIIO::TypeDesc::STRING;
+        const bool number = t.basetype >= OIIO::TypeDesc::UINT8 && t.basetype <= OIIO::TypeDesc::DOUBLE &&
+                            t.numelements() * t.aggregate * static_cast<size_t>(pv.nvalues()) <= 16;
+        if (text || number) info.attributes[name] = pv.get_string(16);
+    }
+    // Count the mip levels of subimage 0.
+    int levels = 1;
+    OIIO::ImageSpec levelSpec;
+    while (levels < 32 && in.seek_subimage(0, levels, levelSpec)) ++levels;
+    in.seek_subimage(0, 0);
+    info.mipLevels = levels;
+    return info;
+}
+
+LoadedImage ReadOiio(const std::string& path, const ReadOptions& options) {
+    auto in = OpenOiio(path);
+    LoadedImage result;
+    result.info = OiioInfo(path, *in);
+    if (options.mipLevel < 0 || options.mipLevel >= result.info.mipLevels) {
+        throw UsageError(path + ": mip level " + std::to_string(options.mipLevel) +
+                         " does not exist (the file has " + std::to_string(result.info.mipLevels) + ")");
+    }
+    OIIO::ImageSpec spec;
+    if (!in->seek_subimage(0, options.mipLevel, spec)) {
+        throw FormatError(path + ": cannot read mip level " + std::to_string(options.mipLevel));
+    }
+    const int w = spec.width, h = spec.height, nch = spec.nchannels;
+    if (w <= 0 || h <= 0 || nch <= 0 || nch > 64) throw FormatError(path + ": invalid image size");
+    const uint64_t outBytes = static_cast<uint64_t>(w) * static_cast<uint64_t>(h) * 16;
+    if (outBytes > options.maxDecodedBytes) {
+        throw FormatError(path + ": decoding " + std::to_string(w) + "x" + std::to_string(h) +
+                          " pixels needs " + MiB(outBytes) + ", more than the limit of " +
+                          MiB(options.maxDecodedBytes));
+    }
+
+    // Which file channels become R, G, B and A.
+    const int alpha = spec.alpha_channel;
+    std::array<int, 3> rgb{};
+    int colour = 0;
+    for (int c = 0; c < nch && colour < 3; ++c) {
+        if (c != alpha) rgb[static_cast<size_t>(colour++)] = c;
+    }
+    if (colour == 0) throw FormatError(path + ": no colour channels");
+    if (colour < 3) rgb = {rgb[0], rgb[0], rgb[0]};  // grey
+    const int chend = std::max({rgb[0], rgb[1], rgb[2], alpha}) + 1;
+
+    float gamma = 1.0f;
+    const Encoding encoding = EncodingOf(spec, &gamma);
+    const bool straightAlpha =
+        alpha >= 0 && (spec.get_int_attribute("oiio:UnassociatedAlpha", 0) != 0 || result.info.format == "png");
+    const OIIO::TypeDesc native = spec.channelformats.empty() ? spec.format : OIIO::TypeDesc::FLOAT;
+    const int bits = native == OIIO::TypeDesc::UINT8 ? 8 : native == OIIO::TypeDesc::UINT16 ? 16 : 0;
+    const OIIO::TypeDesc readType = bits == 8    ? OIIO::TypeDesc::UINT8
+                                    : bits == 16 ? OIIO::TypeDesc::UINT16
+                                                 : OIIO::TypeDesc::FLOAT;
+    const std::vector<float>* table = bits ? &DecodeTable(bits, encoding, gamma) : nullptr;
+    const size_t valueBytes = readType.size();
+    const size_t rowBytes = static_cast<size_t>(w) * static_cast<size_t>(chend) * valueBytes;
+    const int stripRows = static_cast<int>(std::clamp<size_t>((size_t{16} << 20) / rowBytes, 1, 256));
+
+    try {
+        result.pixels = ImageRGBA(w, h);
+        std::vector<unsigned char> strip(rowBytes * static_cast<size_t>(stripRows));
+        for (int y0 = 0; y0 < h; y0 += stripRows) {
+            const int rows = std::min(stripRows, h - y0);
+            if (!in->read_scanlines(0, options.mipLevel, spec.y + y0, spec.y + y0 + rows, spec.z, 0, chend,
+                                    readType, strip.data())) {
+                std::string err = in->geterror();
+                throw FormatError(path + ": " + (err.empty() ? "cannot decode pixels" : err));
+            }
+            for (int r = 0; r < rows; ++r) {
+                float* out = result.pixels.Row(y0 + r);
+                const unsigned char* row = strip.data() + rowBytes * static_cast<size_t>(r);
+                for (int x = 0; x < w; ++x, out += 4) {
+                    const size_t at = static_cast<size_t>(x) * static_cast<size_t>(chend);
+                    auto raw = [&](int c) -> double {  // code value in [0, 1] or float value
+                        const size_t i = at + static_cast<size_t>(c);
+                        if (bits == 8) return row[i] / 255.0;
+                        if (bits == 16) return reinterpret_cast<const uint16_t*>(row)[i] / 65535.0;
+                        return reinterpret_cast<const float*>(row)[i];
+                    };
+                    auto decoded = [&](int c) -> float {
+                        const size_t i = at + static_cast<size_t>(c);
+                        if (bits == 8) return (*table)[row[i]];
+                        if (bits == 16) return (*table)[reinterpret_cast<const uint16_t*>(row)[i]];
+                        const float v = reinterpret_cast<const float*>(row)[i];
+                        return encoding == Encoding::kLinear ? v : DecodeValue(v, encoding, gamma);
+                    };
+                    const float a = alpha >= 0 ? static_cast<float>(raw(alpha)) : 1.0f;
+                    for (int c = 0; c < 3; ++c) {
+                        const int ch = rgb[static_cast<size_t>(c)];
+                        float v;
+                        if (straightAlpha || alpha < 0 || encoding == Encoding::kLinear) {
+                            v = decoded(ch);
+                            if (straightAlpha) v *= a;  // D7: premultiply in linear light
+                        } else {
+                            // Associated alpha on encoded values: un-premultiply, decode,
+                            // premultiply again.
+                            v = a > 0.0f ? DecodeValue(raw(ch) / a, encoding, gamma) * a : 0.0f;
+                        }
+                        out[c] = v;
+                    }
+                    out[3] = a;
+                }
+            }
+        }
+    } catch (const std::bad_alloc&) {
+        throw FormatError(path + ": out of memory while decoding");
+    }
+    result.sanitizedCount = Sanitize(result.pixels);
+    return result;
+}
+
+// ------------------------------------------------------------------------------------------
+// Writing
+
+/// A temporary file beside the target, removed unless committed (renamed over the target).
+class AtomicFile {
+public:
+    explicit AtomicFile(const std::string& target) : target_(target) {
+        const fs::path t(target);
+        if (t.filename().empty()) throw IoError(target + ": not a file name");
+        const fs::path dir = t.parent_path().empty() ? fs::path(".") : t.parent_path();
+        static std::atomic<uint64_t> counter{0};
+        const uint64_t seed =
+            static_cast<uint64_t>(::getpid()) * 0x9e3779b97f4a7c15ull ^
+            static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
+        static const char kChars[] = "abcdefghijklmnopqrstuvwxyz0123456789";
+        int lastErrno = 0;
+        for (int attempt = 0; attempt < 100; ++attempt) {
+            uint64_t r = seed + 0x632be59bd9b4e019ull * (counter.fetch_add(1) + 1);
+            std::string tag;
+            for (int i = 0; i < 6; ++i, r /= 36) tag.push_back(kChars[r % 36]);
+            // ".name.tmp-XXXXXX.ext": hidden, and the extension still selects the format.
+            const fs::path candidate =
+                dir / ("." + t.stem().string() + ".tmp-" + tag + t.extension().string());
+            const int fd = ::open(candidate.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+            if (fd >= 0) {
+                ::close(fd);
+                temp_ = candidate.string();
+                return;
+            }
+            lastErrno = errno;
+            if (lastErrno != EEXIST) break;
+        }
+        throw IoError(target + ": cannot create a file in '" + dir.string() + "': " + std::strerror(lastErrno));
+    }
+    ~AtomicFile() {
+        if (!committed_) ::unlink(temp_.c_str());
+    }
+    AtomicFile(const AtomicFile&) = delete;
+    AtomicFile& operator=(const AtomicFile&) = delete;
+
+    const std::string& TempPath() const { return temp_; }
+
+    void Commit() {
+        if (::rename(temp_.c_str(), target_.c_str()) != 0) {
+            throw IoError(target_ + ": cannot replace the file: " + std::strerror(errno));
+        }
+        committed_ = true;
+    }
+
+private:
+    std::string target_;
+    std::string temp_;
+    bool committed_ = false;
+};
+
+/// An ICC profile (lcms2) for RGB primaries with the sRGB curve or a pure gamma.
+std::vector<uint8_t> MakeIccProfile(const color::Chromaticities& c, bool srgbCurve, double gamma,
+                                    const char* description) {
+    cmsContext ctx = cmsCreateContext(nullptr, nullptr);
+    if (ctx == nullptr) throw IoError("cannot create an lcms2 context");
+    const cmsCIExyY white{c.whiteX, c.whiteY, 1.0};
+    const cmsCIExyYTRIPLE primaries{{c.redX, c.redY, 1.0}, {c.greenX, c.greenY, 1.0}, {c.blueX, c.blueY, 1.0}};
+    // IEC 61966-2-1 as ICC parametric curve type 4: Y = (aX + b)^g for X >= d, else cX.
+    const cmsFloat64Number srgb[5] = {2.4, 1.0 / 1.055, 0.055 / 1.055, 1.0 / 12.92, 0.04045};
+    cmsToneCurve* curve = srgbCurve ? cmsBuildParametricToneCurve(ctx, 4, srgb) : cmsBuildGamma(ctx, gamma);
+    cmsToneCurve* curves[3] = {curve, curve, curve};
+    cmsHPROFILE profile = curve ? cmsCreateRGBProfileTHR(ctx, &white, &primaries, curves) : nullptr;
+    std::vector<uint8_t> bytes;
+    if (profile != nullptr) {
+        cmsMLU* mlu = cmsMLUalloc(ctx, 1);
+        cmsMLUsetASCII(mlu, "en", "US", description);
+        cmsWriteTag(profile, cmsSigProfileDescriptionTag, mlu);
+        cmsMLUfree(mlu);
+        cmsUInt32Number size = 0;
+        if (cmsSaveProfileToMem(profile, nullptr, &size) && size > 0) {
+            bytes.resize(size);
+            if (!cmsSaveProfileToMem(profile, bytes.data(), &size)) bytes.clear();
+        }
+        cmsCloseProfile(profile);
+    }
+    if (curve) cmsFreeToneCurve(curve);
+    cmsDeleteContext(ctx);
+    if (bytes.empty()) throw IoError(std::string("cannot build the ICC profile ") + description);
+    return bytes;
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------------------------------
+// Public API
+
+ImageInfo ProbeImage(const std::string& path) {
+    CheckReadable(path);
+    if (exr::HasExrMagic(path)) return ExrInfo(path, exr::ValidateExr(path));
+    if (LowerExtension(path) == ".exr") throw FormatError(path + ": not an OpenEXR file (bad magic number)");
+    try {
+        auto in = OpenOiio(path);
+        return OiioInfo(path, *in);
+    } catch (const Error&) {
+        throw;
+    } catch (const std::exception& e) {
+        throw FormatError(path + ": " + e.what());
+    }
+}
+
+LoadedImage ReadImage(const std::string& path, const ReadOptions& options) {
+    CheckReadable(path);
+    if (exr::HasExrMagic(path)) return ReadExr(path, options);
+    if (LowerExtension(path) == ".exr") throw FormatError(path + ": not an OpenEXR file (bad magic number)");
+    try {
+        return ReadOiio(path, options);
+    } catch (const Error&) {
+        throw;
+    } catch (const std::exception& e) {
+        throw FormatError(path + ": " + e.what());
+    }
+}
+
+void WritePng(const std::string& path, const PngImage& image) {
+    if (image.width <= 0 || image.height <= 0) throw UsageError(path + ": cannot write an empty image");
+    if (image.channels != 3 && image.channels != 4) throw UsageError(path + ": PNG output needs 3 or 4 channels");
+    if (image.bits != 8 && image.bits != 16) throw UsageError(path + ": PNG output is 8 or 16 bit");
+    const size_t count = static_cast<size_t>(image.width) * static_cast<size_t>(image.height) *
+                         static_cast<size_t>(image.channels);
+    if (image.pixels.size() != count) throw UsageError(path + ": pixel buffer size does not match the image");
+
+    OIIO::ImageSpec spec(image.width, image.height, image.channels,
+                         image.bits == 8 ? OIIO::TypeDesc::UINT8 : OIIO::TypeDesc::UINT16);
+    spec.alpha_channel = image.channels == 4 ? 3 : -1;
+    spec.attribute("oiio:UnassociatedAlpha", 1);  // the pixels carry straight alpha already
+    std::string cs = image.colorSpace;
+    std::transform(cs.begin(), cs.end(), cs.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    std::vector<uint8_t> icc;
+    if (cs == "srgb" || cs == "rec709") {
+        spec.attribute("oiio:ColorSpace", "sRGB");  // PNG sRGB chunk (with gAMA and cHRM)
+    } else if (cs == "p3" || cs == "display-p3") {
+        icc = MakeIccProfile(color::DisplayP3(), true, 0.0, "Display P3 (softcam)");
+    } else if (cs == "rec2020") {
+        icc = MakeIccProfile(color::Rec2020(), false, 2.4, "Rec. 2020, gamma 2.4 (softcam)");
+    } else {
+        throw UsageError(path + ": unknown PNG colour space '" + image.colorSpace + "'");
+    }
+    if (!icc.empty()) {
+        spec.attribute("ICCProfile", OIIO::TypeDesc(OIIO::TypeDesc::UINT8, static_cast<int>(icc.size())),
+                       icc.data());
+    }
+
+    AtomicFile file(path);
+    auto out = OIIO::ImageOutput::create(file.TempPath());
+    if (!out) throw IoError(path + ": cannot write PNG: " + OIIO::geterror());
+    bool ok = out->open(file.TempPath(), spec);
+    if (ok) {
+        if (image.bits == 8) {
+            std::vector<uint8_t> bytes(count);
+            for (size_t i = 0; i < count; ++i) bytes[i] = static_cast<uint8_t>(std::min<uint16_t>(image.pixels[i], 255));
+            ok = out->write_image(OIIO::TypeDesc::UINT8, bytes.data());
+        } else {
+            ok = out->write_image(OIIO::TypeDesc::UINT16, image.pixels.data());
+        }
+    }
+    std::string err = ok ? "" : out->geterror();
+    if (!out->close() && ok) {
+        ok = false;
+        err = out->geterror();
+    }
+    out.reset();
+    if (!ok) throw IoError(path + ": cannot write PNG: " + (err.empty() ? "unknown error" : err));
+    file.Commit();
+}
+
+void WriteExr(const std::string& path, const ImageRGBA& image, const ExrWriteOptions& options) {
+    if (image.Empty()) throw UsageError(path + ": cannot write an empty image");
+    const int w = image.Width(), h = image.Height();
+    AtomicFile file(path);
+    try {
+        Imf::Header header(w, h);
+        header.compression() = Imf::ZIP_COMPRESSION;
+        const Imf::PixelType type = options.halfFloat ? Imf::HALF : Imf::FLOAT;
+        const char* names[] = {"R", "G", "B", "A"};
+        const int channels = options.writeAlpha ? 4 : 3;
+        for (int c = 0; c < channels; ++c) header.channels().insert(names[c], Imf::Channel(type));
+        const color::Chromaticities& cc = options.chromaticities;
+        Imf::addChromaticities(header, Imf::Chromaticities(
+                                           Imath::V2f(static_cast<float>(cc.redX), static_cast<float>(cc.redY)),
+                                           Imath::V2f(static_cast<float>(cc.greenX), static_cast<float>(cc.greenY)),
+                                           Imath::V2f(static_cast<float>(cc.blueX), static_cast<float>(cc.blueY)),
+                                           Imath::V2f(static_cast<float>(cc.whiteX), static_cast<float>(cc.whiteY))));
+        for (const auto& [name, value] : options.attributes) {
+            if (name.empty()) throw UsageError(path + ": empty attribute name");
+            header.insert(name, Imf::StringAttribute(value));
+        }
+        Imf::OutputFile out(file.TempPath().c_str(), header, ExrThreads());
+        // Strips of sanitised rows (D6), so that half output never overflows to infinity, in
+        // the file's own pixel type (OpenEXR converts on input, not on output).
+        const int stripRows = 64;
+        const size_t stripValues = static_cast<size_t>(w) * stripRows * 4;
+        std::vector<float> floats(options.halfFloat ? 0 : stripValues);
+        std::vector<half> halves(options.halfFloat ? stripValues : 0);
+        for (int y0 = 0; y0 < h; y0 += stripRows) {
+            const int rows = std::min(stripRows, h - y0);
+            const float* src = image.Row(y0);
+            const size_t n = static_cast<size_t>(w) * static_cast<size_t>(rows) * 4;
+            for (size_t i = 0; i < n; ++i) {
+                const float v = std::isnan(src[i]) ? 0.0f : std::clamp(src[i], -kHalfMax, kHalfMax);
+                if (options.halfFloat) {
+                    halves[i] = half(v);
+                } else {
+                    floats[i] = v;
+                }
+            }
+            const size_t valueBytes = options.halfFloat ? sizeof(half) : sizeof(float);
+            char* base = options.halfFloat ? reinterpret_cast<char*>(halves.data())
+                                           : reinterpret_cast<char*>(floats.data());
+            const size_t xs = 4 * valueBytes, ys = xs * static_cast<size_t>(w);
+            const Imath::Box2i box(Imath::V2i(0, y0), Imath::V2i(w - 1, y0 + rows - 1));
+            Imf::FrameBuffer fb;
+            for (int c = 0; c < channels; ++c) {
+                fb.insert(names[c], Imf::Slice::Make(type, base + valueBytes * static_cast<size_t>(c), box, xs, ys));
+            }
+            out.setFrameBuffer(fb);
+            out.writePixels(rows);
+        }
+    } catch (const Error&) {
+        throw;
+    } catch (const std::exception& e) {
+        throw IoError(path + ": cannot write OpenEXR: " + e.what());
+    }
+    file.Commit();
+}
+
+void RefuseToOverwriteInputs(const std::string& output, const std::vector<std::string>& inputs) {
+    std::error_code ec;
+    if (!fs::exists(output, ec)) return;
+    for (const std::string& input : inputs) {
+        std::error_code e1, e2;
+        if (fs::exists(input, e1) && fs::equivalent(output, input, e2) && !e2) {
+            throw UsageError("refusing to overwrite input file " + input);
+        }
+    }
+}
+
+}  // namespace softcam

@@ -53,12 +53,38 @@ std::vector<std::string> ForEachSimdTarget(const std::function<void(const std::s
 }
 
 ProcessResult RunProcess(const std::vector<std::string>& argv, double timeoutSeconds,
-                         unsigned long long addressSpaceLimit) {
+                         unsigned long long addressSpaceLimit,
+                         const std::vector<std::string>& environment) {
     ProcessResult result;
+    if (argv.empty()) return result;
+    // Everything the child needs is built before fork: after fork, a multi-threaded parent's
+    // child may only make async-signal-safe calls.
+    std::vector<char*> args;
+    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    std::vector<std::string> envStrings;
+    for (char** e = environ; *e != nullptr; ++e) {
+        const std::string entry(*e);
+        const std::string name = entry.substr(0, entry.find('='));
+        bool replaced = false;
+        for (const std::string& extra : environment) {
+            replaced = replaced || extra.substr(0, extra.find('=')) == name;
+        }
+        if (!replaced) envStrings.push_back(entry);
+    }
+    envStrings.insert(envStrings.end(), environment.begin(), environment.end());
+    std::vector<char*> envp;
+    for (const std::string& e : envStrings) envp.push_back(const_cast<char*>(e.c_str()));
+    envp.push_back(nullptr);
+
     int pipeFds[2];
     if (pipe2(pipeFds, O_CLOEXEC) != 0) return result;
     const pid_t pid = fork();
-    if (pid < 0) return result;
+    if (pid < 0) {
+        close(pipeFds[0]);
+        close(pipeFds[1]);
+        return result;
+    }
     if (pid == 0) {
         dup2(pipeFds[1], 1);
         dup2(pipeFds[1], 2);
@@ -66,10 +92,7 @@ ProcessResult RunProcess(const std::vector<std::string>& argv, double timeoutSec
             rlimit limit{addressSpaceLimit, addressSpaceLimit};
             setrlimit(RLIMIT_AS, &limit);
         }
-        std::vector<char*> args;
-        for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-        args.push_back(nullptr);
-        execv(args[0], args.data());
+        execve(args[0], args.data(), envp.data());
         _exit(127);
     }
     close(pipeFds[1]);

@@ -23,9 +23,12 @@ struct ProcessResult {
     std::string output;     ///< stdout and stderr together
 };
 /// Runs argv[0] with arguments (no shell), with an optional wall-clock timeout in seconds and
-/// an optional address-space limit in bytes (0 = none).
+/// an optional address-space limit in bytes (0 = none). `environment` holds "NAME=VALUE"
+/// entries that are added to (or replace those of) the inherited environment. Safe to call
+/// from several threads at once (nothing is allocated between fork and exec).
 ProcessResult RunProcess(const std::vector<std::string>& argv, double timeoutSeconds = 60,
-                         unsigned long long addressSpaceLimit = 0);
+                         unsigned long long addressSpaceLimit = 0,
+                         const std::vector<std::string>& environment = {});
 /// Runs the softcam executable with these arguments.
 ProcessResult RunSoftcam(const std::vector<std::string>& args, double timeoutSeconds = 120);
 

@@ -1,5 +1,207 @@
-// Placeholder: being written.
+// `softcam info FILE [--json] [--decode [--level N]]`: what an image file says about itself
+// (core/image_io.h ProbeImage), and with --decode, whether its pixels decode (ReadImage) and
+// what they hold. Bad files exit 1 with a message that names the file (D20, D22).
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cstdio>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "core/color.h"
+#include "core/error.h"
+#include "core/image_io.h"
 #include "viewer/cli_common.h"
+
 namespace softcam::cli {
-void AddInfoCommand(CLI::App& app) { (void)app; }
+
+namespace {
+
+struct InfoOptions {
+    std::string file;
+    bool json = false;
+    bool decode = false;
+    int level = 0;
+};
+
+/// One line of text from a file's metadata: control characters and bytes that are not valid
+/// UTF-8 escaped, long values cut.
+std::string Printable(const std::string& s, size_t limit = 100) {
+    std::string out;
+    auto escape = [&](unsigned char c) {
+        char buf[8];
+        std::snprintf(buf, sizeof buf, "\\x%02x", c);
+        out += buf;
+    };
+    for (size_t i = 0; i < s.size();) {
+        if (out.size() >= limit) {
+            out += "...";
+            break;
+        }
+        const auto c = static_cast<unsigned char>(s[i]);
+        if (c == '\n') {
+            out += "\\n";
+            ++i;
+        } else if (c < 0x20 || c == 0x7f) {
+            escape(c);
+            ++i;
+        } else if (c < 0x80) {
+            out += static_cast<char>(c);
+            ++i;
+        } else {
+            // A well-formed UTF-8 sequence is kept whole.
+            const size_t len = c >= 0xf0 && c < 0xf5 ? 4 : c >= 0xe0 && c < 0xf0 ? 3 : c >= 0xc2 && c < 0xe0 ? 2 : 0;
+            bool ok = len != 0 && i + len <= s.size();
+            for (size_t k = 1; ok && k < len; ++k) ok = (static_cast<unsigned char>(s[i + k]) & 0xc0) == 0x80;
+            if (ok) {
+                out.append(s, i, len);
+                i += len;
+            } else {
+                escape(c);
+                ++i;
+            }
+        }
+    }
+    return out;
+}
+
+std::string Num(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", v);
+    return buf;
+}
+
+struct DecodeSummary {
+    int width = 0, height = 0;
+    uint64_t sanitized = 0;
+    double peak = 0;            // largest colour value
+    double minimum = 0;         // smallest colour value
+    double transparent = 0;     // fraction of pixels with alpha 0
+};
+
+DecodeSummary Decode(const InfoOptions& o) {
+    ReadOptions ro;
+    ro.mipLevel = o.level;
+    const LoadedImage img = ReadImage(o.file, ro);
+    DecodeSummary s;
+    s.width = img.pixels.Width();
+    s.height = img.pixels.Height();
+    s.sanitized = img.sanitizedCount;
+    const float* p = img.pixels.Data();
+    const size_t n = img.pixels.PixelCount();
+    uint64_t clear = 0;
+    if (n > 0) s.peak = s.minimum = p[0];
+    for (size_t i = 0; i < n; ++i, p += 4) {
+        for (int c = 0; c < 3; ++c) {
+            s.peak = std::max(s.peak, static_cast<double>(p[c]));
+            s.minimum = std::min(s.minimum, static_cast<double>(p[c]));
+        }
+        if (p[3] == 0.0f) ++clear;
+    }
+    s.transparent = n ? static_cast<double>(clear) / static_cast<double>(n) : 0.0;
+    return s;
+}
+
+void Run(const InfoOptions& o) {
+    const ImageInfo info = ProbeImage(o.file);
+
+    if (o.json) {
+        std::optional<DecodeSummary> decoded;
+        if (o.decode) decoded = Decode(o);
+        nlohmann::json j;
+        j["path"] = info.path;
+        j["format"] = info.format;
+        j["width"] = info.width;
+        j["height"] = info.height;
+        j["channels"] = info.channels;
+        j["alpha"] = info.hasAlpha;
+        j["pixelType"] = info.pixelType;
+        j["tiled"] = info.tiled;
+        if (info.tiled) j["tileSize"] = {info.tileWidth, info.tileHeight};
+        j["mipLevels"] = info.mipLevels;
+        if (info.chromaticities) {
+            const color::Chromaticities& c = *info.chromaticities;
+            j["chromaticities"] = {c.redX, c.redY, c.greenX, c.greenY, c.blueX, c.blueY, c.whiteX, c.whiteY};
+            j["chromaticitiesName"] = color::NameOf(c);
+        }
+        j["colorSpace"] = info.colorSpace;
+        j["srgbEncoded"] = info.srgbEncoded;
+        j["envmap"] = info.envmap;
+        j["iccProfileBytes"] = info.iccProfile.size();
+        nlohmann::json attrs = nlohmann::json::object();
+        // Attribute values come from the file: replace invalid UTF-8 rather than throw.
+        for (const auto& [k, v] : info.attributes) attrs[k] = v;
+        j["attributes"] = attrs;
+        if (decoded) {
+            j["decoded"] = {{"width", decoded->width},          {"height", decoded->height},
+                            {"level", o.level},                 {"sanitizedValues", decoded->sanitized},
+                            {"peak", decoded->peak},            {"minimum", decoded->minimum},
+                            {"transparentFraction", decoded->transparent}};
+        }
+        std::printf("%s\n", j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
+        return;
+    }
+
+    std::printf("file:           %s\n", Printable(info.path, 1000).c_str());
+    std::printf("format:         %s\n", info.format.c_str());
+    std::printf("size:           %d x %d\n", info.width, info.height);
+    std::printf("channels:       %d (%s)\n", info.channels, info.hasAlpha ? "with alpha" : "no alpha");
+    std::printf("pixel type:     %s\n", info.pixelType.c_str());
+    if (info.tiled) {
+        std::printf("storage:        tiled %d x %d\n", info.tileWidth, info.tileHeight);
+    } else {
+        std::printf("storage:        scanlines\n");
+    }
+    std::printf("mip levels:     %d\n", info.mipLevels);
+    if (info.chromaticities) {
+        const color::Chromaticities& c = *info.chromaticities;
+        std::printf("chromaticities: R (%s, %s) G (%s, %s) B (%s, %s) W (%s, %s): %s\n", Num(c.redX).c_str(),
+                    Num(c.redY).c_str(), Num(c.greenX).c_str(), Num(c.greenY).c_str(), Num(c.blueX).c_str(),
+                    Num(c.blueY).c_str(), Num(c.whiteX).c_str(), Num(c.whiteY).c_str(),
+                    color::NameOf(c).c_str());
+    } else {
+        std::printf("chromaticities: none\n");
+    }
+    std::printf("colour space:   %s%s\n", info.colorSpace.empty() ? "(not given)" : Printable(info.colorSpace).c_str(),
+                info.srgbEncoded ? " (sRGB-encoded, decoded to linear)" : "");
+    std::printf("envmap:         %s\n", info.envmap.empty() ? "none" : info.envmap.c_str());
+    if (info.iccProfile.empty()) {
+        std::printf("ICC profile:    none\n");
+    } else {
+        std::printf("ICC profile:    %zu bytes\n", info.iccProfile.size());
+    }
+    if (!info.attributes.empty()) {
+        std::printf("attributes:\n");
+        for (const auto& [k, v] : info.attributes) {
+            std::printf("  %s: %s\n", Printable(k, 60).c_str(), Printable(v).c_str());
+        }
+    }
+    // The header is printed before decoding, so that a file whose pixels fail to decode still
+    // shows what its header says.
+    std::fflush(stdout);
+    if (o.decode) {
+        const DecodeSummary d = Decode(o);
+        const DecodeSummary* decoded = &d;
+        std::printf("decoded:        %d x %d (level %d), %llu values sanitised (D6), colour %s .. %s, "
+                    "%.4g%% transparent\n",
+                    decoded->width, decoded->height, o.level,
+                    static_cast<unsigned long long>(decoded->sanitized), Num(decoded->minimum).c_str(),
+                    Num(decoded->peak).c_str(), 100.0 * decoded->transparent);
+    }
+}
+
+}  // namespace
+
+void AddInfoCommand(CLI::App& app) {
+    auto options = std::make_shared<InfoOptions>();
+    CLI::App* cmd = app.add_subcommand("info", "Print what an image file says about itself");
+    cmd->add_option("file", options->file, "Image file (OpenEXR, PNG, JPEG, TIFF, HDR, ...)")->required();
+    cmd->add_flag("--json", options->json, "Print JSON instead of text");
+    cmd->add_flag("--decode", options->decode, "Also decode the pixels and summarise them");
+    cmd->add_option("--level", options->level, "Mip level to decode with --decode (default 0)")
+        ->check(CLI::NonNegativeNumber);
+    cmd->callback([options] { Run(*options); });
+}
+
 }  // namespace softcam::cli
