@@ -44,7 +44,8 @@ TEST_CASE("softcam version prints the dependency versions and the SIMD targets, 
     CHECK(r.output.find("Highway 1.0.3") != std::string::npos);
     const size_t simd = r.output.find("simd: ");
     REQUIRE(simd != std::string::npos);
-    CHECK(r.output.find("SCALAR", simd) != std::string::npos);
+    // The 1-lane fallback is HWY_SCALAR with g++ 12 and HWY_EMU128 with clang 14 (RASTER_RULES 0).
+    CHECK((r.output.find("SCALAR", simd) != std::string::npos || r.output.find("EMU128", simd) != std::string::npos));
 }
 
 TEST_CASE("Bad flags and values exit 2 and write nothing (D20)") {
