@@ -60,12 +60,14 @@ PngImage EncodeForDisplay(const ImageRGBA& scene, const EncodeOptions& options) 
         for (int x = 0; x < scene.Width(); ++x) {
             const float* p = in + 4 * x;
             const double alpha = std::clamp(double(p[3]), 0.0, 1.0);
-            color::Vec3 rgb = {0, 0, 0};
-            if (alpha > 0) {
-                // Un-premultiply: PNG stores straight alpha.
-                for (int c = 0; c < 3; ++c) rgb[c] = options.exposureScale * (double(p[c]) / alpha);
-                rgb = color::Apply(m, rgb);
+            // Un-premultiply: PNG stores straight alpha. Where alpha is 0 (background, nothing
+            // seen) the stored colour is the background's, kept as a straight colour so that a
+            // --background shows in viewers that ignore alpha.
+            color::Vec3 rgb;
+            for (int c = 0; c < 3; ++c) {
+                rgb[c] = options.exposureScale * (alpha > 0 ? double(p[c]) / alpha : double(p[c]));
             }
+            rgb = color::Apply(m, rgb);
             for (int c = 0; c < 3; ++c) {
                 const double clipped = std::clamp(rgb[c], 0.0, 1.0);  // NaN-free: inputs are sanitised
                 const double v = Encode(options.display.curve, clipped);

@@ -35,6 +35,7 @@ struct RenderArgs {
     int bits = 8;
     bool floatExr = false;
     bool quiet = false;
+    std::vector<float> background = {0, 0, 0};
 };
 
 void RunRender(const RenderArgs& a) {
@@ -77,6 +78,11 @@ void RunRender(const RenderArgs& a) {
     options.footprint = *raster::ParseFootprintPolicy(a.footprint);
     options.trilinear = !a.bilinear;
     options.threads = a.threads;
+    if (a.background.size() != 3) throw UsageError("--background expects three values R,G,B");
+    for (int c = 0; c < 3; ++c) {
+        if (!std::isfinite(a.background[c])) throw UsageError("--background values must be finite");
+        options.background[c] = a.background[c];
+    }
     const auto renderStart = std::chrono::steady_clock::now();
     ImageRGBA frame = raster::RenderExact(scene.mips, scene.mapping, view, options);
     const double renderSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - renderStart).count();
@@ -157,6 +163,9 @@ void AddRenderCommand(CLI::App& app) {
     c->add_option("--bits", args->bits, "PNG bits per channel: 8 (dithered) or 16")
         ->check(CLI::IsMember({8, 16}))->capture_default_str();
     c->add_flag("--float", args->floatExr, "EXR output in 32-bit float instead of half");
+    c->add_option("--background", args->background,
+                  "Linear colour (in the input's colour space) where nothing is seen; alpha is 0 there")
+        ->delimiter(',')->expected(3);
     c->add_flag("-q,--quiet", args->quiet, "Print nothing on success");
     c->callback([args] { RunRender(*args); });
 }

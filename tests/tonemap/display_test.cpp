@@ -48,8 +48,14 @@ TEST_CASE("EncodeForDisplay maps 0.18 grey to 118 on average, and constant 0 and
         const uint16_t expected = v >= 1.0f ? 255 : 0;
         for (size_t i = 0; i < flat.pixels.size(); i += 4) CHECK(flat.pixels[i] == expected);
     }
-    const PngImage transparent = EncodeForDisplay(Constant(8, 8, 0.3f, 0.3f, 0.3f, 0), {});
-    for (uint16_t v : transparent.pixels) CHECK(v == 0);
+    // Alpha 0 is background: its colour is kept as a straight colour, without dither.
+    const PngImage transparent = EncodeForDisplay(Constant(8, 8, 0.18f, 0.18f, 0.18f, 0), {});
+    for (size_t i = 0; i < transparent.pixels.size(); i += 4) {
+        CHECK(transparent.pixels[i] == 118);
+        CHECK(transparent.pixels[i + 3] == 0);
+    }
+    const PngImage black = EncodeForDisplay(Constant(8, 8, 0, 0, 0, 0), {});
+    for (uint16_t v : black.pixels) CHECK(v == 0);
 }
 
 TEST_CASE("EncodeForDisplay un-premultiplies, applies the exposure and the colour matrix, and clips") {
