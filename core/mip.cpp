@@ -6,22 +6,12 @@
 
 namespace softcam {
 
-namespace {
-
-// One output texel's footprint on the input axis: first input texel and its weights (at most 3).
-struct Footprint {
-    int first = 0;
-    int count = 0;
-    double weight[3] = {0, 0, 0};
-};
-
-// Footprints of an output axis of size m over an input axis of size n (n >= m, n / m in [1, 3)).
-std::vector<Footprint> AxisFootprints(int n, int m) {
-    std::vector<Footprint> result(static_cast<size_t>(m));
+std::vector<AxisFootprint> AreaFootprints(int n, int m) {
+    std::vector<AxisFootprint> result(static_cast<size_t>(m));
     for (int i = 0; i < m; ++i) {
         // Exact rational bounds [i n / m, (i + 1) n / m) in units of 1/m.
         const long long lo = static_cast<long long>(i) * n, hi = static_cast<long long>(i + 1) * n;
-        Footprint& f = result[static_cast<size_t>(i)];
+        AxisFootprint& f = result[static_cast<size_t>(i)];
         f.first = static_cast<int>(lo / m);
         const int last = static_cast<int>((hi - 1) / m);
         f.count = last - f.first + 1;
@@ -35,31 +25,36 @@ std::vector<Footprint> AxisFootprints(int n, int m) {
     return result;
 }
 
-}  // namespace
+void FilterRow(const float* const rows[], const AxisFootprint& fy, const std::vector<AxisFootprint>& fx,
+               float* out) {
+    const size_t w = fx.size();
+    for (size_t x = 0; x < w; ++x) {
+        const AxisFootprint& vx = fx[x];
+        double sum[4] = {0, 0, 0, 0};
+        for (int j = 0; j < fy.count; ++j) {
+            const float* src = rows[j];
+            for (int i = 0; i < vx.count; ++i) {
+                const double wgt = fy.weight[j] * vx.weight[i];
+                const float* p = src + 4 * static_cast<size_t>(vx.first + i);
+                for (int c = 0; c < 4; ++c) sum[c] += wgt * p[c];
+            }
+        }
+        for (int c = 0; c < 4; ++c) out[4 * x + c] = static_cast<float>(sum[c]);
+    }
+}
 
 int MipChain::LevelSize(int size0, int level) { return std::max(1, size0 >> level); }
 
 ImageRGBA MipChain::Downsample(const ImageRGBA& in) {
     const int w = std::max(1, in.Width() / 2), h = std::max(1, in.Height() / 2);
-    const std::vector<Footprint> fx = AxisFootprints(in.Width(), w);
-    const std::vector<Footprint> fy = AxisFootprints(in.Height(), h);
+    const std::vector<AxisFootprint> fx = AreaFootprints(in.Width(), w);
+    const std::vector<AxisFootprint> fy = AreaFootprints(in.Height(), h);
     ImageRGBA out(w, h);
     tbb::parallel_for(0, h, [&](int y) {
-        const Footprint& vy = fy[static_cast<size_t>(y)];
-        float* row = out.Row(y);
-        for (int x = 0; x < w; ++x) {
-            const Footprint& vx = fx[static_cast<size_t>(x)];
-            double sum[4] = {0, 0, 0, 0};
-            for (int j = 0; j < vy.count; ++j) {
-                const float* src = in.Row(vy.first + j);
-                for (int i = 0; i < vx.count; ++i) {
-                    const double wgt = vy.weight[j] * vx.weight[i];
-                    const float* p = src + 4 * static_cast<size_t>(vx.first + i);
-                    for (int c = 0; c < 4; ++c) sum[c] += wgt * p[c];
-                }
-            }
-            for (int c = 0; c < 4; ++c) row[4 * x + c] = static_cast<float>(sum[c]);
-        }
+        const AxisFootprint& vy = fy[static_cast<size_t>(y)];
+        const float* rows[3] = {nullptr, nullptr, nullptr};
+        for (int j = 0; j < vy.count; ++j) rows[j] = in.Row(vy.first + j);
+        FilterRow(rows, vy, fx, out.Row(y));
     });
     return out;
 }

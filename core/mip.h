@@ -15,6 +15,23 @@
 
 namespace softcam {
 
+/// Where one output texel of the area filter reads on an input axis: `count` (1 to 3) input
+/// texels from `first`, with weights summing to 1.
+struct AxisFootprint {
+    int first = 0;
+    int count = 0;
+    double weight[3] = {0, 0, 0};
+};
+/// The footprints of an output axis of `outputSize` texels over an input axis of `inputSize`
+/// (outputSize <= inputSize < 3 outputSize): output texel i covers [i n / m, (i + 1) n / m).
+std::vector<AxisFootprint> AreaFootprints(int inputSize, int outputSize);
+/// Filters one output row of `fx.size()` texels from the input rows under the row footprint `fy`
+/// (rows[k] is input row fy.first + k, float RGBA). The one implementation of the filter: the
+/// in-memory chain and the out-of-core pyramid builder both call it, so their levels are
+/// bit-identical.
+void FilterRow(const float* const rows[], const AxisFootprint& fy, const std::vector<AxisFootprint>& fx,
+               float* out);
+
 class MipChain {
 public:
     MipChain() = default;
