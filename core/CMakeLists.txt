@@ -12,6 +12,7 @@ softcam_add_library(core
     math.cpp
     mip.cpp
     patterns.cpp
+    tile_source.cpp
     view.cpp
   PUBLIC_DEPS glm::glm
   PRIVATE_DEPS OpenImageIO::OpenImageIO OpenEXR::OpenEXR PkgConfig::LCMS2 TBB::tbb)
