@@ -51,7 +51,9 @@ constexpr std::array<const char*, 10> kCompressionNames = {
 /// margin: RLE emits at least 2 bytes per 128; deflate at least 1 per 1032 (PXR24 first drops
 /// float32 to 24 bits); PIZ's Huffman coder at least 10 bits per 255 run-length-coded values;
 /// B44A at least 3 bytes per 32; DWA codes each 8x8 block as one DC value (deflated) plus an
-/// end-of-block AC code (Huffman), so a flat image reaches about 64 x 1000.
+/// end-of-block AC code. Measured on constant 65536-pixel-wide images written by OpenEXR 3.1:
+/// rle 64, zips 1002, zip 1028, piz 409, pxr24 1369 (float), b44a 10.7, dwaa 30803 and
+/// dwab 36532 (float; half about half of that).
 constexpr std::array<double, 10> kMaxRatio = {1.0,    70.0,   1100.0, 1100.0, 1100.0,
                                               1500.0, 12.0,   12.0,   80000.0, 80000.0};
 

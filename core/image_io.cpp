@@ -68,11 +68,9 @@ std::string MiB(uint64_t bytes) {
     return std::to_string((bytes + (uint64_t{1} << 20) - 1) >> 20) + " MiB";
 }
 
-/// D6 on every channel value of the image; returns the number of values replaced.
-uint64_t Sanitize(ImageRGBA& image) {
+/// D6 on n channel values; returns the number of values replaced.
+uint64_t SanitizeValues(float* p, size_t n) {
     uint64_t count = 0;
-    float* p = image.Data();
-    const size_t n = image.PixelCount() * ImageRGBA::kChannels;
     for (size_t i = 0; i < n; ++i) {
         const float v = p[i];
         if (std::isnan(v)) {
@@ -87,6 +85,11 @@ uint64_t Sanitize(ImageRGBA& image) {
         }
     }
     return count;
+}
+
+/// D6 on every channel value of the image; returns the number of values replaced.
+uint64_t Sanitize(ImageRGBA& image) {
+    return SanitizeValues(image.Data(), image.PixelCount() * ImageRGBA::kChannels);
 }
 
 /// Throws IoError when the file is missing or cannot be opened for reading.
@@ -205,12 +208,33 @@ ImageInfo ExrInfo(const std::string& path, const exr::File& file) {
     info.envmap = p.envmap;
     for (const exr::Attribute& a : p.attributes) info.attributes[a.name] = a.value;
     if (file.parts.size() > 1) info.attributes["openexr:parts"] = std::to_string(file.parts.size());
+    auto box = [](const exr::Box& b) {
+        return std::to_string(b.xMin) + ", " + std::to_string(b.yMin) + ", " + std::to_string(b.xMax) + ", " +
+               std::to_string(b.yMax);
+    };
+    info.attributes["dataWindow"] = box(p.dataWindow);
+    info.attributes["displayWindow"] = box(p.displayWindow);
     if (p.tiled) {
         info.attributes["openexr:levelmode"] =
             p.levelMode == 0 ? "one level" : p.levelMode == 1 ? "mipmap" : "ripmap";
         info.attributes["openexr:roundingmode"] = p.roundingMode == 0 ? "down" : "up";
     }
     return info;
+}
+
+/// Float RGBA slices for the picked channels over `box` (data window coordinates; `base` holds
+/// box.min, rows `ys` bytes apart). Grey lands in R only (the caller copies it to G and B).
+Imf::FrameBuffer ExrFrameBuffer(const ExrPick& pick, char* base, const Imath::Box2i& box, size_t ys) {
+    const size_t xs = 4 * sizeof(float);
+    Imf::FrameBuffer fb;
+    fb.insert(pick.r, Imf::Slice::Make(Imf::FLOAT, base, box, xs, ys, 1, 1, 0.0));
+    if (!pick.grey) {
+        fb.insert(pick.g, Imf::Slice::Make(Imf::FLOAT, base + 4, box, xs, ys, 1, 1, 0.0));
+        fb.insert(pick.b, Imf::Slice::Make(Imf::FLOAT, base + 8, box, xs, ys, 1, 1, 0.0));
+    }
+    // A missing alpha channel is filled with 1 by OpenEXR.
+    fb.insert(pick.a.empty() ? std::string("A") : pick.a, Imf::Slice::Make(Imf::FLOAT, base + 12, box, xs, ys, 1, 1, 1.0));
+    return fb;
 }
 
 LoadedImage ReadExr(const std::string& path, const ReadOptions& options) {
@@ -245,12 +269,15 @@ LoadedImage ReadExr(const std::string& path, const ReadOptions& options) {
     }
     const auto [lw, lh] = p.LevelSize(options.mipLevel);
 
-    // Memory: the float RGBA result, plus OpenEXR's chunk buffers (packed, unpacked and codec
-    // scratch for two chunks per thread), plus the half RGBA copy of the luminance/chroma path.
-    const int threads = ExrThreads();
+    // Memory: the float RGBA result, plus OpenEXR's chunk buffers (packed data, unpacked data
+    // and codec scratch, for two chunks per thread, or one without threads), plus the half
+    // RGBA copy of the luminance/chroma path. Files with huge chunks decode with fewer threads.
+    constexpr uint64_t kChunkBudget = uint64_t{256} << 20;
+    const uint64_t perChunk = 3 * std::max<uint64_t>(p.maxChunkUnpackedBytes, 1);
+    int threads = ExrThreads();
+    while (threads > 0 && perChunk * 2 * static_cast<uint64_t>(threads) > kChunkBudget) --threads;
     const uint64_t outBytes = static_cast<uint64_t>(lw) * static_cast<uint64_t>(lh) * 16;
-    const uint64_t estimate = outBytes +
-                              p.maxChunkUnpackedBytes * 3 * (2 * static_cast<uint64_t>(threads) + 1) +
+    const uint64_t estimate = outBytes + perChunk * std::max<uint64_t>(1, 2 * static_cast<uint64_t>(threads)) +
                               (pick->yc ? outBytes / 2 : 0);
     if (estimate > options.maxDecodedBytes) {
         throw FormatError(path + ": decoding " + std::to_string(lw) + "x" + std::to_string(lh) +
@@ -284,16 +311,8 @@ LoadedImage ReadExr(const std::string& path, const ReadOptions& options) {
         } else {
             Imf::MultiPartInputFile in(path.c_str(), threads, /*reconstructChunkOffsetTable=*/false);
             char* base = reinterpret_cast<char*>(result.pixels.Data());
-            const size_t xs = 4 * sizeof(float), ys = xs * static_cast<size_t>(lw);
-            Imf::FrameBuffer fb;
-            fb.insert(pick->r, Imf::Slice::Make(Imf::FLOAT, base, box, xs, ys, 1, 1, 0.0));
-            if (!pick->grey) {
-                fb.insert(pick->g, Imf::Slice::Make(Imf::FLOAT, base + 4, box, xs, ys, 1, 1, 0.0));
-                fb.insert(pick->b, Imf::Slice::Make(Imf::FLOAT, base + 8, box, xs, ys, 1, 1, 0.0));
-            }
-            // A missing alpha channel is filled with 1 by OpenEXR.
-            fb.insert(pick->a.empty() ? std::string("A") : pick->a,
-                      Imf::Slice::Make(Imf::FLOAT, base + 12, box, xs, ys, 1, 1, 1.0));
+            const size_t ys = 4 * sizeof(float) * static_cast<size_t>(lw);
+            const Imf::FrameBuffer fb = ExrFrameBuffer(*pick, base, box, ys);
             if (p.tiled) {
                 Imf::TiledInputPart part(in, 0);
                 part.setFrameBuffer(fb);
@@ -432,6 +451,78 @@ ImageInfo OiioInfo(const std::string& path, OIIO::ImageInput& in) {
     return info;
 }
 
+/// How the values OpenImageIO delivers for one subimage become linear, premultiplied float RGBA:
+/// the one conversion that ReadImage and RowReader share, so that they agree bit for bit.
+struct OiioConversion {
+    int alpha = -1;              // file channel of alpha, or -1
+    std::array<int, 3> rgb{};    // file channels of R, G, B (all the same for grey)
+    int chend = 0;               // channels read: [0, chend)
+    Encoding encoding = Encoding::kLinear;
+    float gamma = 1.0f;
+    bool straightAlpha = false;
+    int bits = 0;                // 8 or 16 for integer data decoded through a table, else 0
+    OIIO::TypeDesc readType = OIIO::TypeDesc::FLOAT;
+    const std::vector<float>* table = nullptr;
+
+    OiioConversion(const std::string& path, const OIIO::ImageSpec& spec, const std::string& format) {
+        const int nch = spec.nchannels;
+        // Which file channels become R, G, B and A.
+        alpha = spec.alpha_channel;
+        int colour = 0;
+        for (int c = 0; c < nch && colour < 3; ++c) {
+            if (c != alpha) rgb[static_cast<size_t>(colour++)] = c;
+        }
+        if (colour == 0) throw FormatError(path + ": no colour channels");
+        if (colour < 3) rgb = {rgb[0], rgb[0], rgb[0]};  // grey
+        chend = std::max({rgb[0], rgb[1], rgb[2], alpha}) + 1;
+        encoding = EncodingOf(spec, &gamma);
+        straightAlpha = alpha >= 0 && (spec.get_int_attribute("oiio:UnassociatedAlpha", 0) != 0 || format == "png");
+        const OIIO::TypeDesc native = spec.channelformats.empty() ? spec.format : OIIO::TypeDesc::FLOAT;
+        bits = native == OIIO::TypeDesc::UINT8 ? 8 : native == OIIO::TypeDesc::UINT16 ? 16 : 0;
+        readType = bits == 8 ? OIIO::TypeDesc::UINT8 : bits == 16 ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::FLOAT;
+        table = bits ? &DecodeTable(bits, encoding, gamma) : nullptr;
+    }
+
+    /// Bytes of one row of w pixels as read (chend channels of readType).
+    size_t RowBytes(int w) const {
+        return static_cast<size_t>(w) * static_cast<size_t>(chend) * readType.size();
+    }
+
+    /// Converts one row of w pixels (RowBytes(w) bytes) to float RGBA (not yet sanitised).
+    void ConvertRow(const unsigned char* row, int w, float* out) const {
+        for (int x = 0; x < w; ++x, out += 4) {
+            const size_t at = static_cast<size_t>(x) * static_cast<size_t>(chend);
+            auto raw = [&](int c) -> double {  // code value in [0, 1] or float value
+                const size_t i = at + static_cast<size_t>(c);
+                if (bits == 8) return row[i] / 255.0;
+                if (bits == 16) return reinterpret_cast<const uint16_t*>(row)[i] / 65535.0;
+                return reinterpret_cast<const float*>(row)[i];
+            };
+            auto decoded = [&](int c) -> float {
+                const size_t i = at + static_cast<size_t>(c);
+                if (bits == 8) return (*table)[row[i]];
+                if (bits == 16) return (*table)[reinterpret_cast<const uint16_t*>(row)[i]];
+                const float v = reinterpret_cast<const float*>(row)[i];
+                return encoding == Encoding::kLinear ? v : DecodeValue(v, encoding, gamma);
+            };
+            const float a = alpha >= 0 ? static_cast<float>(raw(alpha)) : 1.0f;
+            for (int c = 0; c < 3; ++c) {
+                const int ch = rgb[static_cast<size_t>(c)];
+                float v;
+                if (straightAlpha || alpha < 0 || encoding == Encoding::kLinear) {
+                    v = decoded(ch);
+                    if (straightAlpha) v *= a;  // D7: premultiply in linear light
+                } else {
+                    // Associated alpha on encoded values: un-premultiply, decode, premultiply again.
+                    v = a > 0.0f ? DecodeValue(raw(ch) / a, encoding, gamma) * a : 0.0f;
+                }
+                out[c] = v;
+            }
+            out[3] = a;
+        }
+    }
+};
+
 LoadedImage ReadOiio(const std::string& path, const ReadOptions& options) {
     auto in = OpenOiio(path);
     LoadedImage result;
@@ -453,29 +544,8 @@ LoadedImage ReadOiio(const std::string& path, const ReadOptions& options) {
                           MiB(options.maxDecodedBytes));
     }
 
-    // Which file channels become R, G, B and A.
-    const int alpha = spec.alpha_channel;
-    std::array<int, 3> rgb{};
-    int colour = 0;
-    for (int c = 0; c < nch && colour < 3; ++c) {
-        if (c != alpha) rgb[static_cast<size_t>(colour++)] = c;
-    }
-    if (colour == 0) throw FormatError(path + ": no colour channels");
-    if (colour < 3) rgb = {rgb[0], rgb[0], rgb[0]};  // grey
-    const int chend = std::max({rgb[0], rgb[1], rgb[2], alpha}) + 1;
-
-    float gamma = 1.0f;
-    const Encoding encoding = EncodingOf(spec, &gamma);
-    const bool straightAlpha =
-        alpha >= 0 && (spec.get_int_attribute("oiio:UnassociatedAlpha", 0) != 0 || result.info.format == "png");
-    const OIIO::TypeDesc native = spec.channelformats.empty() ? spec.format : OIIO::TypeDesc::FLOAT;
-    const int bits = native == OIIO::TypeDesc::UINT8 ? 8 : native == OIIO::TypeDesc::UINT16 ? 16 : 0;
-    const OIIO::TypeDesc readType = bits == 8    ? OIIO::TypeDesc::UINT8
-                                    : bits == 16 ? OIIO::TypeDesc::UINT16
-                                                 : OIIO::TypeDesc::FLOAT;
-    const std::vector<float>* table = bits ? &DecodeTable(bits, encoding, gamma) : nullptr;
-    const size_t valueBytes = readType.size();
-    const size_t rowBytes = static_cast<size_t>(w) * static_cast<size_t>(chend) * valueBytes;
+    const OiioConversion conversion(path, spec, result.info.format);
+    const size_t rowBytes = conversion.RowBytes(w);
     const int stripRows = static_cast<int>(std::clamp<size_t>((size_t{16} << 20) / rowBytes, 1, 256));
 
     try {
@@ -483,45 +553,13 @@ LoadedImage ReadOiio(const std::string& path, const ReadOptions& options) {
         std::vector<unsigned char> strip(rowBytes * static_cast<size_t>(stripRows));
         for (int y0 = 0; y0 < h; y0 += stripRows) {
             const int rows = std::min(stripRows, h - y0);
-            if (!in->read_scanlines(0, options.mipLevel, spec.y + y0, spec.y + y0 + rows, spec.z, 0, chend,
-                                    readType, strip.data())) {
+            if (!in->read_scanlines(0, options.mipLevel, spec.y + y0, spec.y + y0 + rows, spec.z, 0, conversion.chend,
+                                    conversion.readType, strip.data())) {
                 std::string err = in->geterror();
                 throw FormatError(path + ": " + (err.empty() ? "cannot decode pixels" : err));
             }
             for (int r = 0; r < rows; ++r) {
-                float* out = result.pixels.Row(y0 + r);
-                const unsigned char* row = strip.data() + rowBytes * static_cast<size_t>(r);
-                for (int x = 0; x < w; ++x, out += 4) {
-                    const size_t at = static_cast<size_t>(x) * static_cast<size_t>(chend);
-                    auto raw = [&](int c) -> double {  // code value in [0, 1] or float value
-                        const size_t i = at + static_cast<size_t>(c);
-                        if (bits == 8) return row[i] / 255.0;
-                        if (bits == 16) return reinterpret_cast<const uint16_t*>(row)[i] / 65535.0;
-                        return reinterpret_cast<const float*>(row)[i];
-                    };
-                    auto decoded = [&](int c) -> float {
-                        const size_t i = at + static_cast<size_t>(c);
-                        if (bits == 8) return (*table)[row[i]];
-                        if (bits == 16) return (*table)[reinterpret_cast<const uint16_t*>(row)[i]];
-                        const float v = reinterpret_cast<const float*>(row)[i];
-                        return encoding == Encoding::kLinear ? v : DecodeValue(v, encoding, gamma);
-                    };
-                    const float a = alpha >= 0 ? static_cast<float>(raw(alpha)) : 1.0f;
-                    for (int c = 0; c < 3; ++c) {
-                        const int ch = rgb[static_cast<size_t>(c)];
-                        float v;
-                        if (straightAlpha || alpha < 0 || encoding == Encoding::kLinear) {
-                            v = decoded(ch);
-                            if (straightAlpha) v *= a;  // D7: premultiply in linear light
-                        } else {
-                            // Associated alpha on encoded values: un-premultiply, decode,
-                            // premultiply again.
-                            v = a > 0.0f ? DecodeValue(raw(ch) / a, encoding, gamma) * a : 0.0f;
-                        }
-                        out[c] = v;
-                    }
-                    out[3] = a;
-                }
+                conversion.ConvertRow(strip.data() + rowBytes * static_cast<size_t>(r), w, result.pixels.Row(y0 + r));
             }
         }
     } catch (const std::bad_alloc&) {
@@ -530,6 +568,244 @@ LoadedImage ReadOiio(const std::string& path, const ReadOptions& options) {
     result.sanitizedCount = Sanitize(result.pixels);
     return result;
 }
+
+// ------------------------------------------------------------------------------------------
+// Streaming rows (D17): the same decoding as above, a block of rows at a time
+
+/// Largest decoded block a RowReader holds (D22: images are read by tiles or scanlines, never
+/// with buffers that a header alone can make arbitrarily large).
+constexpr uint64_t kMaxRowBlockBytes = uint64_t{1} << 30;
+/// Decoded block size a RowReader aims for when the file leaves the choice open.
+constexpr uint64_t kRowBlockTarget = uint64_t{16} << 20;
+
+/// Scanlines per chunk for an OpenEXR compression (the smallest block that decodes each chunk
+/// once).
+int ExrLinesPerChunk(int compression) {
+    switch (compression) {
+        case 3: case 5: return 16;              // zip, pxr24
+        case 4: case 6: case 7: case 8: return 32;  // piz, b44, b44a, dwaa
+        case 9: return 256;                      // dwab
+        default: return 1;                       // none, rle, zips
+    }
+}
+
+/// Rows per block: a multiple of `unit` near kRowBlockTarget, at most the image height.
+int BlockRows(int width, int height, int unit, bool fixedUnit, const std::string& path) {
+    const uint64_t rowBytes = static_cast<uint64_t>(width) * 16;
+    if (rowBytes * static_cast<uint64_t>(unit) > kMaxRowBlockBytes) {
+        throw FormatError(path + ": a block of " + std::to_string(unit) + " rows of " + std::to_string(width) +
+                          " pixels needs " + MiB(rowBytes * static_cast<uint64_t>(unit)) + ", more than the limit of " +
+                          MiB(kMaxRowBlockBytes));
+    }
+    int rows = unit;
+    if (!fixedUnit) {
+        const uint64_t units = std::max<uint64_t>(1, kRowBlockTarget / (rowBytes * static_cast<uint64_t>(unit)));
+        rows = static_cast<int>(std::min<uint64_t>(units * static_cast<uint64_t>(unit), 1024));
+    }
+    return std::clamp(rows, 1, std::max(1, height));
+}
+
+class RowReaderBase : public RowReader {
+public:
+    const ImageInfo& Info() const override { return info_; }
+    uint64_t SanitizedCount() const override { return sanitized_; }
+    uint64_t BufferBytes() const override { return block_.capacity() * sizeof(float) + rawBytes_; }
+
+    const float* NextRow() override {
+        if (next_ >= info_.height) {
+            throw UsageError(info_.path + ": read past the last row (" + std::to_string(info_.height) + ")");
+        }
+        if (next_ >= blockStart_ + blockRows_ || blockRows_ == 0) {
+            const int rows = std::min(blockHeight_, info_.height - next_);
+            try {
+                Decode(next_, rows);
+            } catch (const Error&) {
+                throw;
+            } catch (const std::bad_alloc&) {
+                throw FormatError(info_.path + ": out of memory while decoding");
+            } catch (const std::exception& e) {
+                throw FormatError(info_.path + ": " + e.what());
+            }
+            blockStart_ = next_;
+            blockRows_ = rows;
+            sanitized_ += SanitizeValues(block_.data(), static_cast<size_t>(rows) * RowValues());
+        }
+        return block_.data() + static_cast<size_t>(next_++ - blockStart_) * RowValues();
+    }
+
+protected:
+    size_t RowValues() const { return static_cast<size_t>(info_.width) * 4; }
+    /// Decodes rows [y0, y0 + rows) (image coordinates, 0 = top) into block_, unsanitised.
+    virtual void Decode(int y0, int rows) = 0;
+    void Allocate() { block_.assign(static_cast<size_t>(blockHeight_) * RowValues(), 0.0f); }
+
+    ImageInfo info_;
+    int blockHeight_ = 1;
+    std::vector<float> block_;
+    uint64_t rawBytes_ = 0;
+
+private:
+    int next_ = 0;
+    int blockStart_ = 0;
+    int blockRows_ = 0;
+    uint64_t sanitized_ = 0;
+};
+
+class ExrRowReader final : public RowReaderBase {
+public:
+    explicit ExrRowReader(const std::string& path) {
+        const exr::File file = exr::ValidateExr(path);
+        const exr::Part& p = file.parts.front();
+        info_ = ExrInfo(path, file);
+        const std::optional<ExrPick> pick = PickExrChannels(p);
+        if (!pick) {
+            std::string names;
+            for (const exr::Channel& c : p.channels) names += (names.empty() ? "" : ", ") + c.name;
+            throw FormatError(path + ": no R, G, B or Y channels to read (channels: " + names + ")");
+        }
+        pick_ = *pick;
+        if (pick_.yc && file.multiPart) {
+            throw FormatError(path + ": luminance/chroma images in multi-part files are not supported");
+        }
+        for (const std::string* n : {&pick_.r, &pick_.g, &pick_.b, &pick_.a}) {
+            if (n->empty() || pick_.yc) continue;
+            const exr::Channel* c = FindChannel(p, *n);
+            if (c->xSampling != 1 || c->ySampling != 1) {
+                throw FormatError(path + ": subsampled channel '" + *n + "' is not supported");
+            }
+        }
+        xMin_ = static_cast<int>(p.dataWindow.xMin);
+        yMin_ = static_cast<int>(p.dataWindow.yMin);
+        tiled_ = p.tiled;
+        const int unit = p.tiled ? static_cast<int>(p.tileHeight) : ExrLinesPerChunk(p.compression);
+        blockHeight_ = BlockRows(info_.width, info_.height, unit, p.tiled, path);
+        // OpenEXR keeps a few unpacked chunks per thread.
+        rawBytes_ = p.maxChunkUnpackedBytes * 3 * (2 * static_cast<uint64_t>(ExrThreads()) + 1);
+        try {
+            if (pick_.yc) {
+                rgba_ = std::make_unique<Imf::RgbaInputFile>(path.c_str(), ExrThreads());
+                rgbaBlock_.resize(static_cast<size_t>(blockHeight_) * static_cast<size_t>(info_.width));
+            } else {
+                file_ = std::make_unique<Imf::MultiPartInputFile>(path.c_str(), ExrThreads(),
+                                                                  /*reconstructChunkOffsetTable=*/false);
+                if (tiled_) {
+                    tiledPart_ = std::make_unique<Imf::TiledInputPart>(*file_, 0);
+                } else {
+                    part_ = std::make_unique<Imf::InputPart>(*file_, 0);
+                }
+            }
+        } catch (const std::bad_alloc&) {
+            throw FormatError(path + ": out of memory while opening");
+        } catch (const std::exception& e) {
+            throw FormatError(path + ": " + e.what());
+        }
+        Allocate();
+    }
+
+private:
+    void Decode(int y0, int rows) override {
+        const int w = info_.width;
+        const Imath::Box2i box(Imath::V2i(xMin_, yMin_ + y0), Imath::V2i(xMin_ + w - 1, yMin_ + y0 + rows - 1));
+        if (pick_.yc) {
+            // Base pointer for data window coordinates, computed without pointer overflow.
+            const intptr_t origin = static_cast<intptr_t>(box.min.y) * static_cast<intptr_t>(w) +
+                                    static_cast<intptr_t>(box.min.x);
+            auto* base = reinterpret_cast<Imf::Rgba*>(
+                reinterpret_cast<uintptr_t>(rgbaBlock_.data()) -
+                static_cast<uintptr_t>(origin * static_cast<intptr_t>(sizeof(Imf::Rgba))));
+            rgba_->setFrameBuffer(base, 1, static_cast<size_t>(w));
+            rgba_->readPixels(box.min.y, box.max.y);
+            float* out = block_.data();
+            const size_t n = static_cast<size_t>(w) * static_cast<size_t>(rows);
+            for (size_t i = 0; i < n; ++i, out += 4) {
+                const Imf::Rgba& px = rgbaBlock_[i];
+                out[0] = px.r, out[1] = px.g, out[2] = px.b;
+                out[3] = pick_.a.empty() ? 1.0f : static_cast<float>(px.a);
+            }
+            return;
+        }
+        const size_t ys = 4 * sizeof(float) * static_cast<size_t>(w);
+        const Imf::FrameBuffer fb = ExrFrameBuffer(pick_, reinterpret_cast<char*>(block_.data()), box, ys);
+        if (tiled_) {
+            tiledPart_->setFrameBuffer(fb);
+            const int th = tiledPart_->tileYSize();
+            tiledPart_->readTiles(0, tiledPart_->numXTiles(0) - 1, y0 / th, (y0 + rows - 1) / th, 0, 0);
+        } else {
+            part_->setFrameBuffer(fb);
+            part_->readPixels(box.min.y, box.max.y);
+        }
+        if (pick_.grey) {
+            float* px = block_.data();
+            const size_t n = static_cast<size_t>(w) * static_cast<size_t>(rows);
+            for (size_t i = 0; i < n; ++i, px += 4) px[1] = px[2] = px[0];
+        }
+    }
+
+    ExrPick pick_;
+    int xMin_ = 0, yMin_ = 0;
+    bool tiled_ = false;
+    std::unique_ptr<Imf::MultiPartInputFile> file_;
+    std::unique_ptr<Imf::InputPart> part_;
+    std::unique_ptr<Imf::TiledInputPart> tiledPart_;
+    std::unique_ptr<Imf::RgbaInputFile> rgba_;
+    std::vector<Imf::Rgba> rgbaBlock_;
+};
+
+class OiioRowReader final : public RowReaderBase {
+public:
+    explicit OiioRowReader(const std::string& path) : in_(OpenOiio(path)) {
+        info_ = OiioInfo(path, *in_);
+        OIIO::ImageSpec spec;
+        if (!in_->seek_subimage(0, 0, spec)) throw FormatError(path + ": cannot read the first image");
+        spec_ = spec;
+        if (spec_.width <= 0 || spec_.height <= 0 || spec_.nchannels <= 0 || spec_.nchannels > 64) {
+            throw FormatError(path + ": invalid image size");
+        }
+        conversion_.emplace(path, spec_, info_.format);
+        tiled_ = spec_.tile_width > 0 && spec_.tile_height > 0;
+        if (tiled_) {
+            blockHeight_ = BlockRows(info_.width, info_.height, spec_.tile_height, true, path);
+        } else {
+            // As ReadImage: strips of at most 256 rows of about 16 MiB of file values.
+            const size_t rowBytes = conversion_->RowBytes(info_.width);
+            blockHeight_ = BlockRows(info_.width, info_.height,
+                                     static_cast<int>(std::clamp<size_t>((size_t{16} << 20) / rowBytes, 1, 256)),
+                                     true, path);
+        }
+        raw_.resize(conversion_->RowBytes(info_.width) * static_cast<size_t>(blockHeight_));
+        rawBytes_ = raw_.size();
+        Allocate();
+    }
+
+private:
+    void Decode(int y0, int rows) override {
+        const OiioConversion& conv = *conversion_;
+        const int w = info_.width;
+        bool ok;
+        if (tiled_) {
+            ok = in_->read_tiles(0, 0, spec_.x, spec_.x + w, spec_.y + y0, spec_.y + y0 + rows, spec_.z,
+                                 spec_.z + std::max(1, spec_.depth), 0, conv.chend, conv.readType, raw_.data());
+        } else {
+            ok = in_->read_scanlines(0, 0, spec_.y + y0, spec_.y + y0 + rows, spec_.z, 0, conv.chend, conv.readType,
+                                     raw_.data());
+        }
+        if (!ok) {
+            std::string err = in_->geterror();
+            throw FormatError(info_.path + ": " + (err.empty() ? "cannot decode pixels" : err));
+        }
+        const size_t rowBytes = conv.RowBytes(w);
+        for (int r = 0; r < rows; ++r) {
+            conv.ConvertRow(raw_.data() + rowBytes * static_cast<size_t>(r), w,
+                            block_.data() + static_cast<size_t>(r) * RowValues());
+        }
+    }
+
+    std::unique_ptr<OIIO::ImageInput> in_;
+    OIIO::ImageSpec spec_;
+    std::optional<OiioConversion> conversion_;
+    bool tiled_ = false;
+    std::vector<unsigned char> raw_;
+};
 
 // ------------------------------------------------------------------------------------------
 // Writing
@@ -644,6 +920,21 @@ LoadedImage ReadImage(const std::string& path, const ReadOptions& options) {
         return ReadOiio(path, options);
     } catch (const Error&) {
         throw;
+    } catch (const std::exception& e) {
+        throw FormatError(path + ": " + e.what());
+    }
+}
+
+std::unique_ptr<RowReader> OpenRowReader(const std::string& path) {
+    CheckReadable(path);
+    if (exr::HasExrMagic(path)) return std::make_unique<ExrRowReader>(path);
+    if (LowerExtension(path) == ".exr") throw FormatError(path + ": not an OpenEXR file (bad magic number)");
+    try {
+        return std::make_unique<OiioRowReader>(path);
+    } catch (const Error&) {
+        throw;
+    } catch (const std::bad_alloc&) {
+        throw FormatError(path + ": out of memory while opening");
     } catch (const std::exception& e) {
         throw FormatError(path + ": " + e.what());
     }

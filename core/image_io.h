@@ -19,6 +19,7 @@
 
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -52,7 +53,8 @@ struct ImageInfo {
 struct ReadOptions {
     /// Refuse to decode a whole image whose float RGBA copy would exceed this (D22).
     uint64_t maxDecodedBytes = uint64_t{4} << 30;
-    /// Mip level to read from a mip-mapped file (0 = finest).
+    /// Mip level to read from a mip-mapped file (0 = finest). A level the file does not have
+    /// throws UsageError. (Ripmapped EXR files offer their diagonal levels.)
     int mipLevel = 0;
 };
 
@@ -68,6 +70,25 @@ ImageInfo ProbeImage(const std::string& path);
 /// Reads the whole image (one mip level) as linear premultiplied float RGBA.
 /// Throws IoError or FormatError; never crashes, hangs or allocates without bound on bad files.
 LoadedImage ReadImage(const std::string& path, const ReadOptions& options = {});
+
+/// Reads an image of any size top to bottom, one row at a time (D17, D22): every row is decoded
+/// exactly as ReadImage decodes it (linear, premultiplied, sanitised, level 0), while memory
+/// stays O(width x the file's block height: its tile height, or a few scanline chunks).
+class RowReader {
+public:
+    virtual ~RowReader() = default;
+    /// The header, as ProbeImage reports it.
+    virtual const ImageInfo& Info() const = 0;
+    /// The next row (Info().width float RGBA texels), valid until the next call. Throws
+    /// IoError or FormatError (naming the file) when the pixels do not decode.
+    virtual const float* NextRow() = 0;
+    /// How many channel values D6 replaced in the rows read so far.
+    virtual uint64_t SanitizedCount() const = 0;
+    /// Bytes of decode buffers held (the decoded block and the decoder's own chunk buffers).
+    virtual uint64_t BufferBytes() const = 0;
+};
+/// Opens an image for reading by rows. Throws IoError or FormatError (as ProbeImage).
+std::unique_ptr<RowReader> OpenRowReader(const std::string& path);
 
 /// Display-referred PNG output. `pixels` holds width*height*channels values, row-major, top row
 /// first, straight (not premultiplied) alpha, already encoded for the display. bits is 8 or 16

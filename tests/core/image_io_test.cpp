@@ -4,6 +4,7 @@
 #include "core/image_io.h"
 
 #include <doctest/doctest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <OpenImageIO/imageio.h>
@@ -462,8 +463,14 @@ TEST_CASE("WritePng and WriteExr write atomically and leave no temporary files")
     WriteExr(dir + "/out.exr", MakeExrTestImage(6, 6));
     CHECK(FilesIn(dir) == std::vector<std::string>{"out.exr", "out.png"});
     CHECK(ProbeImage(dir + "/out.exr").width == 6);
-    CHECK((fs::status(dir + "/out.png").permissions() & fs::perms::others_read) ==
-          (fs::status(dir).permissions() & fs::perms::others_read));
+    // The files get the usual permissions (0666 less the umask), not mkstemp's 0600.
+    const mode_t mask = ::umask(0);
+    ::umask(mask);
+    for (const char* name : {"/out.png", "/out.exr"}) {
+        struct stat st {};
+        REQUIRE(::stat((dir + name).c_str(), &st) == 0);
+        CHECK((st.st_mode & 0777) == (0666 & ~mask));
+    }
 
     // Failures: an unwritable target leaves nothing behind and throws IoError.
     CHECK_THROWS_AS(WritePng(dir + "/missing-folder/out.png", png), IoError);
