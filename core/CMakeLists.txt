@@ -6,12 +6,16 @@ softcam_add_library(core
     image_compare.cpp
     image_io.cpp
     exr_validate.cpp
+    exr_pyramid.cpp
+    pyramid_builder.cpp
     geometry.cpp
     input_mapping.cpp
+    level_texels.cpp
     lens.cpp
     math.cpp
     mip.cpp
     patterns.cpp
+    tile_cache.cpp
     tile_source.cpp
     view.cpp
   PUBLIC_DEPS glm::glm

@@ -97,9 +97,8 @@ int QuantizedLod(double dudx, double dvdx, double dudy, double dvdy) {
     return static_cast<int>(std::clamp(scaled, double(INT_MIN / 2), double(INT_MAX / 2)));
 }
 
-std::array<double, 4> SampleBilinear(const MipChain& source, int level, double u0, double v0, bool wrapU) {
-    const ImageRGBA& image = source.Level(level);
-    const int w = image.Width(), h = image.Height();
+std::array<double, 4> SampleBilinear(const LevelTexels& source, int level, double u0, double v0, bool wrapU) {
+    const int w = source.Width(level), h = source.Height(level);
     const double ul = u0 * (double(w) / double(source.Width(0)));
     const double vl = v0 * (double(h) / double(source.Height(0)));
     const double x = ul - 0.5, y = vl - 0.5;
@@ -113,11 +112,13 @@ std::array<double, 4> SampleBilinear(const MipChain& source, int level, double u
         xs[k] = wrapU ? WrapIndex(i0 + k, w) : std::clamp(i0 + k, 0, w - 1);
         ys[k] = std::clamp(j0 + k, 0, h - 1);
     }
+    const float* texels[4];
+    source.Footprint(level, xs[0], xs[1], ys[0], ys[1], texels);
     const double wx[2] = {1.0 - ax, ax}, wy[2] = {1.0 - ay, ay};
     std::array<double, 4> result = {0, 0, 0, 0};
     for (int j = 0; j < 2; ++j) {
         for (int i = 0; i < 2; ++i) {
-            const float* p = image.Pixel(xs[i], ys[j]);
+            const float* p = texels[2 * j + i];
             const double wgt = wy[j] * wx[i];
             for (int c = 0; c < 4; ++c) result[c] += wgt * p[c];
         }
@@ -125,7 +126,11 @@ std::array<double, 4> SampleBilinear(const MipChain& source, int level, double u
     return result;
 }
 
-std::array<double, 4> SampleTrilinear(const MipChain& source, double lod, double u0, double v0, bool wrapU) {
+std::array<double, 4> SampleBilinear(const MipChain& source, int level, double u0, double v0, bool wrapU) {
+    return SampleBilinear(MipChainTexels(source), level, u0, v0, wrapU);
+}
+
+std::array<double, 4> SampleTrilinear(const LevelTexels& source, double lod, double u0, double v0, bool wrapU) {
     const int q = source.LevelCount() - 1;
     const double d = std::clamp(lod, 0.0, double(q));
     const int hi = static_cast<int>(std::floor(d));
@@ -138,7 +143,16 @@ std::array<double, 4> SampleTrilinear(const MipChain& source, double lod, double
     return result;
 }
 
+std::array<double, 4> SampleTrilinear(const MipChain& source, double lod, double u0, double v0, bool wrapU) {
+    return SampleTrilinear(MipChainTexels(source), lod, u0, v0, wrapU);
+}
+
 ImageRGBA RenderExact(const MipChain& source, const InputMapping& mapping, const View& view,
+                      const ExactOptions& options) {
+    return RenderExact(MipChainTexels(source), mapping, view, options);
+}
+
+ImageRGBA RenderExact(const LevelTexels& source, const InputMapping& mapping, const View& view,
                       const ExactOptions& options) {
     ImageRGBA out(view.width, view.height);
     const bool wrapU = mapping.WrapU();
@@ -226,6 +240,41 @@ ImageRGBA RenderExact(const MipChain& source, const InputMapping& mapping, const
         run();
     }
     return out;
+}
+
+ImageRGBA RenderExactComplete(TileCache& cache, const InputMapping& mapping, const View& view,
+                              const ExactOptions& options, size_t* fallbacks) {
+    const PyramidInfo& info = cache.Info();
+    TileRecorder recorder(info);
+    RenderExact(recorder, mapping, view, options);
+    const std::vector<TileKey> keys = recorder.Touched();
+    const std::vector<std::shared_ptr<const ImageRGBA>> tiles = cache.LoadNow(keys);
+    TileSetTexels::TileMap map;
+    for (size_t i = 0; i < keys.size(); ++i) map.emplace(keys[i], tiles[i]);
+    // Failed tiles fall back to coarser levels: make their ancestors part of the set too.
+    std::vector<TileKey> ancestors;
+    for (size_t i = 0; i < keys.size(); ++i) {
+        if (tiles[i]) continue;
+        for (int l = keys[i].level + 1; l < info.LevelCount(); ++l) {
+            // The ancestor tiles covering this tile's area (one or two per axis for odd sizes).
+            const double sx = double(info.Width(l)) / info.Width(keys[i].level);
+            const double sy = double(info.Height(l)) / info.Height(keys[i].level);
+            const int x0 = int(keys[i].x * info.tileWidth * sx) / info.tileWidth;
+            const int x1 = std::min(info.TilesX(l) - 1, int(((keys[i].x + 1) * info.tileWidth - 1) * sx) / info.tileWidth);
+            const int y0 = int(keys[i].y * info.tileHeight * sy) / info.tileHeight;
+            const int y1 = std::min(info.TilesY(l) - 1, int(((keys[i].y + 1) * info.tileHeight - 1) * sy) / info.tileHeight);
+            for (int y = y0; y <= y1; ++y)
+                for (int x = x0; x <= x1; ++x) ancestors.push_back(TileKey{l, x, y});
+        }
+    }
+    if (!ancestors.empty()) {
+        const auto loaded = cache.LoadNow(ancestors);
+        for (size_t i = 0; i < ancestors.size(); ++i) map.emplace(ancestors[i], loaded[i]);
+    }
+    const TileSetTexels texels(info, std::move(map));
+    ImageRGBA frame = RenderExact(texels, mapping, view, options);
+    if (fallbacks) *fallbacks = texels.FallbackCount();
+    return frame;
 }
 
 }  // namespace softcam::raster

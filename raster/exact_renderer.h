@@ -17,7 +17,9 @@
 
 #include "core/image.h"
 #include "core/input_mapping.h"
+#include "core/level_texels.h"
 #include "core/mip.h"
+#include "core/tile_cache.h"
 #include "core/view.h"
 
 namespace softcam::raster {
@@ -50,11 +52,24 @@ struct ExactOptions {
 /// RGBA in the input's colour space, view.width x view.height.
 ImageRGBA RenderExact(const MipChain& source, const InputMapping& mapping, const View& view,
                       const ExactOptions& options = {});
+/// The same over any LevelTexels (a tile set from the cache, a recorder): identical filter code,
+/// so a pyramid gives the same bits as the same levels held whole.
+ImageRGBA RenderExact(const LevelTexels& source, const InputMapping& mapping, const View& view,
+                      const ExactOptions& options = {});
+
+/// Complete mode (D1) over a tile pyramid: a first pass records every tile the frame samples,
+/// the cache loads them all, then the frame renders from exactly that resident set. The output
+/// is the same as RenderExact over the same levels held whole. `fallbacks` (optional) receives how
+/// many texel fetches came from a coarser level because a tile failed.
+ImageRGBA RenderExactComplete(TileCache& cache, const InputMapping& mapping, const View& view,
+                              const ExactOptions& options = {}, size_t* fallbacks = nullptr);
 
 /// Bilinear filter of mip level `level` at level-0 texel coordinates (u0, v0): u_l = u0 W_l / W_0
 /// (D5), texel centres at +0.5, wrap in u when wrapU, clamp otherwise. Double weights.
+std::array<double, 4> SampleBilinear(const LevelTexels& source, int level, double u0, double v0, bool wrapU);
 std::array<double, 4> SampleBilinear(const MipChain& source, int level, double u0, double v0, bool wrapU);
 /// Trilinear filter at a continuous LOD (clamped to [0, levels - 1]).
+std::array<double, 4> SampleTrilinear(const LevelTexels& source, double lod, double u0, double v0, bool wrapU);
 std::array<double, 4> SampleTrilinear(const MipChain& source, double lod, double u0, double v0, bool wrapU);
 
 /// The Gpu policy's LOD for a quad from its coarse differences (level-0 texels per pixel), in

@@ -23,6 +23,7 @@ softcam_add_test_executable(softcam_core_tests
   SOURCES
     core/color_test.cpp
     core/damaged_files_test.cpp
+    core/exr_pyramid_test.cpp
     core/image_compare_test.cpp
     core/image_io_test.cpp
     core/input_mapping_test.cpp
@@ -30,6 +31,8 @@ softcam_add_test_executable(softcam_core_tests
     core/math_test.cpp
     core/mip_test.cpp
     core/patterns_test.cpp
+    core/tile_cache_test.cpp
+    core/pyramid_builder_test.cpp
     core/view_test.cpp
   DEPS OpenImageIO::OpenImageIO OpenEXR::OpenEXR TBB::tbb)
 

@@ -1,0 +1,142 @@
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <thread>
+
+#include "core/error.h"
+#include "core/tile_cache.h"
+
+using namespace softcam;
+
+namespace {
+// A procedural source that counts decodes and can be told to fail one tile.
+class CountingSource final : public TileSource {
+public:
+    CountingSource(int size, int tile) : inner_(MakeProceduralPyramid(size, size / 2, tile, [](int l, int64_t x, int64_t y, float* p) {
+        p[0] = float(l), p[1] = float(x % 251), p[2] = float(y % 241), p[3] = 1;
+    })) {}
+    const PyramidInfo& Info() const override { return inner_->Info(); }
+    ImageRGBA ReadTile(const TileKey& key) const override {
+        ++decodes;
+        if (key == failing) throw FormatError("test source: " + key.ToString() + " is corrupt");
+        return inner_->ReadTile(key);
+    }
+    mutable std::atomic<int> decodes{0};
+    TileKey failing{-1, -1, -1};
+
+private:
+    std::unique_ptr<TileSource> inner_;
+};
+
+std::vector<TileKey> AllTiles(const PyramidInfo& info, int level) {
+    std::vector<TileKey> keys;
+    for (int y = 0; y < info.TilesY(level); ++y)
+        for (int x = 0; x < info.TilesX(level); ++x) keys.push_back({level, x, y});
+    return keys;
+}
+}  // namespace
+
+TEST_CASE("PyramidInfo follows the floor chain and clips edge tiles") {
+    const auto source = MakeProceduralPyramid(1000, 500, 256, [](int, int64_t, int64_t, float* p) { p[3] = 1; });
+    const PyramidInfo& info = source->Info();
+    CHECK(info.LevelCount() == 10);
+    CHECK(info.Width(3) == 125);
+    CHECK(info.Height(9) == 1);
+    CHECK(info.TilesX(0) == 4);
+    CHECK(info.TileWidthAt({0, 3, 0}) == 1000 - 768);
+    CHECK(info.TileHeightAt({0, 0, 1}) == 500 - 256);
+    CHECK(info.Contains({2, 0, 0}));
+    CHECK_FALSE(info.Contains({0, 4, 0}));
+    CHECK_FALSE(info.Contains({10, 0, 0}));
+    const ImageRGBA tile = source->ReadTile({0, 3, 1});
+    CHECK(tile.Width() == 232);
+    CHECK(tile.Height() == 244);
+}
+
+TEST_CASE("A procedural pyramid of a terapixel answers tiles anywhere without allocating the image") {
+    const int64_t size = int64_t{1} << 20;
+    const auto source = MakeProceduralPyramid(size, size, 256, [](int l, int64_t x, int64_t y, float* p) {
+        p[0] = float(x & 1023), p[1] = float(y & 1023), p[2] = float(l), p[3] = 1;
+    });
+    CHECK(source->Info().LevelCount() == 21);
+    const ImageRGBA corner = source->ReadTile({0, 4095, 4095});
+    CHECK(corner.Pixel(255, 255)[0] == float((size - 1) & 1023));
+}
+
+TEST_CASE("TileCache stays within its byte budget, evicting least recently used tiles") {
+    auto source = std::make_shared<CountingSource>(4096, 64);
+    const uint64_t tileBytes = 64 * 64 * 16;
+    TileCache cache(source, {20 * tileBytes, 2});
+    const auto keys = AllTiles(source->Info(), 0);  // 64 x 32 tiles
+    const TileKey keep = keys[0];
+    cache.LoadNow({keep});
+    for (size_t i = 1; i < 200; ++i) {
+        cache.LoadNow({keys[i]});
+        CHECK(cache.Find(keep) != nullptr);  // used all the time: never the least recent
+    }
+    const TileCacheStats stats = cache.Stats();
+    CHECK(stats.bytesResident <= stats.bytesBudget);
+    CHECK(stats.evictions > 100);
+    CHECK(stats.loads == 200);
+    CHECK(cache.Find(keys[1]) == nullptr);  // long evicted
+    CHECK(cache.Find(keys[199]) != nullptr);
+}
+
+TEST_CASE("TileCache never frees a tile a frame still holds, and pins the coarsest levels") {
+    auto source = std::make_shared<CountingSource>(4096, 64);
+    const uint64_t tileBytes = 64 * 64 * 16;
+    TileCache cache(source, {16 * tileBytes, 2});
+    const PyramidInfo& info = source->Info();
+    const TileKey top{info.LevelCount() - 1, 0, 0};
+    cache.LoadNow({top});
+    const auto held = cache.LoadNow({TileKey{0, 5, 5}});
+    const auto keys = AllTiles(info, 0);
+    for (size_t i = 0; i < 100; ++i) cache.LoadNow({keys[i]});
+    CHECK(cache.Find(TileKey{0, 5, 5}) == held[0]);
+    CHECK(cache.Find(top) != nullptr);
+    CHECK(cache.Stats().bytesPinned > 0);
+}
+
+TEST_CASE("TileCache marks a failing tile failed, logs it once and never retries it") {
+    auto source = std::make_shared<CountingSource>(1024, 128);
+    source->failing = TileKey{0, 1, 1};
+    TileCache cache(source, {uint64_t{64} << 20, 2});
+    const auto tiles = cache.LoadNow({TileKey{0, 0, 0}, TileKey{0, 1, 1}, TileKey{0, 2, 1}});
+    CHECK(tiles[0] != nullptr);
+    CHECK(tiles[1] == nullptr);
+    CHECK(tiles[2] != nullptr);
+    CHECK(cache.HasFailed(TileKey{0, 1, 1}));
+    const int before = source->decodes;
+    cache.LoadNow({TileKey{0, 1, 1}});
+    cache.Request({TileKey{0, 1, 1}});
+    cache.WaitIdle();
+    CHECK(source->decodes == before);
+    CHECK(cache.Stats().failures == 1);
+}
+
+TEST_CASE("TileCache loads requested tiles asynchronously in priority order and never blocks Find") {
+    auto source = std::make_shared<CountingSource>(2048, 64);
+    TileCache cache(source, {uint64_t{256} << 20, 2});
+    const auto keys = AllTiles(source->Info(), 1);
+    CHECK(cache.Find(keys[0]) == nullptr);  // not loaded: a miss, immediately
+    cache.Request(keys);
+    cache.WaitIdle();
+    for (const TileKey& k : keys) CHECK(cache.Find(k) != nullptr);
+    const TileCacheStats stats = cache.Stats();
+    CHECK(stats.loads == keys.size());
+    CHECK(stats.queued == 0);
+    CHECK(stats.inFlight == 0);
+    CHECK(stats.misses >= 1);
+}
+
+TEST_CASE("TileCache decodes each tile once when several threads load the same tiles") {
+    auto source = std::make_shared<CountingSource>(2048, 64);
+    TileCache cache(source, {uint64_t{256} << 20, 2});
+    const auto keys = AllTiles(source->Info(), 2);
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 4; ++t) threads.emplace_back([&] { cache.LoadNow(keys); });
+    cache.Request(keys);
+    for (auto& t : threads) t.join();
+    cache.WaitIdle();
+    CHECK(source->decodes == int(keys.size()));
+}
