@@ -37,7 +37,7 @@ softcam_add_test_executable(softcam_core_tests
   DEPS OpenImageIO::OpenImageIO OpenEXR::OpenEXR TBB::tbb)
 
 softcam_add_test_executable(softcam_raster_tests
-  SOURCES raster/exact_renderer_test.cpp
+  SOURCES raster/exact_renderer_test.cpp raster/pyramid_sampling_test.cpp
   DEPS softcam::raster)
 
 softcam_add_test_executable(softcam_tonemap_tests
