@@ -45,5 +45,5 @@ softcam_add_test_executable(softcam_tonemap_tests
   DEPS softcam::tonemap)
 
 softcam_add_test_executable(softcam_cli_tests
-  SOURCES cli/cli_test.cpp
+  SOURCES cli/cli_test.cpp cli/pyramid_cli_test.cpp
   DEPS softcam::raster OpenImageIO::OpenImageIO)

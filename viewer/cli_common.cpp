@@ -1,5 +1,7 @@
 #include "viewer/cli_common.h"
 
+#include <unistd.h>
+
 #include <charconv>
 #include <cstdio>
 
@@ -8,6 +10,27 @@
 namespace softcam::cli {
 
 void Notice(const std::string& message) { std::fprintf(stderr, "softcam: %s\n", message.c_str()); }
+
+BuildProgressBar::BuildProgressBar(bool enabled) : enabled_(enabled && ::isatty(STDERR_FILENO) == 1) {}
+
+void BuildProgressBar::Update(const BuildProgress& p) {
+    if (!enabled_ || p.rowsTotal <= 0) return;
+    const int percent = static_cast<int>(100 * p.rowsRead / p.rowsTotal);
+    if (percent == lastPercent_) return;
+    lastPercent_ = percent;
+    constexpr int kWidth = 40;
+    const int filled = percent * kWidth / 100;
+    std::fprintf(stderr, "\rsoftcam: building [%s%s] %3d%%  %lld/%lld tiles", std::string(size_t(filled), '#').c_str(),
+                 std::string(size_t(kWidth - filled), ' ').c_str(), percent, static_cast<long long>(p.tilesWritten),
+                 static_cast<long long>(p.tilesTotal));
+    std::fflush(stderr);
+    drawn_ = true;
+}
+
+void BuildProgressBar::Finish() {
+    if (drawn_) std::fprintf(stderr, "\n");
+    drawn_ = false;
+}
 
 void AddInputMappingOptions(CLI::App* command, InputMappingOptions* o) {
     const std::string group = "Input mapping (explicit flags win over metadata; angles in degrees)";

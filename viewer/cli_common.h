@@ -20,6 +20,24 @@ void AddVersionCommand(CLI::App& app);
 /// Prints a one-line notice on stderr ("softcam: ..."), e.g. what was inferred (D20).
 void Notice(const std::string& message);
 
+/// A one-line progress bar for pyramid builds on stderr, redrawn in place; drawn only when
+/// enabled and stderr is a terminal (quiet otherwise).
+class BuildProgressBar {
+public:
+    explicit BuildProgressBar(bool enabled);
+    ~BuildProgressBar() { Finish(); }
+    BuildProgressBar(const BuildProgressBar&) = delete;
+    BuildProgressBar& operator=(const BuildProgressBar&) = delete;
+    void Update(const BuildProgress& p);
+    /// Ends the line if anything was drawn.
+    void Finish();
+
+private:
+    bool enabled_;
+    bool drawn_ = false;
+    int lastPercent_ = -1;
+};
+
 /// Adds the one option group that describes the input mapping for every subcommand (D20).
 void AddInputMappingOptions(CLI::App* command, InputMappingOptions* options);
 

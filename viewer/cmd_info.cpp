@@ -8,8 +8,11 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "core/color.h"
+#include "core/dzi.h"
+#include "core/exr_pyramid.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "viewer/cli_common.h"
@@ -80,35 +83,79 @@ struct DecodeSummary {
     double transparent = 0;     // fraction of pixels with alpha 0
 };
 
-DecodeSummary Decode(const InfoOptions& o) {
-    ReadOptions ro;
-    ro.mipLevel = o.level;
-    const LoadedImage img = ReadImage(o.file, ro);
-    DecodeSummary s;
-    s.width = img.pixels.Width();
-    s.height = img.pixels.Height();
-    s.sanitized = img.sanitizedCount;
-    const float* p = img.pixels.Data();
-    const size_t n = img.pixels.PixelCount();
-    uint64_t clear = 0;
-    if (n > 0) s.peak = s.minimum = p[0];
-    for (size_t i = 0; i < n; ++i, p += 4) {
-        for (int c = 0; c < 3; ++c) {
-            s.peak = std::max(s.peak, static_cast<double>(p[c]));
-            s.minimum = std::min(s.minimum, static_cast<double>(p[c]));
+/// Running colour range and coverage over decoded RGBA texels.
+struct Accumulator {
+    bool any = false;
+    double peak = 0, minimum = 0;
+    uint64_t texels = 0, clear = 0;
+    void Add(const ImageRGBA& image) {
+        const float* p = image.Data();
+        const size_t n = image.PixelCount();
+        for (size_t i = 0; i < n; ++i, p += 4) {
+            for (int c = 0; c < 3; ++c) {
+                const double v = p[c];
+                if (!any) peak = minimum = v, any = true;
+                peak = std::max(peak, v);
+                minimum = std::min(minimum, v);
+            }
+            if (p[3] == 0.0f) ++clear;
         }
-        if (p[3] == 0.0f) ++clear;
+        texels += n;
     }
-    s.transparent = n ? static_cast<double>(clear) / static_cast<double>(n) : 0.0;
+    void Into(DecodeSummary* s) const {
+        s->peak = peak;
+        s->minimum = minimum;
+        s->transparent = texels ? static_cast<double>(clear) / static_cast<double>(texels) : 0.0;
+    }
+};
+
+DecodeSummary Decode(const InfoOptions& o, const InputDescription& d) {
+    DecodeSummary s;
+    Accumulator acc;
+    if (d.pyramid) {
+        // A pyramid is decoded tile by tile: memory stays one tile whatever the level's size.
+        const std::unique_ptr<TileSource> source = IsDzi(o.file) ? OpenDzi(o.file) : OpenExrPyramid(o.file);
+        const PyramidInfo& p = source->Info();
+        if (o.level >= p.LevelCount()) {
+            throw UsageError("--level " + std::to_string(o.level) + ": " + o.file + " has levels 0 to " +
+                             std::to_string(p.LevelCount() - 1));
+        }
+        s.width = p.Width(o.level);
+        s.height = p.Height(o.level);
+        for (int ty = 0; ty < p.TilesY(o.level); ++ty) {
+            for (int tx = 0; tx < p.TilesX(o.level); ++tx) acc.Add(source->ReadTile({o.level, tx, ty}));
+        }
+    } else {
+        ReadOptions ro;
+        ro.mipLevel = o.level;
+        const LoadedImage img = ReadImage(o.file, ro);
+        s.width = img.pixels.Width();
+        s.height = img.pixels.Height();
+        s.sanitized = img.sanitizedCount;
+        acc.Add(img.pixels);
+    }
+    acc.Into(&s);
     return s;
 }
 
+/// The input's mapping as softcam would render it without flags, and how it was decided.
+std::string MappingLine(const ImageInfo& info, std::vector<std::string>* notes) {
+    try {
+        return ResolveInputMapping(info, {}, notes).ToString();
+    } catch (const Error& e) {
+        return std::string("(invalid metadata: ") + e.what() + ")";
+    }
+}
+
 void Run(const InfoOptions& o) {
-    const ImageInfo info = ProbeImage(o.file);
+    const InputDescription described = DescribeInput(o.file);
+    const ImageInfo& info = described.info;
+    std::vector<std::string> mappingNotes;
+    const std::string mapping = MappingLine(info, &mappingNotes);
 
     if (o.json) {
         std::optional<DecodeSummary> decoded;
-        if (o.decode) decoded = Decode(o);
+        if (o.decode) decoded = Decode(o, described);
         nlohmann::json j;
         j["path"] = info.path;
         j["format"] = info.format;
@@ -120,6 +167,14 @@ void Run(const InfoOptions& o) {
         j["tiled"] = info.tiled;
         if (info.tiled) j["tileSize"] = {info.tileWidth, info.tileHeight};
         j["mipLevels"] = info.mipLevels;
+        if (described.pyramid) {
+            const PyramidInfo& p = *described.pyramid;
+            nlohmann::json levels = nlohmann::json::array();
+            for (int l = 0; l < p.LevelCount(); ++l) levels.push_back({p.Width(l), p.Height(l)});
+            j["pyramid"] = {{"format", p.format}, {"tileSize", {p.tileWidth, p.tileHeight}}, {"levels", levels}};
+        }
+        j["mapping"] = mapping;
+        j["mappingNotes"] = mappingNotes;
         if (info.chromaticities) {
             const color::Chromaticities& c = *info.chromaticities;
             j["chromaticities"] = {c.redX, c.redY, c.greenX, c.greenY, c.blueX, c.blueY, c.whiteX, c.whiteY};
@@ -154,6 +209,19 @@ void Run(const InfoOptions& o) {
         std::printf("storage:        scanlines\n");
     }
     std::printf("mip levels:     %d\n", info.mipLevels);
+    if (described.pyramid) {
+        const PyramidInfo& p = *described.pyramid;
+        std::string sizes;
+        for (int l = 0; l < p.LevelCount(); ++l) {
+            sizes += (l ? " " : "") + std::to_string(p.Width(l)) + "x" + std::to_string(p.Height(l));
+        }
+        std::printf("pyramid:        %s, %d levels of %dx%d tiles: %s\n", p.format.c_str(), p.LevelCount(),
+                    p.tileWidth, p.tileHeight, sizes.c_str());
+    } else {
+        std::printf("pyramid:        none (a plain image: softcam builds its mip chain on load)\n");
+    }
+    std::printf("mapping:        %s\n", Printable(mapping, 300).c_str());
+    for (const std::string& note : mappingNotes) std::printf("                (%s)\n", Printable(note, 300).c_str());
     if (info.chromaticities) {
         const color::Chromaticities& c = *info.chromaticities;
         std::printf("chromaticities: R (%s, %s) G (%s, %s) B (%s, %s) W (%s, %s): %s\n", Num(c.redX).c_str(),
@@ -181,7 +249,7 @@ void Run(const InfoOptions& o) {
     // shows what its header says.
     std::fflush(stdout);
     if (o.decode) {
-        const DecodeSummary d = Decode(o);
+        const DecodeSummary d = Decode(o, described);
         const DecodeSummary* decoded = &d;
         std::printf("decoded:        %d x %d (level %d), %llu values sanitised (D6), colour %s .. %s, "
                     "%.4g%% transparent\n",

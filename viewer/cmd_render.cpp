@@ -29,6 +29,7 @@ struct RenderArgs {
     std::string footprint = "gpu";
     bool bilinear = false;
     int threads = 0;
+    int cacheMb = 0;
     double exposure = 0;
     std::string tonemap = "fixed";
     std::string display = "srgb";
@@ -70,7 +71,12 @@ void RunRender(const RenderArgs& a) {
     RefuseToOverwriteInputs(a.output, {a.input});
 
     const auto start = std::chrono::steady_clock::now();
-    Scene scene = LoadScene(a.input, a.mapping);
+    SceneOptions sceneOptions;
+    sceneOptions.cacheBytes = uint64_t(a.cacheMb) << 20;
+    BuildProgressBar bar(!a.quiet);
+    sceneOptions.buildProgress = [&bar](const BuildProgress& p) { bar.Update(p); };
+    Scene scene = LoadScene(a.input, a.mapping, sceneOptions);
+    bar.Finish();
     for (const std::string& note : scene.notes) Notice(note);
     const View view = ResolveView(spec, width, height, scene.mapping.projection);
 
@@ -84,7 +90,11 @@ void RunRender(const RenderArgs& a) {
         options.background[c] = a.background[c];
     }
     const auto renderStart = std::chrono::steady_clock::now();
-    ImageRGBA frame = raster::RenderExact(scene.mips, scene.mapping, view, options);
+    size_t fallbacks = 0;
+    ImageRGBA frame = RenderScene(scene, view, options, &fallbacks);
+    if (fallbacks > 0) {
+        Notice(std::to_string(fallbacks) + " texel fetches came from coarser levels because tiles failed to load");
+    }
     const double renderSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - renderStart).count();
 
     const double scale = dmath::Exp2(a.exposure);
@@ -156,6 +166,10 @@ void AddRenderCommand(CLI::App& app) {
         ->check(CLI::IsMember({"ideal", "gpu"}))->capture_default_str();
     c->add_flag("--bilinear", args->bilinear, "Bilinear on the nearest level instead of trilinear");
     c->add_option("--threads", args->threads, "Worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
+    c->add_option("--cache-mb", args->cacheMb,
+                  "Tile cache budget in MiB (0 = a quarter of memory, 256 to 4096); a plain image whose mip chain "
+                  "exceeds it is built into a temporary on-disk pyramid first")
+        ->check(CLI::Range(0, 1 << 20));
     c->add_option("--exposure", args->exposure, "Exposure in stops (radiance x 2^EV)")->capture_default_str();
     c->add_option("--tonemap", args->tonemap, "Tone mode: fixed")
         ->check(CLI::IsMember({"fixed", "auto", "compressive"}))->capture_default_str();

@@ -1,10 +1,19 @@
 #include "viewer/pipeline.h"
 
+#include <stdlib.h>
+
+#include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
 #include <sstream>
 
 #include "core/error.h"
+#include "core/dzi.h"
+#include "core/exr_pyramid.h"
 #include "core/math.h"
 
 namespace softcam {
@@ -189,18 +198,115 @@ color::Chromaticities ResolveInputPrimaries(const ImageInfo& info, const InputMa
     return color::Rec709();
 }
 
-Scene LoadScene(const std::string& path, const InputMappingOptions& options) {
-    LoadedImage loaded = ReadImage(path);
+TemporaryPath::~TemporaryPath() {
+    std::error_code ignored;
+    std::filesystem::remove_all(path_, ignored);
+}
+
+namespace {
+
+/// Bytes of a whole image's float RGBA mip chain: the level-0 image and 1/3 more for the rest.
+uint64_t MipChainBytes(const ImageInfo& info) {
+    const uint64_t level0 = uint64_t(std::max(info.width, 0)) * uint64_t(std::max(info.height, 0)) * 4 * sizeof(float);
+    return level0 + level0 / 3;
+}
+
+/// A new private folder for D19's temporary pyramid: $TMPDIR (or /tmp) unless one is given.
+std::shared_ptr<TemporaryPath> MakeTemporaryFolder(const std::string& parent) {
+    std::string dir = parent;
+    if (dir.empty()) {
+        const char* env = std::getenv("TMPDIR");
+        dir = env && *env ? env : "/tmp";
+    }
+    std::string pattern = (std::filesystem::path(dir) / "softcam-pyramid-XXXXXX").string();
+    if (::mkdtemp(pattern.data()) == nullptr) {
+        throw IoError(dir + ": cannot create a temporary folder for the pyramid: " + std::strerror(errno));
+    }
+    return std::make_shared<TemporaryPath>(pattern);
+}
+
+}  // namespace
+
+namespace {
+
+/// The pyramid source for a path, or nullptr when it is not a pyramid.
+std::unique_ptr<TileSource> OpenPyramid(const std::string& path) {
+    if (IsDzi(path)) return OpenDzi(path);
+    if (IsTiledMipmappedExr(path)) return OpenExrPyramid(path);
+    return nullptr;
+}
+
+}  // namespace
+
+InputDescription DescribeInput(const std::string& path) {
+    InputDescription d;
+    if (std::unique_ptr<TileSource> pyramid = OpenPyramid(path)) {
+        d.pyramid = pyramid->Info();
+        d.info = d.pyramid->metadata;
+    } else {
+        d.info = ProbeImage(path);
+    }
+    return d;
+}
+
+Scene LoadScene(const std::string& path, const InputMappingOptions& options, const SceneOptions& sceneOptions) {
+    TileCache::Options cacheOptions;
+    if (sceneOptions.cacheBytes > 0) cacheOptions.budgetBytes = sceneOptions.cacheBytes;
+    cacheOptions.loaderThreads = sceneOptions.loaderThreads;
+
     Scene scene;
-    scene.info = loaded.info;
+    if (std::unique_ptr<TileSource> pyramid = OpenPyramid(path)) {
+        scene.info = pyramid->Info().metadata;
+        scene.mapping = ResolveInputMapping(scene.info, options, &scene.notes);
+        scene.primaries = ResolveInputPrimaries(scene.info, options, &scene.notes);
+        scene.storage = pyramid->Info().format == "dzi" ? "Deep Zoom pyramid" : "tiled OpenEXR pyramid";
+        scene.cache = std::make_shared<TileCache>(std::move(pyramid), cacheOptions);
+        return scene;
+    }
+    scene.info = ProbeImage(path);
     scene.mapping = ResolveInputMapping(scene.info, options, &scene.notes);
     scene.primaries = ResolveInputPrimaries(scene.info, options, &scene.notes);
+    if (MipChainBytes(scene.info) > cacheOptions.budgetBytes) {
+        // D19: too big to hold whole; build a pyramid on disk (lossless float, so that it renders
+        // exactly as the image held whole would) and read it through the cache.
+        scene.temporary = MakeTemporaryFolder(sceneOptions.temporaryDir);
+        const std::string pyramid = (std::filesystem::path(scene.temporary->Path()) / "pyramid.exr").string();
+        BuildOptions build;
+        build.compression = "zip";
+        build.halfFloat = false;
+        build.mapping = scene.mapping;
+        build.chromaticities = scene.primaries;
+        const BuildResult built = BuildExrPyramid(path, pyramid, build, sceneOptions.buildProgress);
+        if (built.sanitizedCount > 0) {
+            scene.notes.push_back(std::to_string(built.sanitizedCount) +
+                                  " non-finite or out-of-range values were replaced (NaN -> 0, beyond +-65504 -> +-65504)");
+        }
+        scene.notes.push_back(path + ": larger than the cache budget (" +
+                              std::to_string(MipChainBytes(scene.info) >> 20) + " MiB decoded > " +
+                              std::to_string(cacheOptions.budgetBytes >> 20) + " MiB); built a temporary pyramid (D19)");
+        scene.storage = "temporary on-disk pyramid";
+        scene.cache = std::make_shared<TileCache>(OpenExrPyramid(pyramid), cacheOptions);
+        return scene;
+    }
+    ReadOptions read;
+    read.maxDecodedBytes = std::max(read.maxDecodedBytes, MipChainBytes(scene.info));
+    LoadedImage loaded = ReadImage(path, read);
     if (loaded.sanitizedCount > 0) {
         scene.notes.push_back(std::to_string(loaded.sanitizedCount) +
                               " non-finite or out-of-range values were replaced (NaN -> 0, beyond +-65504 -> +-65504)");
     }
-    scene.mips = MipChain(std::move(loaded.pixels));
+    scene.storage = "image in memory";
+    scene.mips = std::make_shared<const MipChain>(std::move(loaded.pixels));
     return scene;
+}
+
+ImageRGBA RenderScene(Scene& scene, const View& view, const raster::ExactOptions& options, size_t* fallbacks) {
+    if (scene.mips) {
+        if (fallbacks) *fallbacks = 0;
+        return raster::RenderExact(*scene.mips, scene.mapping, view, options);
+    }
+    if (!scene.cache) throw std::logic_error("RenderScene: the scene holds no texels");
+    return raster::RenderExactComplete(*scene.cache, scene.mapping, view, options, fallbacks);
 }
 
 }  // namespace softcam

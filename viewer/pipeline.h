@@ -3,6 +3,8 @@
 // the viewer (issue 6) and bench/.
 #pragma once
 
+#include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -11,6 +13,8 @@
 #include "core/image_io.h"
 #include "core/input_mapping.h"
 #include "core/mip.h"
+#include "core/pyramid_builder.h"
+#include "core/tile_cache.h"
 #include "core/view.h"
 #include "raster/exact_renderer.h"
 
@@ -38,15 +42,70 @@ InputMapping ResolveInputMapping(const ImageInfo& info, const InputMappingOption
 color::Chromaticities ResolveInputPrimaries(const ImageInfo& info, const InputMappingOptions& options,
                                             std::vector<std::string>* notes);
 
-/// An input ready to render: its pixels as a mip chain, its mapping and colour space.
+/// What an input is, without decoding its pixels: the header (for a DZI, what its .dzi and
+/// sidecar say) and, for a pyramid, its level geometry.
+struct InputDescription {
+    ImageInfo info;
+    /// Set for pyramids: tiled mip-mapped OpenEXR files and DZI folders.
+    std::optional<PyramidInfo> pyramid;
+};
+/// Throws IoError or FormatError naming the file.
+InputDescription DescribeInput(const std::string& path);
+
+/// How LoadScene holds an input's texels.
+struct SceneOptions {
+    /// The tile cache's byte budget (--cache-mb); 0: TileCache::DefaultBudgetBytes(). A plain image
+    /// whose in-memory mip chain would exceed it is built into a temporary on-disk pyramid (D19).
+    uint64_t cacheBytes = 0;
+    /// Concurrency of the cache's loader arena (D23).
+    int loaderThreads = 2;
+    /// Where D19's temporary pyramid goes; empty: $TMPDIR, else /tmp.
+    std::string temporaryDir;
+    /// Progress of D19's temporary pyramid build (called on the loading thread).
+    BuildProgressCallback buildProgress;
+};
+
+/// A file removed when the last reference goes (D19's temporary pyramid).
+class TemporaryPath {
+public:
+    explicit TemporaryPath(std::string path) : path_(std::move(path)) {}
+    ~TemporaryPath();
+    TemporaryPath(const TemporaryPath&) = delete;
+    TemporaryPath& operator=(const TemporaryPath&) = delete;
+    const std::string& Path() const { return path_; }
+
+private:
+    std::string path_;
+};
+
+/// An input ready to render: its texels, its mapping and colour space. Exactly one of `mips` and
+/// `cache` is set:
+///  - `mips`: a plain image that fits the cache budget, decoded whole into a mip chain (D5 floor
+///    chain) and sampled in place (no second copy in tiles);
+///  - `cache`: a pyramid (tiled mip-mapped OpenEXR, DZI, D19's temporary pyramid of a big plain image),
+///    read tile by tile through the budgeted cache.
+/// Both render through the same filter code and give the same bits for the same levels.
 struct Scene {
     ImageInfo info;
     InputMapping mapping;
     color::Chromaticities primaries;
-    MipChain mips;
+    /// What holds the texels, for messages: "image in memory", "tiled OpenEXR pyramid", ...
+    std::string storage;
+    std::shared_ptr<const MipChain> mips;
+    /// Declared before `cache` so that it is removed after the cache (and its readers) are gone.
+    std::shared_ptr<TemporaryPath> temporary;
+    std::shared_ptr<TileCache> cache;
     std::vector<std::string> notes;
 };
-/// Reads a whole image into a Scene (plain images; pyramids arrive with issue 3).
-Scene LoadScene(const std::string& path, const InputMappingOptions& options);
+/// Opens an input: a tiled, mip-mapped OpenEXR or a DZI as a pyramid; any other image decoded whole when
+/// its mip chain fits the cache budget, else built into a temporary pyramid first (D19). The
+/// mapping and primaries are resolved as ResolveInputMapping and ResolveInputPrimaries say.
+Scene LoadScene(const std::string& path, const InputMappingOptions& options, const SceneOptions& sceneOptions = {});
+
+/// Renders a view of the scene with the exact renderer: in place for an in-memory image, in
+/// complete mode (D1: the frame's tiles loaded first) for a pyramid. `fallbacks` (optional)
+/// receives how many texel fetches came from a coarser level because a tile failed.
+ImageRGBA RenderScene(Scene& scene, const View& view, const raster::ExactOptions& options,
+                      size_t* fallbacks = nullptr);
 
 }  // namespace softcam

@@ -1,0 +1,125 @@
+// End-to-end tests of pyramids through the CLI (issue 3): `softcam build` then `render` and
+// `info`, and D19's temporary pyramid for plain images larger than the cache budget.
+#include <doctest/doctest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <vector>
+
+#include "core/image_compare.h"
+#include "core/image_io.h"
+#include "tests/test_util.h"
+
+using namespace softcam;
+using test::RunSoftcam;
+
+namespace {
+
+std::string Forest() { return test::SharedData("hdri/forest.exr"); }
+std::string Out(const std::string& name) { return test::TempDir() + "/" + name; }
+std::string FileBytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+/// The temporary pyramids (D19) under `dir`.
+std::vector<std::string> TemporaryPyramids(const std::string& dir) {
+    std::vector<std::string> found;
+    for (const auto& e : std::filesystem::directory_iterator(dir)) {
+        if (e.path().filename().string().rfind("softcam-pyramid-", 0) == 0) found.push_back(e.path().string());
+    }
+    return found;
+}
+
+/// Compares two PNGs in their stored code values (ReadImage decodes sRGB to linear light).
+ImageComparison ComparePngs(const std::string& a, const std::string& b) {
+    return CompareImages(EncodeSrgbForCompare(ReadImage(a).pixels), EncodeSrgbForCompare(ReadImage(b).pixels));
+}
+
+const std::vector<std::string> kViews = {
+    "lens=perspective,fov=90,yaw=30",           // the issue's forest view
+    "lens=perspective,fov=20,yaw=175,pitch=10", // zoomed in across the 360-degree seam
+    "lens=spherical,fov=360",                   // the whole panorama: coarse levels
+    "lens=fisheye,fov=180,pitch=80",            // the pole
+};
+
+}  // namespace
+
+TEST_CASE("A pyramid built with lossless compression renders as its source image within 1 LSB") {
+    const std::string pyramid = Out("forest-pyramid.exr");
+    test::ProcessResult r = RunSoftcam({"build", Forest(), "-o", pyramid, "--compression", "zip", "-q"});
+    REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+    for (const std::string& view : kViews) {
+        CAPTURE(view);
+        const std::string a = Out("from-image.png"), b = Out("from-pyramid.png");
+        r = RunSoftcam({"render", Forest(), "-o", a, "--view", view, "--size", "480x270", "-q"});
+        REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+        r = RunSoftcam({"render", pyramid, "-o", b, "--view", view, "--size", "480x270", "-q"});
+        REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+        // The pyramid needs no flags: its header carries the projection (no inference notice).
+        CHECK(r.output.find("inferring") == std::string::npos);
+        const ImageComparison c = ComparePngs(a, b);
+        CHECK(c.coverageMismatchCount == 0);
+        // Half rounding of the stored texels is the only difference.
+        CHECK(MaxLsb(c.colorLsbHistogram) <= 1);
+    }
+}
+
+TEST_CASE("A float pyramid renders bit-identically to its source image") {
+    const std::string pyramid = Out("forest-float.exr");
+    test::ProcessResult r = RunSoftcam({"build", Forest(), "-o", pyramid, "--float", "--tile-size", "64", "-q"});
+    REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+    for (const std::string& view : kViews) {
+        CAPTURE(view);
+        const std::string a = Out("float-image.exr"), b = Out("float-pyramid.exr");
+        REQUIRE(RunSoftcam({"render", Forest(), "-o", a, "--view", view, "--size", "320x180", "--float", "-q"})
+                    .exitCode == 0);
+        REQUIRE(RunSoftcam({"render", pyramid, "-o", b, "--view", view, "--size", "320x180", "--float", "-q"})
+                    .exitCode == 0);
+        CHECK(CompareImages(ReadImage(a).pixels, ReadImage(b).pixels).Identical());
+    }
+}
+
+TEST_CASE("A plain image larger than --cache-mb renders through a temporary pyramid, identically (D19)") {
+    const std::string tmp = Out("d19-tmp");
+    std::filesystem::create_directories(tmp);
+    const std::string a = Out("in-memory.png"), b = Out("through-temporary.png");
+    const std::string view = "lens=perspective,fov=70,yaw=-120,pitch=-20";
+    test::ProcessResult r = RunSoftcam({"render", Forest(), "-o", a, "--view", view, "--size", "400x300"});
+    REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+    CHECK(r.output.find("temporary pyramid") == std::string::npos);
+    // forest.exr decodes to 10.7 MiB of float RGBA mip chain: over a 4 MiB budget.
+    r = test::RunProcess({"/usr/bin/env", "TMPDIR=" + tmp, SOFTCAM_EXE, "render", Forest(), "-o", b, "--view", view,
+                          "--size", "400x300", "--cache-mb", "4"},
+                         120);
+    REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+    CHECK(r.output.find("temporary pyramid (D19)") != std::string::npos);
+    CHECK(FileBytes(a) == FileBytes(b));
+    // The temporary pyramid is gone when softcam exits.
+    CHECK(TemporaryPyramids(tmp).empty());
+}
+
+TEST_CASE("softcam info reports a pyramid's levels, tiles and projection") {
+    const std::string pyramid = Out("forest-info.exr");
+    REQUIRE(RunSoftcam({"build", Forest(), "-o", pyramid, "--projection", "spherical", "--vfov", "120", "-q"})
+                .exitCode == 0);
+    test::ProcessResult r = RunSoftcam({"info", pyramid});
+    REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+    CHECK(r.output.find("pyramid:        openexr, 11 levels of 256x256 tiles: 1024x512 512x256") != std::string::npos);
+    CHECK(r.output.find("mapping:        spherical 1024x512") != std::string::npos);
+    CHECK(r.output.find("latitude 60..-60") != std::string::npos);
+    r = RunSoftcam({"info", pyramid, "--json", "--decode", "--level", "3"});
+    REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+    CHECK(r.output.find("\"format\": \"openexr\"") != std::string::npos);
+    CHECK(r.output.find("\"width\": 128") != std::string::npos);
+    r = RunSoftcam({"info", pyramid, "--decode", "--level", "11"});
+    CHECK(r.exitCode == 2);
+    CHECK(r.output.find("levels 0 to 10") != std::string::npos);
+    // A plain image says it is one, and what its projection was inferred from.
+    r = RunSoftcam({"info", Forest()});
+    REQUIRE(r.exitCode == 0);
+    CHECK(r.output.find("pyramid:        none") != std::string::npos);
+    CHECK(r.output.find("inferring a full spherical panorama") != std::string::npos);
+}
