@@ -34,6 +34,26 @@ std::vector<int> PyramidInfo::FloorChain(int size0, int levels) {
     return sizes;
 }
 
+std::vector<TileKey> PyramidInfo::CoveringTiles(const TileKey& k, int level) const {
+    // Texel range [a, b) of k at its level maps to [a W_l / W_k, b W_l / W_k) at `level`; the
+    // covering tiles are those holding its first and last texel. Integer arithmetic (int64).
+    auto range = [](int first, int end, int64_t sizeK, int64_t sizeL, int tile, int tiles, int* t0, int* t1) {
+        const int64_t lo = int64_t(first) * sizeL / sizeK;
+        const int64_t hi = std::max<int64_t>(lo, (int64_t(end) * sizeL + sizeK - 1) / sizeK - 1);
+        *t0 = int(std::min<int64_t>(tiles - 1, lo / tile));
+        *t1 = int(std::min<int64_t>(tiles - 1, hi / tile));
+    };
+    int x0, x1, y0, y1;
+    range(k.x * tileWidth, k.x * tileWidth + TileWidthAt(k), Width(k.level), Width(level), tileWidth, TilesX(level),
+          &x0, &x1);
+    range(k.y * tileHeight, k.y * tileHeight + TileHeightAt(k), Height(k.level), Height(level), tileHeight,
+          TilesY(level), &y0, &y1);
+    std::vector<TileKey> keys;
+    for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x) keys.push_back(TileKey{level, x, y});
+    return keys;
+}
+
 int PyramidInfo::FullChainLength(int width0, int height0) {
     int levels = 1;
     for (int s = std::max(width0, height0); s > 1; s >>= 1) ++levels;

@@ -60,6 +60,9 @@ struct PyramidInfo {
     /// Bytes a decoded tile of this key occupies (float RGBA).
     size_t TileBytes(const TileKey& k) const;
     bool Contains(const TileKey& k) const;
+    /// The tiles of a coarser `level` that cover tile k's area (u_l = u_0 W_l / W_0, D5): one per
+    /// axis, or two where odd level sizes shift the boundaries. Row by row.
+    std::vector<TileKey> CoveringTiles(const TileKey& k, int level) const;
     /// The floor chain (softcam's own pyramids, GPU mip semantics) for a level-0 size.
     static std::vector<int> FloorChain(int size0, int levels);
     /// Level count of a full chain down to 1x1 for this level-0 size.

@@ -23,6 +23,7 @@ softcam_add_test_executable(softcam_core_tests
   SOURCES
     core/color_test.cpp
     core/damaged_files_test.cpp
+    core/dzi_test.cpp
     core/exr_pyramid_test.cpp
     core/image_compare_test.cpp
     core/image_io_test.cpp
@@ -37,7 +38,7 @@ softcam_add_test_executable(softcam_core_tests
   DEPS OpenImageIO::OpenImageIO OpenEXR::OpenEXR TBB::tbb)
 
 softcam_add_test_executable(softcam_raster_tests
-  SOURCES raster/exact_renderer_test.cpp raster/pyramid_sampling_test.cpp
+  SOURCES raster/exact_renderer_test.cpp raster/pyramid_sampling_test.cpp raster/progressive_test.cpp
   DEPS softcam::raster)
 
 softcam_add_test_executable(softcam_tonemap_tests

@@ -1,0 +1,149 @@
+// Progressive rendering (issue 3, the viewer's mode): a frame never waits for I/O, missing tiles
+// are drawn from coarser resident ones, the cache is asked for what is missing in the order of
+// need, and once everything has arrived the frame equals the complete-mode frame bit for bit.
+#include <doctest/doctest.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <cstring>
+#include <mutex>
+#include <vector>
+
+#include "core/math.h"
+#include "core/mip.h"
+#include "core/tile_cache.h"
+#include "core/tile_source.h"
+#include "raster/exact_renderer.h"
+
+using namespace softcam;
+using namespace softcam::raster;
+
+namespace {
+
+ImageRGBA Gradient(int w, int h) {
+    ImageRGBA image(w, h);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            float* p = image.Pixel(x, y);
+            p[0] = float(x) / float(w);
+            p[1] = float(y) / float(h);
+            p[2] = float((x * 7 + y * 13) % 11) / 11.0f;
+            p[3] = 1.0f;
+        }
+    return image;
+}
+
+bool Identical(const ImageRGBA& a, const ImageRGBA& b) {
+    return a.Width() == b.Width() && a.Height() == b.Height() &&
+           std::memcmp(a.Data(), b.Data(), a.PixelCount() * 4 * sizeof(float)) == 0;
+}
+
+/// A source whose reads block until the test opens the gate, and that records the read order.
+class GatedSource final : public TileSource {
+public:
+    explicit GatedSource(std::unique_ptr<TileSource> inner) : inner_(std::move(inner)) {}
+    const PyramidInfo& Info() const override { return inner_->Info(); }
+    ImageRGBA ReadTile(const TileKey& key) const override {
+        std::unique_lock<std::mutex> lock(mutex_);
+        order_.push_back(key);
+        opened_.wait(lock, [&] { return open_; });
+        lock.unlock();
+        return inner_->ReadTile(key);
+    }
+    void Open() {
+        std::lock_guard<std::mutex> lock(mutex_);
+        open_ = true;
+        opened_.notify_all();
+    }
+    std::vector<TileKey> Order() const {
+        std::lock_guard<std::mutex> lock(mutex_);
+        return order_;
+    }
+
+private:
+    std::unique_ptr<TileSource> inner_;
+    mutable std::mutex mutex_;
+    mutable std::condition_variable opened_;
+    mutable std::vector<TileKey> order_;
+    bool open_ = false;
+};
+
+const InputMapping kMapping = InputMapping::Spherical(512, 256);
+
+View MakeView(const std::string& text) { return ResolveView(ViewSpec::Parse(text), 160, 120, Projection::Spherical); }
+
+}  // namespace
+
+TEST_CASE("A progressive frame never waits for a tile, and asks for the coarsest missing tiles first") {
+    auto gated = std::make_shared<GatedSource>(MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32));
+    TileCache::Options options;
+    options.loaderThreads = 1;  // one loader: the read order is the request order
+    TileCache cache(gated, options);
+    const View view = MakeView("lens=perspective,fov=30,yaw=40");
+
+    // Every read blocks; the frame must come back anyway.
+    const auto start = std::chrono::steady_clock::now();
+    const ProgressiveFrame first = RenderExactProgressive(cache, kMapping, view);
+    CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(20));
+    CHECK_FALSE(first.complete);
+    CHECK(first.tilesTouched > 0);
+    CHECK(first.tilesMissing == first.tilesTouched);
+    // Nothing resident: every fetch fell back (to transparent black).
+    CHECK(first.fallbacks > 0);
+    CHECK(first.image.Pixel(80, 60)[3] == 0.0f);
+
+    gated->Open();
+    cache.WaitIdle();
+    const std::vector<TileKey> order = gated->Order();
+    REQUIRE(order.size() > first.tilesTouched);
+    // The first read is the coarsest level (1x1): ancestors come first, coarsest first.
+    CHECK(order.front().level == cache.Info().LevelCount() - 1);
+    for (size_t i = 1; i < order.size(); ++i) {
+        // Levels never get coarser again until the ancestors are done: a non-increasing level
+        // sequence up to the first visible (touched) tile.
+        if (order[i].level > order[i - 1].level) {
+            CHECK(order[i].level <= order[i - 1].level + 1);  // visible tiles span two trilinear levels
+        }
+    }
+}
+
+TEST_CASE("Progressive frames converge to the complete-mode frame bit for bit") {
+    const MipChain chain(Gradient(512, 256));
+    for (const std::string text :
+         {"lens=perspective,fov=30,yaw=40", "lens=spherical,fov=360", "lens=perspective,fov=15,yaw=180,pitch=60"}) {
+        CAPTURE(text);
+        const View view = MakeView(text);
+        TileCache complete(MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32));
+        const ImageRGBA reference = RenderExactComplete(complete, kMapping, view);
+        CHECK(Identical(reference, RenderExact(chain, kMapping, view)));
+
+        TileCache cache(MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32));
+        ProgressiveFrame frame = RenderExactProgressive(cache, kMapping, view);
+        int frames = 1;
+        while (!frame.complete && frames < 20) {
+            cache.WaitIdle();
+            frame = RenderExactProgressive(cache, kMapping, view);
+            ++frames;
+        }
+        CHECK(frame.complete);
+        CHECK(frame.tilesMissing == 0);
+        CHECK(frame.fallbacks == 0);
+        // One round of loading suffices: the first frame asks for everything it samples.
+        CHECK(frames == 2);
+        CHECK(Identical(frame.image, reference));
+    }
+}
+
+TEST_CASE("A progressive frame draws missing tiles from their resident ancestors") {
+    TileCache cache(MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32));
+    const View view = MakeView("lens=perspective,fov=20,yaw=10");
+    // Make only the coarse levels resident (a whole-panorama frame needs little detail).
+    RenderExactComplete(cache, kMapping, MakeView("lens=spherical,fov=360"));
+    const ProgressiveFrame frame = RenderExactProgressive(cache, kMapping, view);
+    CHECK_FALSE(frame.complete);
+    CHECK(frame.tilesMissing > 0);
+    CHECK(frame.fallbacks > 0);
+    // Every pixel is covered: the ancestors stand in, nothing is transparent.
+    for (int y = 0; y < frame.image.Height(); ++y)
+        for (int x = 0; x < frame.image.Width(); ++x) REQUIRE(frame.image.Pixel(x, y)[3] > 0.0f);
+}
