@@ -9,7 +9,7 @@ packages=(
   libopenexr-dev openexr
   libopencolorio-dev
   libtbb-dev libhwy-dev libglm-dev libsdl2-dev
-  doctest-dev libcli11-dev liblcms2-dev nlohmann-json3-dev
+  doctest-dev libcli11-dev liblcms2-dev nlohmann-json3-dev libjpeg-dev
 )
 if [[ "${1:-}" == "--ci" ]]; then
   packages+=(clang libclang-rt-14-dev)
