@@ -1,6 +1,7 @@
 softcam_add_library(core
   SOURCES
     color.cpp
+    dzi.cpp
     bitmap_font.cpp
     image.cpp
     image_compare.cpp
@@ -19,4 +20,4 @@ softcam_add_library(core
     tile_source.cpp
     view.cpp
   PUBLIC_DEPS glm::glm
-  PRIVATE_DEPS OpenImageIO::OpenImageIO OpenEXR::OpenEXR PkgConfig::LCMS2 TBB::tbb)
+  PRIVATE_DEPS OpenImageIO::OpenImageIO OpenEXR::OpenEXR PkgConfig::LCMS2 TBB::tbb JPEG::JPEG nlohmann_json::nlohmann_json)
