@@ -140,7 +140,9 @@ std::string GarbleScanlineChunks(const std::string& bytes, int chunks, int from)
 
 TEST_CASE("a built pyramid's levels follow the floor chain down to 1x1") {
     const std::string dir = FreshDir("pyr_levels");
-    for (const auto& [w, h] : {std::pair{1000, 500}, std::pair{999, 333}, std::pair{1, 1}, std::pair{513, 2}}) {
+    for (const auto& size : {std::pair{1000, 500}, std::pair{999, 333}, std::pair{1, 1}, std::pair{513, 2}}) {
+        // Plain variables: clang 14 cannot capture structured bindings in doctest's lambdas.
+        const int w = size.first, h = size.second;
         CAPTURE(w);
         CAPTURE(h);
         const std::string in = WriteInput(dir, "in.exr", w, h);
@@ -169,8 +171,9 @@ TEST_CASE("a built pyramid's levels follow the floor chain down to 1x1") {
 TEST_CASE("with float channels and lossless compression every level equals MipChain bit for bit") {
     const std::string dir = FreshDir("pyr_exact");
     // 1000x500 gives odd levels (125, 31, 15, 7, 3); 999x333 is planar-shaped and odd from level 0.
-    for (const auto& [w, h, tile, compression] :
-         {std::tuple{1000, 500, 256, "zip"}, std::tuple{999, 333, 100, "piz"}, std::tuple{77, 301, 32, "none"}}) {
+    for (const auto& c : {std::tuple{1000, 500, 256, "zip"}, std::tuple{999, 333, 100, "piz"}, std::tuple{77, 301, 32, "none"}}) {
+        const int w = std::get<0>(c), h = std::get<1>(c), tile = std::get<2>(c);
+        const char* const compression = std::get<3>(c);
         CAPTURE(w);
         CAPTURE(h);
         CAPTURE(compression);
