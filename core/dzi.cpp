@@ -298,7 +298,8 @@ private:
         if (!file_) throw IoError(path_ + ": cannot open: " + std::strerror(errno));
         cinfo_.err = &error_.manager;
         created_ = true;
-        if (!JpegOpen(&cinfo_, &error_, file_)) throw FormatError(path_ + ": cannot read the JPEG header: " + error_.message);
+        if (!JpegOpen(&cinfo_, &error_, file_))
+            throw FormatError(path_ + ": cannot read the JPEG header: " + error_.message);
         if (static_cast<int64_t>(cinfo_.image_width) != width || static_cast<int64_t>(cinfo_.image_height) != height) {
             throw FormatError(path_ + ": the JPEG is " + std::to_string(cinfo_.image_width) + "x" +
                               std::to_string(cinfo_.image_height) + ", expected " + std::to_string(width) + "x" +
@@ -335,7 +336,8 @@ private:
         const size_t rowBytes = static_cast<size_t>(width_) * static_cast<size_t>(components_);
         JSAMPROW pointers[kBlockRows];
         for (int i = 0; i < rows; ++i) pointers[i] = decoded_.data() + rowBytes * static_cast<size_t>(i);
-        if (!JpegReadRows(&cinfo_, &error_, pointers, rows)) throw FormatError(path_ + ": cannot decode JPEG: " + error_.message);
+        if (!JpegReadRows(&cinfo_, &error_, pointers, rows))
+            throw FormatError(path_ + ": cannot decode JPEG: " + error_.message);
         const size_t n = static_cast<size_t>(width_) * static_cast<size_t>(rows);
         if (components_ == 1) {  // grey -> RGB codes
             for (size_t i = 0; i < n; ++i) codes_[3 * i] = codes_[3 * i + 1] = codes_[3 * i + 2] = decoded_[i];
@@ -493,8 +495,8 @@ std::string TileName(int col, int row, const std::string& extension) {
 std::string DziXml(int tileSize, int overlap, const std::string& format, int width, int height) {
     std::ostringstream s;
     s << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
-      << "<Image TileSize=\"" << tileSize << "\" Overlap=\"" << overlap << "\" Format=\"" << format
-      << "\" xmlns=\"" << kDziNamespace2008 << "\">\n"
+      << "<Image TileSize=\"" << tileSize << "\" Overlap=\"" << overlap << "\" Format=\"" << format << "\" xmlns=\""
+      << kDziNamespace2008 << "\">\n"
       << "  <Size Width=\"" << width << "\" Height=\"" << height << "\"/>\n"
       << "</Image>\n";
     return s.str();
@@ -727,7 +729,8 @@ std::optional<color::Chromaticities> SidecarChromaticities(const std::map<std::s
 void CheckAttributeSizes(const std::map<std::string, std::string>& attributes, const std::string& where) {
     if (attributes.size() > 256) throw UsageError(where + ": too many sidecar attributes");
     for (const auto& [k, v] : attributes) {
-        if (k.empty() || k.size() > 256 || v.size() > 4096) throw UsageError(where + ": sidecar attribute too long or empty");
+        if (k.empty() || k.size() > 256 || v.size() > 4096)
+            throw UsageError(where + ": sidecar attribute too long or empty");
     }
 }
 
@@ -850,7 +853,8 @@ public:
             m.attributes = ReadSidecar(paths_.sidecar.string());
             m.chromaticities = SidecarChromaticities<FormatError>(m.attributes, paths_.sidecar.string());
             if (const auto e = m.attributes.find("envmap"); e != m.attributes.end()) {
-                if (e->second != "latlong") throw FormatError(paths_.sidecar.string() + ": unsupported envmap '" + e->second + "'");
+                if (e->second != "latlong")
+                    throw FormatError(paths_.sidecar.string() + ": unsupported envmap '" + e->second + "'");
                 m.envmap = e->second;
             }
         }
@@ -877,7 +881,8 @@ public:
         ImageRGBA owned(w, h);
         auto take = [&](int fileRow, const float* row) {
             if (fileRow >= oy && fileRow < oy + h) {
-                std::copy(row + 4 * static_cast<size_t>(ox), row + 4 * static_cast<size_t>(ox + w), owned.Row(fileRow - oy));
+                std::copy(row + 4 * static_cast<size_t>(ox), row + 4 * static_cast<size_t>(ox + w),
+                          owned.Row(fileRow - oy));
             }
         };
         try {
@@ -1068,8 +1073,8 @@ public:
                                        tbb::make_filter<Batch*, void>(tbb::filter_mode::serial_in_order, finish));
         });
         if (tilesWritten != tilesTotal_) {
-            throw FormatError("DZI build: wrote " + std::to_string(tilesWritten) + " of " + std::to_string(tilesTotal_) +
-                              " tiles");
+            throw FormatError("DZI build: wrote " + std::to_string(tilesWritten) + " of " +
+                              std::to_string(tilesTotal_) + " tiles");
         }
         result->tiles = tilesWritten;
         result->tileBytes = tileBytes.load();
@@ -1113,14 +1118,20 @@ private:
                 const AxisFootprint& fy = l.fy[static_cast<size_t>(l.nextOut)];
                 if (fy.first + fy.count - 1 > y) break;
                 const float* rows[3] = {nullptr, nullptr, nullptr};
-                for (int j = 0; j < fy.count; ++j) rows[j] = l.ring.data() + static_cast<size_t>((fy.first + j) & 3) * floats;
+                for (int j = 0; j < fy.count; ++j)
+                    rows[j] = l.ring.data() + static_cast<size_t>((fy.first + j) & 3) * floats;
                 FilterRow(rows, fy, l.fx, l.out.data());
                 PushRow(d - 1, l.nextOut, l.out.data(), nullptr);
                 ++l.nextOut;
             }
         }
-        const int bandEnd = static_cast<int>(TileSpan(l.tileRow, tile_, overlap_, l.h).second);
-        if (y == bandEnd - 1) EmitBand(l, bandEnd);
+        // Several bands can end on the same row: when the last tile row lies within the overlap
+        // of the one before (h = 128, tile 126, overlap 2: rows [0, 128) and [124, 128)).
+        while (l.tileRow < l.tilesY) {
+            const int bandEnd = static_cast<int>(TileSpan(l.tileRow, tile_, overlap_, l.h).second);
+            if (y != bandEnd - 1) break;
+            EmitBand(l, bandEnd);
+        }
     }
 
     void EmitBand(Level& l, int bandEnd) {
@@ -1201,12 +1212,10 @@ void Rename(const fs::path& from, const fs::path& to) {
     }
 }
 
-
-
 bool IsMappingKey(const std::string& k) {
-    static const char* const kKeys[] = {"envmap", "softcam:projection", "softcam:theta_min", "softcam:theta_max",
-                                        "softcam:phi_min", "softcam:phi_max", "softcam:hfov", "softcam:cx",
-                                        "softcam:cy", "softcam:pose"};
+    static const char* const kKeys[] = {
+        "envmap",          "softcam:projection", "softcam:theta_min", "softcam:theta_max", "softcam:phi_min",
+        "softcam:phi_max", "softcam:hfov",       "softcam:cx",        "softcam:cy",        "softcam:pose"};
     return std::find_if(std::begin(kKeys), std::end(kKeys), [&](const char* n) { return k == n; }) != std::end(kKeys);
 }
 
@@ -1275,10 +1284,12 @@ DziBuildResult BuildDzi(const std::string& input, const std::string& outputDzi, 
         throw UsageError("--overlap must be within [0, min(tile size, " + std::to_string(kMaxOverlap) + ")]");
     }
     const std::string format = Lower(o.format) == "jpg" ? "jpeg" : Lower(o.format);
-    if (format != "jpeg" && format != "png") throw UsageError("DZI tile format must be jpeg or png, not '" + o.format + "'");
+    if (format != "jpeg" && format != "png")
+        throw UsageError("DZI tile format must be jpeg or png, not '" + o.format + "'");
     if (o.jpegQuality < 1 || o.jpegQuality > 100) throw UsageError("JPEG quality must be within [1, 100]");
     if (o.pngCompression < 0 || o.pngCompression > 9) throw UsageError("PNG compression must be within [0, 9]");
-    if (!std::isfinite(o.exposure) || std::fabs(o.exposure) > 64) throw UsageError("--exposure must be finite, within ±64 stops");
+    if (!std::isfinite(o.exposure) || std::fabs(o.exposure) > 64)
+        throw UsageError("--exposure must be finite, within ±64 stops");
     if (o.white && !(std::isfinite(*o.white) && *o.white > 0)) throw UsageError("--white must be a positive number");
     if (o.threads < 0) throw UsageError("--threads must be 0 (all cores) or more");
     const double scale = o.white ? 1.0 / *o.white : std::exp2(o.exposure);
@@ -1298,7 +1309,8 @@ DziBuildResult BuildDzi(const std::string& input, const std::string& outputDzi, 
         const fs::path in = fs::weakly_canonical(input, ec);
         const fs::path files = fs::weakly_canonical(paths.files, ec);
         const auto mismatch = std::mismatch(files.begin(), files.end(), in.begin(), in.end());
-        if (!ec && mismatch.first == files.end()) throw UsageError("refusing to replace " + paths.files.string() + ": it holds the input " + input);
+        if (!ec && mismatch.first == files.end())
+            throw UsageError("refusing to replace " + paths.files.string() + ": it holds the input " + input);
     }
     std::error_code ec;
     if (fs::exists(paths.files, ec) && !fs::is_regular_file(paths.dzi, ec)) {
@@ -1349,7 +1361,8 @@ DziBuildResult BuildDzi(const std::string& input, const std::string& outputDzi, 
         Rename(tempFiles, paths.files);
     } catch (...) {
         std::error_code ignored;
-        if (fs::exists(temp.Path() / "previous_files", ignored)) fs::rename(temp.Path() / "previous_files", paths.files, ignored);
+        if (fs::exists(temp.Path() / "previous_files", ignored))
+            fs::rename(temp.Path() / "previous_files", paths.files, ignored);
         throw;
     }
     Rename(tempSidecar, paths.sidecar);

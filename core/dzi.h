@@ -89,10 +89,10 @@ struct DziBuildResult {
     std::string sidecarPath;  ///< NAME.softcam.json
     int width = 0;            ///< full-size level
     int height = 0;
-    int levels = 0;           ///< DZI levels 0..N: N + 1
-    int channels = 0;         ///< 3, or 4 for PNG tiles of an input with alpha
+    int levels = 0;    ///< DZI levels 0..N: N + 1
+    int channels = 0;  ///< 3, or 4 for PNG tiles of an input with alpha
     int64_t tiles = 0;
-    uint64_t tileBytes = 0;   ///< bytes of all tile files
+    uint64_t tileBytes = 0;  ///< bytes of all tile files
     double seconds = 0;
     uint64_t peakBufferBytes = 0;  ///< the builder's band and row buffers at their largest
     uint64_t sanitizedCount = 0;   ///< input values D6 replaced
