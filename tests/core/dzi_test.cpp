@@ -109,7 +109,8 @@ ImageRGBA CeilDownsample(const ImageRGBA& in) {
     ImageRGBA out(w, h);
     for (int y = 0; y < h; ++y) {
         const float* rows[3] = {nullptr, nullptr, nullptr};
-        for (int j = 0; j < fy[static_cast<size_t>(y)].count; ++j) rows[j] = in.Row(fy[static_cast<size_t>(y)].first + j);
+        for (int j = 0; j < fy[static_cast<size_t>(y)].count; ++j)
+            rows[j] = in.Row(fy[static_cast<size_t>(y)].first + j);
         FilterRow(rows, fy[static_cast<size_t>(y)], fx, out.Row(y));
     }
     return out;
@@ -144,75 +145,86 @@ TEST_CASE("DZI levels follow the ceil chain: level N full size, each below ceil(
 }
 
 TEST_CASE("DZI round trip with PNG tiles: lossless finest level, baked area-filtered coarser levels") {
-    const std::string dir = FreshDir("dzi-roundtrip");
-    const std::string input = WriteRgbaPng(dir + "/in.png", 77, 45);
-    DziBuildOptions o;
-    o.format = "png";
-    o.tileSize = 16;
-    o.overlap = 2;
-    const DziBuildResult r = BuildDzi(input, dir + "/p.dzi", o);
-    CHECK(r.width == 77);
-    CHECK(r.height == 45);
-    CHECK(r.levels == 8);
-    CHECK(r.channels == 4);
-    CHECK(fs::is_regular_file(dir + "/p.dzi"));
-    CHECK(fs::is_directory(dir + "/p_files/7"));
-    CHECK(fs::is_regular_file(dir + "/p.softcam.json"));
-    // Only the pyramid is left: no temporary folder.
-    int entries = 0;
-    for (const auto& e : fs::directory_iterator(dir)) entries += e.path().filename().string()[0] == '.' ? 100 : 1;
-    CHECK(entries == 4);
+    struct Case {
+        int width, height, tile, overlap;
+    };
+    // Odd sizes; a last tile row and column lying wholly within the overlap of the one before
+    // (33 = 2 x 16 + 1, overlap 3); overlap = tile size; one texel.
+    for (const Case k : {Case{77, 45, 16, 2}, Case{34, 33, 16, 3}, Case{5, 70, 4, 4}, Case{1, 1, 254, 1}}) {
+        INFO(k.width << "x" << k.height << ", tile " << k.tile << ", overlap " << k.overlap);
+        const std::string dir = FreshDir("dzi-roundtrip");
+        const std::string input = WriteRgbaPng(dir + "/in.png", k.width, k.height);
+        DziBuildOptions o;
+        o.format = "png";
+        o.tileSize = k.tile;
+        o.overlap = k.overlap;
+        const DziBuildResult r = BuildDzi(input, dir + "/p.dzi", o);
+        CHECK(r.width == k.width);
+        CHECK(r.height == k.height);
+        CHECK(r.levels == DziLevelCount(k.width, k.height));
+        CHECK(r.channels == 4);
+        CHECK(fs::is_regular_file(dir + "/p.dzi"));
+        CHECK(fs::is_directory(dir + "/p_files/" + std::to_string(r.levels - 1)));
+        CHECK(fs::is_regular_file(dir + "/p.softcam.json"));
+        // Only the pyramid is left: no temporary folder.
+        int entries = 0;
+        for (const auto& e : fs::directory_iterator(dir)) entries += e.path().filename().string()[0] == '.' ? 100 : 1;
+        CHECK(entries == 4);
 
-    const auto source = OpenDzi(dir + "/p.dzi");
-    const PyramidInfo& info = source->Info();
-    CHECK(info.format == "dzi");
-    CHECK(info.tileWidth == 16);
-    CHECK(info.LevelCount() == 8);
-    CHECK(info.levelWidths == std::vector<int>{77, 39, 20, 10, 5, 3, 2, 1});
-    CHECK(info.levelHeights == std::vector<int>{45, 23, 12, 6, 3, 2, 1, 1});
-    CHECK(info.metadata.hasAlpha);
-
-    // Level 0: exactly what ReadImage makes of the input.
-    const LoadedImage in = ReadImage(input);
-    ImageRGBA level = AssembleLevel(*source, 0);
-    int differing = 0;
-    for (int y = 0; y < 45; ++y) {
-        for (int x = 0; x < 77; ++x) {
-            for (int c = 0; c < 4; ++c) differing += level.Pixel(x, y)[c] != in.pixels.Pixel(x, y)[c];
+        const auto source = OpenDzi(dir + "/p.dzi");
+        const PyramidInfo& info = source->Info();
+        CHECK(info.format == "dzi");
+        CHECK(info.tileWidth == k.tile);
+        REQUIRE(info.LevelCount() == r.levels);
+        if (k.width == 77) {
+            CHECK(info.levelWidths == std::vector<int>{77, 39, 20, 10, 5, 3, 2, 1});
+            CHECK(info.levelHeights == std::vector<int>{45, 23, 12, 6, 3, 2, 1, 1});
         }
-    }
-    CHECK(differing == 0);
+        CHECK(info.metadata.hasAlpha);
 
-    // Coarser levels: the code values are the bake of the area filter over the unbaked level above.
-    ImageRGBA reference = in.pixels.Clone();
-    for (int l = 1; l < info.LevelCount(); ++l) {
-        reference = CeilDownsample(reference);
-        REQUIRE(reference.Width() == info.Width(l));
-        REQUIRE(reference.Height() == info.Height(l));
-        const int dziLevel = info.LevelCount() - 1 - l;
-        int worst = 0;
-        for (int ty = 0; ty < info.TilesY(l); ++ty) {
-            for (int tx = 0; tx < info.TilesX(l); ++tx) {
-                int w = 0, h = 0, ch = 0;
-                const std::string tile = dir + "/p_files/" + std::to_string(dziLevel) + "/" + std::to_string(tx) + "_" +
-                                         std::to_string(ty) + ".png";
-                const std::vector<uint8_t> codes = TileCodes(tile, &w, &h, &ch);
-                REQUIRE(ch == 4);
-                const int x0 = std::max(0, tx * 16 - 2), y0 = std::max(0, ty * 16 - 2);
-                CHECK(w == std::min(info.Width(l), (tx + 1) * 16 + 2) - x0);
-                CHECK(h == std::min(info.Height(l), (ty + 1) * 16 + 2) - y0);
-                for (int y = 0; y < h; ++y) {
-                    for (int x = 0; x < w; ++x) {
-                        const std::array<int, 4> want = Bake(reference.Pixel(x0 + x, y0 + y), 1.0);
-                        for (int c = 0; c < 4; ++c) {
-                            worst = std::max(worst, std::abs(codes[(static_cast<size_t>(y) * w + x) * 4 + c] - want[c]));
+        // Level 0: exactly what ReadImage makes of the input.
+        const LoadedImage in = ReadImage(input);
+        ImageRGBA level = AssembleLevel(*source, 0);
+        int differing = 0;
+        for (int y = 0; y < k.height; ++y) {
+            for (int x = 0; x < k.width; ++x) {
+                for (int c = 0; c < 4; ++c) differing += level.Pixel(x, y)[c] != in.pixels.Pixel(x, y)[c];
+            }
+        }
+        CHECK(differing == 0);
+
+        // Coarser levels: the code values are the bake of the area filter over the unbaked level above.
+        ImageRGBA reference = in.pixels.Clone();
+        for (int l = 1; l < info.LevelCount(); ++l) {
+            reference = CeilDownsample(reference);
+            REQUIRE(reference.Width() == info.Width(l));
+            REQUIRE(reference.Height() == info.Height(l));
+            const int dziLevel = info.LevelCount() - 1 - l;
+            int worst = 0;
+            for (int ty = 0; ty < info.TilesY(l); ++ty) {
+                for (int tx = 0; tx < info.TilesX(l); ++tx) {
+                    int w = 0, h = 0, ch = 0;
+                    const std::string tile = dir + "/p_files/" + std::to_string(dziLevel) + "/" + std::to_string(tx) +
+                                             "_" + std::to_string(ty) + ".png";
+                    const std::vector<uint8_t> codes = TileCodes(tile, &w, &h, &ch);
+                    REQUIRE(ch == 4);
+                    const int x0 = std::max(0, tx * k.tile - k.overlap), y0 = std::max(0, ty * k.tile - k.overlap);
+                    CHECK(w == std::min(info.Width(l), (tx + 1) * k.tile + k.overlap) - x0);
+                    CHECK(h == std::min(info.Height(l), (ty + 1) * k.tile + k.overlap) - y0);
+                    for (int y = 0; y < h; ++y) {
+                        for (int x = 0; x < w; ++x) {
+                            const std::array<int, 4> want = Bake(reference.Pixel(x0 + x, y0 + y), 1.0);
+                            for (int c = 0; c < 4; ++c) {
+                                worst = std::max(worst,
+                                                 std::abs(codes[(static_cast<size_t>(y) * w + x) * 4 + c] - want[c]));
+                            }
                         }
                     }
                 }
             }
+            INFO("level " << l);
+            CHECK(worst == 0);
         }
-        INFO("level " << l);
-        CHECK(worst == 0);
     }
 }
 
@@ -313,7 +325,8 @@ TEST_CASE("The DZI sidecar carries the projection, pose and colour space; HDR in
                 const std::array<int, 4> want = Bake(in.pixels.Pixel(254 + x, 254 + y), 0.125);
                 for (int c = 0; c < 3; ++c) {
                     const double got = color::SrgbEncode(tile.Pixel(x, y)[c]) * 255.0;
-                    worst = std::max(worst, std::abs(static_cast<int>(std::lround(got)) - want[static_cast<size_t>(c)]));
+                    worst =
+                        std::max(worst, std::abs(static_cast<int>(std::lround(got)) - want[static_cast<size_t>(c)]));
                 }
             }
         }
@@ -339,7 +352,8 @@ TEST_CASE("The DZI sidecar carries the projection, pose and colour space; HDR in
     }
 }
 
-TEST_CASE("DZI from JPEG input: the finest level holds ReadImage's decoding; any thread count gives the same files (D1)") {
+TEST_CASE(
+    "DZI from JPEG input: the finest level holds ReadImage's decoding; any thread count gives the same files (D1)") {
     const std::string dir = FreshDir("dzi-jpeg");
     const std::string input = test::SharedData("ldr/earth-xplanet.jpg");
     DziBuildOptions o;
@@ -586,10 +600,11 @@ TEST_CASE("BuildDzi refuses bad options and names, never overwrites its input, a
     CHECK_THROWS_AS(BuildDzi(input, dir + "/x.dzi", with([](auto& b) { b.white = -1.0; })), UsageError);
     CHECK_THROWS_AS(BuildDzi(input, dir + "/x.dzi", with([](auto& b) { b.exposure = NAN; })), UsageError);
     CHECK_THROWS_AS(BuildDzi(dir + "/missing.jpg", dir + "/x.dzi", o), IoError);
-    CHECK_THROWS_AS(BuildDzi(test::SharedData("damaged/" + fs::directory_iterator(test::SharedData("damaged"))
-                                                                ->path().filename().string()),
-                             dir + "/x.dzi", o),
-                    Error);
+    CHECK_THROWS_AS(
+        BuildDzi(test::SharedData("damaged/" +
+                                  fs::directory_iterator(test::SharedData("damaged"))->path().filename().string()),
+                 dir + "/x.dzi", o),
+        Error);
     // A truncated JPEG input fails mid-build and leaves nothing behind.
     const std::string whole = FileBytes(input);
     WriteText(dir + "/cut.jpg", whole.substr(0, whole.size() / 2));
