@@ -151,3 +151,47 @@ TEST_CASE("render infers a full sphere from a 2:1 image and says so (D20)") {
     CHECK(explicitFlag.exitCode == 0);
     CHECK(explicitFlag.output.find("inferring") == std::string::npos);
 }
+
+// --- softcam build --format dzi (issue 3, D18) ---------------------------------------------
+
+TEST_CASE("build -o NAME.dzi writes a Deep Zoom pyramid with its sidecar; HDR input is baked") {
+    const std::string dir = Out("dzi-cli");
+    std::filesystem::create_directories(dir);
+    const std::string earth = test::SharedData("ldr/earth-xplanet.jpg");
+    test::ProcessResult r = RunSoftcam({"build", earth, "-o", dir + "/earth.dzi"});
+    REQUIRE(r.exitCode == 0);
+    CHECK(r.output.find("inferring a full spherical panorama") != std::string::npos);
+    CHECK(Exists(dir + "/earth.dzi"));
+    CHECK(Exists(dir + "/earth_files/11/8_4.jpeg"));
+    CHECK(FileBytes(dir + "/earth.softcam.json").find("\"softcam:projection\": \"spherical\"") != std::string::npos);
+    CHECK(RunSoftcam({"info", dir + "/earth.dzi"}).exitCode == 0);
+
+    r = RunSoftcam({"build", Forest(), "-o", dir + "/forest.dzi", "--format", "dzi", "--exposure", "-2", "--dzi-format",
+                    "png", "--tile-size", "126", "--overlap", "2", "--projection", "cylindrical", "--theta-min", "-180",
+                    "--theta-max", "180", "--phi-min", "-60", "--phi-max", "60", "-q"});
+    REQUIRE(r.exitCode == 0);
+    CHECK(r.output.empty());
+    CHECK(FileBytes(dir + "/forest.dzi").find("TileSize=\"126\" Overlap=\"2\" Format=\"png\"") != std::string::npos);
+    const std::string sidecar = FileBytes(dir + "/forest.softcam.json");
+    CHECK(sidecar.find("\"softcam:projection\": \"cylindrical\"") != std::string::npos);
+    CHECK(sidecar.find("\"softcam:dzi_bake_exposure\": \"-2\"") != std::string::npos);
+    const LoadedImage tile = ReadImage(dir + "/forest_files/10/4_2.png");
+    CHECK(tile.pixels.Width() == 126 + 4);
+}
+
+TEST_CASE("build refuses DZI flags that do not fit, with exit 2 and nothing written (D20)") {
+    const std::string dir = Out("dzi-cli-bad");
+    std::filesystem::create_directories(dir);
+    for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
+             {"build", Forest(), "-o", dir + "/x.exr", "--format", "dzi"},
+             {"build", Forest(), "-o", dir + "/x.dzi", "--format", "exr"},
+             {"build", Forest(), "-o", dir + "/x.dzi", "--exposure", "1", "--white", "2"},
+             {"build", Forest(), "-o", dir + "/x.exr", "--exposure", "1"},
+             {"build", Forest(), "-o", dir + "/x.dzi", "--dzi-format", "gif"},
+             {"build", Forest(), "-o", dir + "/x.dzi", "--quality", "101"},
+             {"build", Forest(), "-o", dir + "/x.dzi", "--white", "-1"}}) {
+        INFO(args[3] << " " << args[4]);
+        CHECK(RunSoftcam(args).exitCode == 2);
+    }
+    CHECK(std::filesystem::is_empty(dir));
+}
