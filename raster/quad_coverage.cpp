@@ -1,0 +1,156 @@
+// The quad-row coverage kernel, compiled once per Highway target (D25) through the
+// foreach_target re-inclusion pattern (STYLE C2), with its scalar reference below.
+//
+// Lanes are quads: lane k of a vector holds quad q + k. Each of the quad's four pixels is its own
+// comparison of E + offset against the edge's threshold, so every lane does exactly what the
+// scalar reference does for that quad, whatever the lane count (R9). Only integer Add, compare,
+// mask logic, IfThenElseZero, Or, BitCast, DemoteTo and TruncateTo are used: nothing R21 bans, and all of
+// it exists on HWY_SCALAR (the g++ 12 fallback) and EMU128.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "raster/quad_coverage.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "raster/quad_coverage.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace softcam::raster {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+// Narrows a vector of masks (values 0..15) to bytes and stores it. int32 lanes go through
+// DemoteTo (saturating, exact for 0..15): Highway 1.0.3's TruncateTo from 16 uint32 lanes to
+// uint8 on AVX3_DL permutes with _mm512_permutexvar_epi32 where it needs the _epi8 form, and
+// returns wrong bytes (found by this kernel's every-target test). DemoteTo from int64 does not
+// exist in 1.0.3; TruncateTo from uint64 is correct on every target.
+template <class D>
+HWY_INLINE void StoreMaskBytes(D /*d*/, hn::Vec<D> masks, uint8_t* HWY_RESTRICT out) {
+    const hn::Rebind<uint8_t, D> d8;
+    if constexpr (sizeof(hn::TFromD<D>) == 4) {
+        hn::StoreU(hn::DemoteTo(d8, masks), d8, out);
+    } else {
+        const hn::RebindToUnsigned<D> du;
+        hn::StoreU(hn::TruncateTo(d8, hn::BitCast(du, masks)), d8, out);
+    }
+}
+
+template <typename T>
+void QuadRowCoverageKernel(const QuadRowEdges<T>& edges, size_t quadCount, uint8_t* HWY_RESTRICT masks) {
+    if (quadCount == 0) return;
+    const hn::ScalableTag<T> d;
+    using V = hn::Vec<decltype(d)>;
+    const size_t lanes = hn::Lanes(d);
+    HWY_DASSERT(lanes <= kMaxQuadsPerVector);  // the overhang FitsInt32 allows for
+
+    V atP0[3], toP1[3], toP2[3], toP3[3], threshold[3], vectorStep[3];
+    for (int e = 0; e < 3; ++e) {
+        // Lane k starts at quad k: E + k * 2 * stepX. The constants are formed in int64 and then
+        // narrowed; for int32 rows each is a difference of two edge values inside the region
+        // FitsInt32 checked, so the narrowing keeps it exact. (The step between vectors is only
+        // added when the next vector starts inside the row, i.e. inside that region too.)
+        const int64_t quadStep = 2 * int64_t(edges.stepX[e]);
+        HWY_ALIGN T laneOffset[kMaxQuadsPerVector];
+        for (size_t k = 0; k < lanes; ++k) laneOffset[k] = T(int64_t(k) * quadStep);
+        atP0[e] = hn::Add(hn::Set(d, edges.start[e]), hn::Load(d, laneOffset));
+        toP1[e] = hn::Set(d, edges.stepX[e]);
+        toP2[e] = hn::Set(d, edges.stepY[e]);
+        toP3[e] = hn::Set(d, T(int64_t(edges.stepX[e]) + edges.stepY[e]));
+        threshold[e] = hn::Set(d, edges.threshold[e]);
+        vectorStep[e] = hn::Set(d, T(int64_t(lanes) * quadStep));
+    }
+    const auto inside = [&](const V (&offset)[3]) {
+        const auto in0 = hn::Add(atP0[0], offset[0]) > threshold[0];
+        const auto in1 = hn::Add(atP0[1], offset[1]) > threshold[1];
+        const auto in2 = hn::Add(atP0[2], offset[2]) > threshold[2];
+        return hn::And(hn::And(in0, in1), in2);
+    };
+    const V zero = hn::Zero(d);
+    const V zeroOffset[3] = {zero, zero, zero};
+    const V bit0 = hn::Set(d, T(1)), bit1 = hn::Set(d, T(2)), bit2 = hn::Set(d, T(4)), bit3 = hn::Set(d, T(8));
+
+    for (size_t q = 0;;) {
+        const V mask01 = hn::Or(hn::IfThenElseZero(inside(zeroOffset), bit0), hn::IfThenElseZero(inside(toP1), bit1));
+        const V mask23 = hn::Or(hn::IfThenElseZero(inside(toP2), bit2), hn::IfThenElseZero(inside(toP3), bit3));
+        StoreMaskBytes(d, hn::Or(mask01, mask23), masks + q);
+        q += lanes;
+        // Step only when another vector follows, so that no value beyond the overhang is formed.
+        if (q >= quadCount) break;
+        for (int e = 0; e < 3; ++e) atP0[e] = hn::Add(atP0[e], vectorStep[e]);
+    }
+}
+
+void QuadRowCoverage32(const QuadRowEdges<int32_t>& edges, size_t quadCount, uint8_t* masks) {
+    QuadRowCoverageKernel(edges, quadCount, masks);
+}
+void QuadRowCoverage64(const QuadRowEdges<int64_t>& edges, size_t quadCount, uint8_t* masks) {
+    QuadRowCoverageKernel(edges, quadCount, masks);
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace softcam::raster
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace softcam::raster {
+
+HWY_EXPORT(QuadRowCoverage32);
+HWY_EXPORT(QuadRowCoverage64);
+
+void QuadRowCoverage(const QuadRowEdges<int64_t>& edges, size_t quadCount, uint8_t* masks) {
+    HWY_DYNAMIC_DISPATCH(QuadRowCoverage64)(edges, quadCount, masks);
+}
+void QuadRowCoverage(const QuadRowEdges<int32_t>& edges, size_t quadCount, uint8_t* masks) {
+    HWY_DYNAMIC_DISPATCH(QuadRowCoverage32)(edges, quadCount, masks);
+}
+
+namespace {
+template <typename T>
+void ScalarReference(const QuadRowEdges<T>& edges, size_t quadCount, uint8_t* masks) {
+    for (size_t q = 0; q < quadCount; ++q) {
+        uint8_t mask = 0;
+        for (int p = 0; p < 4; ++p) {
+            const int64_t dx = int64_t(2 * q) + (p & 1), dy = p >> 1;
+            bool in = true;
+            for (int e = 0; e < 3; ++e) {
+                const int64_t value = int64_t(edges.start[e]) + dx * edges.stepX[e] + dy * edges.stepY[e];
+                in = in && value > edges.threshold[e];
+            }
+            if (in) mask = uint8_t(mask | (1u << p));
+        }
+        masks[q] = mask;
+    }
+}
+}  // namespace
+
+void QuadRowCoverageScalar(const QuadRowEdges<int64_t>& edges, size_t quadCount, uint8_t* masks) {
+    ScalarReference(edges, quadCount, masks);
+}
+void QuadRowCoverageScalar(const QuadRowEdges<int32_t>& edges, size_t quadCount, uint8_t* masks) {
+    ScalarReference(edges, quadCount, masks);
+}
+
+QuadRowEdges<int64_t> MakeQuadRowEdges(const TriangleSetup& triangle, int x0, int y) {
+    QuadRowEdges<int64_t> row;
+    for (int e = 0; e < 3; ++e) {
+        const EdgeFunction& edge = triangle.edge[e];
+        row.start[e] = edge.AtPixel(x0, y);
+        row.stepX[e] = edge.a * kSubpixelScale;
+        row.stepY[e] = edge.b * kSubpixelScale;
+        row.threshold[e] = edge.Threshold();
+    }
+    return row;
+}
+
+QuadRowEdges<int32_t> NarrowQuadRowEdges(const QuadRowEdges<int64_t>& edges) {
+    QuadRowEdges<int32_t> row;
+    for (int e = 0; e < 3; ++e) {
+        row.start[e] = int32_t(edges.start[e]);
+        row.stepX[e] = int32_t(edges.stepX[e]);
+        row.stepY[e] = int32_t(edges.stepY[e]);
+        row.threshold[e] = int32_t(edges.threshold[e]);
+    }
+    return row;
+}
+
+}  // namespace softcam::raster
+#endif  // HWY_ONCE
