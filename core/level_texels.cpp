@@ -3,19 +3,39 @@
 #include <tbb/enumerable_thread_specific.h>
 
 #include <algorithm>
+#include <atomic>
 #include <unordered_set>
 
 namespace softcam {
 
 namespace {
 constexpr float kBlack[4] = {0, 0, 0, 0};
-}
 
-TileSetTexels::TileSetTexels(const PyramidInfo& info, TileMap tiles) : info_(info), tiles_(std::move(tiles)) {}
+/// Every TileSetTexels and TileRecorder gets a process-unique id, so that a thread's memo of the
+/// last tile it looked up can never be mistaken for another object's (addresses are reused).
+std::atomic<uint64_t> nextMemoOwner{1};
+
+/// A thread's last lookup: neighbouring fetches nearly always hit the same tile, and this skips
+/// the hash lookup for them. Only a cache: the result is the same with or without it.
+struct LastTile {
+    uint64_t owner = 0;
+    TileKey key;
+    const void* value = nullptr;
+};
+thread_local LastTile lastFound;
+thread_local LastTile lastRecorded;
+}  // namespace
+
+TileSetTexels::TileSetTexels(const PyramidInfo& info, TileMap tiles)
+    : info_(info), tiles_(std::move(tiles)), memoOwner_(nextMemoOwner.fetch_add(1)) {}
 
 const ImageRGBA* TileSetTexels::Find(const TileKey& key) const {
+    LastTile& memo = lastFound;
+    if (memo.owner == memoOwner_ && memo.key == key) return static_cast<const ImageRGBA*>(memo.value);
     const auto it = tiles_.find(key);
-    return it == tiles_.end() || !it->second ? nullptr : it->second.get();
+    const ImageRGBA* tile = it == tiles_.end() || !it->second ? nullptr : it->second.get();
+    memo = {memoOwner_, key, tile};
+    return tile;
 }
 
 const float* TileSetTexels::Fallback(int level, int x, int y) const {
@@ -67,22 +87,31 @@ struct TileRecorder::PerThread {
     tbb::enumerable_thread_specific<std::unordered_set<TileKey, KeyHash>> sets;
 };
 
-TileRecorder::TileRecorder(const PyramidInfo& info) : info_(info), perThread_(std::make_unique<PerThread>()) {}
+TileRecorder::TileRecorder(const PyramidInfo& info)
+    : info_(info), perThread_(std::make_unique<PerThread>()), memoOwner_(nextMemoOwner.fetch_add(1)) {}
+
+void TileRecorder::Record(const TileKey& key) const {
+    LastTile& memo = lastRecorded;
+    if (memo.owner == memoOwner_ && memo.key == key) return;  // already in this thread's set
+    perThread_->sets.local().insert(key);
+    memo = {memoOwner_, key, nullptr};
+}
 TileRecorder::~TileRecorder() = default;
 
 const float* TileRecorder::Texel(int level, int x, int y) const {
-    perThread_->sets.local().insert(TileKey{level, x / info_.tileWidth, y / info_.tileHeight});
+    Record(TileKey{level, x / info_.tileWidth, y / info_.tileHeight});
     return kBlack;
 }
 
 void TileRecorder::Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
-    auto& set = perThread_->sets.local();
     const int tx0 = x0 / info_.tileWidth, tx1 = x1 / info_.tileWidth;
     const int ty0 = y0 / info_.tileHeight, ty1 = y1 / info_.tileHeight;
-    set.insert(TileKey{level, tx0, ty0});
-    set.insert(TileKey{level, tx1, ty0});
-    set.insert(TileKey{level, tx0, ty1});
-    set.insert(TileKey{level, tx1, ty1});
+    Record(TileKey{level, tx0, ty0});
+    if (tx1 != tx0) Record(TileKey{level, tx1, ty0});
+    if (ty1 != ty0) {
+        Record(TileKey{level, tx0, ty1});
+        if (tx1 != tx0) Record(TileKey{level, tx1, ty1});
+    }
     for (int k = 0; k < 4; ++k) out[k] = kBlack;
 }
 

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <atomic>
+#include <cstdint>
 #include <memory>
 #include <unordered_map>
 #include <vector>
@@ -68,6 +69,7 @@ private:
     const PyramidInfo& info_;
     TileMap tiles_;
     mutable std::atomic<size_t> fallbacks_{0};
+    uint64_t memoOwner_;  // identifies this object in each thread's last-lookup memo
 };
 
 /// A LevelTexels that records which tiles (of a pyramid with this geometry) a render touches and
@@ -86,8 +88,10 @@ public:
 
 private:
     struct PerThread;
+    void Record(const TileKey& key) const;
     const PyramidInfo& info_;
     std::unique_ptr<PerThread> perThread_;
+    uint64_t memoOwner_;  // identifies this object in each thread's last-recorded memo
 };
 
 }  // namespace softcam
