@@ -19,6 +19,7 @@
 #include "core/dzi.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -921,6 +922,49 @@ private:
 // ------------------------------------------------------------------------------------------
 // The builder
 
+/// SIGINT, SIGTERM or SIGHUP during a build (DziBuildOptions::removeTemporaryOnSignal): the
+/// handler only records the signal; the read stage throws Interrupted at the next row, unwinding
+/// removes the temporary folder, and BuildDzi raises the signal again with the old handlers.
+volatile sig_atomic_t gInterruptSignal = 0;
+extern "C" void OnInterruptSignal(int sig) { gInterruptSignal = sig; }
+
+struct Interrupted {
+    int signal;
+};
+
+class InterruptGuard {
+public:
+    explicit InterruptGuard(bool enabled) : enabled_(enabled) {
+        if (!enabled_) return;
+        gInterruptSignal = 0;
+        struct sigaction action {};
+        action.sa_handler = OnInterruptSignal;
+        sigemptyset(&action.sa_mask);
+        for (size_t i = 0; i < kSignals.size(); ++i) {
+            installed_[i] = ::sigaction(kSignals[i], &action, &previous_[i]) == 0;
+            if (installed_[i] && previous_[i].sa_handler == SIG_IGN) {  // e.g. SIGHUP under nohup: stay ignored
+                ::sigaction(kSignals[i], &previous_[i], nullptr);
+                installed_[i] = false;
+            }
+        }
+    }
+    ~InterruptGuard() {
+        if (!enabled_) return;
+        for (size_t i = 0; i < kSignals.size(); ++i) {
+            if (installed_[i]) ::sigaction(kSignals[i], &previous_[i], nullptr);
+        }
+        gInterruptSignal = 0;
+    }
+    InterruptGuard(const InterruptGuard&) = delete;
+    InterruptGuard& operator=(const InterruptGuard&) = delete;
+
+private:
+    static constexpr std::array<int, 3> kSignals = {SIGINT, SIGTERM, SIGHUP};
+    bool enabled_;
+    std::array<bool, 3> installed_{};
+    std::array<struct sigaction, 3> previous_{};
+};
+
 /// A full band of one level: the rows of one tile row with overlap, ready to cut into tiles.
 struct Band {
     int level = 0;  ///< DZI level
@@ -1038,6 +1082,7 @@ public:
                 const uint8_t* codes = nullptr;
                 const float* row = source_.NextRow(&codes);
                 PushRow(top, static_cast<int>(next++), row, useCodes_ ? codes : nullptr);
+                if (gInterruptSignal != 0) throw Interrupted{gInterruptSignal};
             }
             batch->rowsRead = next;
             batch_ = nullptr;
@@ -1274,7 +1319,10 @@ int DziLevelCount(int width, int height) {
     return n + 1;
 }
 
-DziBuildResult BuildDzi(const std::string& input, const std::string& outputDzi, const DziBuildOptions& options) {
+namespace {
+
+DziBuildResult BuildDziUnguarded(const std::string& input, const std::string& outputDzi,
+                                 const DziBuildOptions& options) {
     const auto start = std::chrono::steady_clock::now();
     const DziBuildOptions& o = options;
     if (o.tileSize < 1 || o.tileSize > kMaxTileSize) {
@@ -1377,6 +1425,22 @@ DziBuildResult BuildDzi(const std::string& input, const std::string& outputDzi, 
     result.channels = channels;
     result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return result;
+}
+
+}  // namespace
+
+DziBuildResult BuildDzi(const std::string& input, const std::string& outputDzi, const DziBuildOptions& options) {
+    int signal = 0;
+    {
+        const InterruptGuard guard(options.removeTemporaryOnSignal);
+        try {
+            return BuildDziUnguarded(input, outputDzi, options);
+        } catch (const Interrupted& e) {
+            signal = e.signal;  // the temporary folder is gone; now the old handlers are back
+        }
+    }
+    ::raise(signal);
+    throw IoError(outputDzi + ": interrupted by signal " + std::to_string(signal));
 }
 
 std::unique_ptr<TileSource> OpenDzi(const std::string& pathToDziOrFolder) {

@@ -80,6 +80,9 @@ struct DziBuildOptions {
     int threads = 0;
     /// Called serially (never concurrently, not necessarily on the caller's thread).
     DziProgressCallback progress;
+    /// Remove the temporary folder when SIGINT, SIGTERM or SIGHUP arrives mid-build, then raise
+    /// the signal again under the previous handlers (the CLI sets this).
+    bool removeTemporaryOnSignal = false;
 };
 
 /// What a DZI build made.

@@ -102,6 +102,7 @@ void RunDziBuild(const BuildArgs& a) {
     options.exposure = a.exposure.value_or(0.0);
     options.white = a.white;
     options.threads = a.threads;
+    options.removeTemporaryOnSignal = true;
     ProgressBar bar(!a.quiet && ::isatty(STDERR_FILENO) == 1);
     options.progress = [&bar](const DziBuildProgress& p) { bar.Update(p); };
     const DziBuildResult r = BuildDzi(a.input, a.output, options);
