@@ -477,7 +477,7 @@ TEST_CASE("softcam build writes a pyramid with the resolved mapping and follows 
         CHECK(test::RunSoftcam({"build", in, "-o", in}).exitCode == 2);
         const test::ProcessResult dzi = test::RunSoftcam({"build", in, "-o", dir + "/o.exr", "--format", "dzi"});
         CHECK(dzi.exitCode == 2);
-        CHECK(dzi.output.find("not yet implemented") != std::string::npos);
+        CHECK(dzi.output.find("must end in .dzi") != std::string::npos);  // --format dzi wants NAME.dzi
         const test::ProcessResult missing = test::RunSoftcam({"build", dir + "/none.exr", "-o", dir + "/o.exr"});
         CHECK(missing.exitCode == 1);
         CHECK(missing.output.find("none.exr") != std::string::npos);
