@@ -1,5 +1,6 @@
 softcam_add_library(core
   SOURCES
+    atomic_file.cpp
     color.cpp
     dzi.cpp
     bitmap_font.cpp

@@ -42,6 +42,7 @@
 #include <thread>
 #include <tuple>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/exr_validate.h"
 
@@ -810,57 +811,6 @@ private:
 // ------------------------------------------------------------------------------------------
 // Writing
 
-/// A temporary file beside the target, removed unless committed (renamed over the target).
-class AtomicFile {
-public:
-    explicit AtomicFile(const std::string& target) : target_(target) {
-        const fs::path t(target);
-        if (t.filename().empty()) throw IoError(target + ": not a file name");
-        const fs::path dir = t.parent_path().empty() ? fs::path(".") : t.parent_path();
-        static std::atomic<uint64_t> counter{0};
-        const uint64_t seed =
-            static_cast<uint64_t>(::getpid()) * 0x9e3779b97f4a7c15ull ^
-            static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
-        static const char kChars[] = "abcdefghijklmnopqrstuvwxyz0123456789";
-        int lastErrno = 0;
-        for (int attempt = 0; attempt < 100; ++attempt) {
-            uint64_t r = seed + 0x632be59bd9b4e019ull * (counter.fetch_add(1) + 1);
-            std::string tag;
-            for (int i = 0; i < 6; ++i, r /= 36) tag.push_back(kChars[r % 36]);
-            // ".name.tmp-XXXXXX.ext": hidden, and the extension still selects the format.
-            const fs::path candidate =
-                dir / ("." + t.stem().string() + ".tmp-" + tag + t.extension().string());
-            const int fd = ::open(candidate.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-            if (fd >= 0) {
-                ::close(fd);
-                temp_ = candidate.string();
-                return;
-            }
-            lastErrno = errno;
-            if (lastErrno != EEXIST) break;
-        }
-        throw IoError(target + ": cannot create a file in '" + dir.string() + "': " + std::strerror(lastErrno));
-    }
-    ~AtomicFile() {
-        if (!committed_) ::unlink(temp_.c_str());
-    }
-    AtomicFile(const AtomicFile&) = delete;
-    AtomicFile& operator=(const AtomicFile&) = delete;
-
-    const std::string& TempPath() const { return temp_; }
-
-    void Commit() {
-        if (::rename(temp_.c_str(), target_.c_str()) != 0) {
-            throw IoError(target_ + ": cannot replace the file: " + std::strerror(errno));
-        }
-        committed_ = true;
-    }
-
-private:
-    std::string target_;
-    std::string temp_;
-    bool committed_ = false;
-};
 
 /// An ICC profile (lcms2) for RGB primaries with the sRGB curve or a pure gamma.
 std::vector<uint8_t> MakeIccProfile(const color::Chromaticities& c, bool srgbCurve, double gamma,

@@ -32,6 +32,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/exr_validate.h"
 #include "core/geometry.h"
@@ -98,63 +99,6 @@ private:
     std::array<bool, 3> installed_{};
 };
 
-/// A new, empty file beside the target (".name.tmp-XXXXXX.exr"), removed unless committed.
-class TemporaryFile {
-public:
-    explicit TemporaryFile(const std::string& target) : target_(target) {
-        const fs::path t(target);
-        if (t.filename().empty()) throw UsageError(target + ": not a file name");
-        const fs::path dir = t.parent_path().empty() ? fs::path(".") : t.parent_path();
-        static std::atomic<uint64_t> counter{0};
-        const uint64_t seed =
-            static_cast<uint64_t>(::getpid()) * 0x9e3779b97f4a7c15ull ^
-            static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
-        static const char kChars[] = "abcdefghijklmnopqrstuvwxyz0123456789";
-        int lastErrno = 0;
-        for (int attempt = 0; attempt < 100; ++attempt) {
-            uint64_t r = seed + 0x632be59bd9b4e019ull * (counter.fetch_add(1) + 1);
-            std::string tag;
-            for (int i = 0; i < 6; ++i, r /= 36) tag.push_back(kChars[r % 36]);
-            const fs::path candidate = dir / ("." + t.stem().string() + ".tmp-" + tag + t.extension().string());
-            const int fd = ::open(candidate.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-            if (fd >= 0) {
-                ::close(fd);
-                path_ = candidate.string();
-                return;
-            }
-            lastErrno = errno;
-            if (lastErrno != EEXIST) break;
-        }
-        throw IoError(target + ": cannot create a file in '" + dir.string() + "': " + std::strerror(lastErrno));
-    }
-    ~TemporaryFile() {
-        if (!committed_) ::unlink(path_.c_str());
-    }
-    TemporaryFile(const TemporaryFile&) = delete;
-    TemporaryFile& operator=(const TemporaryFile&) = delete;
-
-    const std::string& Path() const { return path_; }
-
-    /// Flushes the file to disk and renames it over the target.
-    void Commit() {
-        const int fd = ::open(path_.c_str(), O_RDONLY | O_CLOEXEC);
-        if (fd < 0 || ::fsync(fd) != 0) {
-            const int e = errno;
-            if (fd >= 0) ::close(fd);
-            throw IoError(target_ + ": cannot flush the written file: " + std::strerror(e));
-        }
-        ::close(fd);
-        if (::rename(path_.c_str(), target_.c_str()) != 0) {
-            throw IoError(target_ + ": cannot replace the file: " + std::strerror(errno));
-        }
-        committed_ = true;
-    }
-
-private:
-    std::string target_;
-    std::string path_;
-    bool committed_ = false;
-};
 
 /// Sets OpenEXR's global thread count for the duration of a build.
 class ExrThreadCount {
@@ -452,15 +396,15 @@ BuildResult BuildExrPyramid(const std::string& input, const std::string& output,
     result.height = height;
     result.channels = channels;
 
-    TemporaryFile temp(output);
+    AtomicFile temp(output);
     std::optional<SignalGuard> signals;
-    if (options.removeTemporaryOnSignal) signals.emplace(temp.Path());
+    if (options.removeTemporaryOnSignal) signals.emplace(temp.TempPath());
     {
         ExrThreadCount exrThreads(threads);
         tbb::task_arena arena(threads);
         arena.execute([&] {
             try {
-                Imf::TiledOutputFile out(temp.Path().c_str(), header, threads);
+                Imf::TiledOutputFile out(temp.TempPath().c_str(), header, threads);
                 Builder builder(out, width, height, options.tileSize, channels, options.halfFloat, progress);
                 result.peakBufferBytes = builder.BufferBytes() + reader->BufferBytes();
                 for (int y = 0; y < height; ++y) builder.AddInputRow(y, reader->NextRow());
@@ -482,7 +426,7 @@ BuildResult BuildExrPyramid(const std::string& input, const std::string& output,
     // OpenEXR's destructor writes the tile offset table and swallows its errors: check that the
     // file is complete before it replaces anything (D22's validator reads every chunk header).
     try {
-        exr::ValidateExr(temp.Path());
+        exr::ValidateExr(temp.TempPath());
     } catch (const Error& e) {
         throw IoError(output + ": the written file is incomplete (" + e.what() + ")");
     }

@@ -13,16 +13,16 @@ void Notice(const std::string& message) { std::fprintf(stderr, "softcam: %s\n", 
 
 BuildProgressBar::BuildProgressBar(bool enabled) : enabled_(enabled && ::isatty(STDERR_FILENO) == 1) {}
 
-void BuildProgressBar::Update(const BuildProgress& p) {
-    if (!enabled_ || p.rowsTotal <= 0) return;
-    const int percent = static_cast<int>(100 * p.rowsRead / p.rowsTotal);
+void BuildProgressBar::Draw(int64_t rowsRead, int64_t rowsTotal, int64_t tilesWritten, int64_t tilesTotal) {
+    if (!enabled_ || rowsTotal <= 0) return;
+    const int percent = static_cast<int>(100 * rowsRead / rowsTotal);
     if (percent == lastPercent_) return;
     lastPercent_ = percent;
     constexpr int kWidth = 40;
     const int filled = percent * kWidth / 100;
     std::fprintf(stderr, "\rsoftcam: building [%s%s] %3d%%  %lld/%lld tiles", std::string(size_t(filled), '#').c_str(),
-                 std::string(size_t(kWidth - filled), ' ').c_str(), percent, static_cast<long long>(p.tilesWritten),
-                 static_cast<long long>(p.tilesTotal));
+                 std::string(size_t(kWidth - filled), ' ').c_str(), percent, static_cast<long long>(tilesWritten),
+                 static_cast<long long>(tilesTotal));
     std::fflush(stderr);
     drawn_ = true;
 }

@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <string>
 
+#include "core/dzi.h"
 #include "viewer/pipeline.h"
 
 namespace softcam::cli {
@@ -28,11 +29,13 @@ public:
     ~BuildProgressBar() { Finish(); }
     BuildProgressBar(const BuildProgressBar&) = delete;
     BuildProgressBar& operator=(const BuildProgressBar&) = delete;
-    void Update(const BuildProgress& p);
+    void Update(const BuildProgress& p) { Draw(p.rowsRead, p.rowsTotal, p.tilesWritten, p.tilesTotal); }
+    void Update(const DziBuildProgress& p) { Draw(p.rowsRead, p.rowsTotal, p.tilesWritten, p.tilesTotal); }
     /// Ends the line if anything was drawn.
     void Finish();
 
 private:
+    void Draw(int64_t rowsRead, int64_t rowsTotal, int64_t tilesWritten, int64_t tilesTotal);
     bool enabled_;
     bool drawn_ = false;
     int lastPercent_ = -1;

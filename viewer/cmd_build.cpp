@@ -3,7 +3,6 @@
 // Deep Zoom pyramid of 8-bit sRGB tiles (D18; core/dzi.h). The input's mapping is resolved like
 // `softcam render` resolves it (explicit flags, then metadata, then inference, D20) and recorded
 // in the output's header (EXR) or sidecar (DZI), so that the pyramid needs no flags afterwards.
-#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <cstdio>
@@ -41,41 +40,6 @@ struct BuildArgs {
     int quality = 75;
 };
 
-/// A one-line progress bar on stderr, redrawn in place; only when stderr is a terminal.
-class ProgressBar {
-public:
-    explicit ProgressBar(bool enabled) : enabled_(enabled) {}
-    ~ProgressBar() { Finish(); }
-    ProgressBar(const ProgressBar&) = delete;
-    ProgressBar& operator=(const ProgressBar&) = delete;
-
-    void Update(const BuildProgress& p) { Draw(p.rowsRead, p.rowsTotal, p.tilesWritten, p.tilesTotal); }
-    void Update(const DziBuildProgress& p) { Draw(p.rowsRead, p.rowsTotal, p.tilesWritten, p.tilesTotal); }
-    void Finish() {
-        if (drawn_) std::fprintf(stderr, "\n");
-        drawn_ = false;
-    }
-
-private:
-    void Draw(int64_t rowsRead, int64_t rowsTotal, int64_t tilesWritten, int64_t tilesTotal) {
-        if (!enabled_ || rowsTotal <= 0) return;
-        const int percent = static_cast<int>(100 * rowsRead / rowsTotal);
-        if (percent == lastPercent_) return;
-        lastPercent_ = percent;
-        constexpr int kWidth = 40;
-        const int filled = percent * kWidth / 100;
-        std::fprintf(stderr, "\rsoftcam: building [%s%s] %3d%%  %lld/%lld tiles", std::string(size_t(filled), '#').c_str(),
-                     std::string(size_t(kWidth - filled), ' ').c_str(), percent, static_cast<long long>(tilesWritten),
-                     static_cast<long long>(tilesTotal));
-        std::fflush(stderr);
-        drawn_ = true;
-    }
-
-    bool enabled_;
-    bool drawn_ = false;
-    int lastPercent_ = -1;
-};
-
 std::string LowerExtension(const std::string& path) {
     std::string extension = std::filesystem::path(path).extension().string();
     for (char& c : extension) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -103,7 +67,7 @@ void RunDziBuild(const BuildArgs& a) {
     options.white = a.white;
     options.threads = a.threads;
     options.removeTemporaryOnSignal = true;
-    ProgressBar bar(!a.quiet && ::isatty(STDERR_FILENO) == 1);
+    BuildProgressBar bar(!a.quiet);
     options.progress = [&bar](const DziBuildProgress& p) { bar.Update(p); };
     const DziBuildResult r = BuildDzi(a.input, a.output, options);
     bar.Finish();
@@ -145,7 +109,7 @@ void RunBuild(const BuildArgs& a) {
     options.halfFloat = !a.floatChannels;
     options.removeTemporaryOnSignal = true;
 
-    ProgressBar bar(!a.quiet && ::isatty(STDERR_FILENO) == 1);
+    BuildProgressBar bar(!a.quiet);
     const BuildResult r =
         BuildExrPyramid(a.input, a.output, options, [&bar](const BuildProgress& p) { bar.Update(p); });
     bar.Finish();

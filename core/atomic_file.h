@@ -1,0 +1,31 @@
+// Writing a file atomically: everything goes to a hidden temporary beside the target, which
+// replaces the target only when complete (fsync, then rename). A failed write leaves the target
+// as it was and no temporary behind. Shared by the image writers and the pyramid builder.
+#pragma once
+
+#include <string>
+
+namespace softcam {
+
+class AtomicFile {
+public:
+    /// Creates ".NAME.tmp-XXXXXX.EXT" (empty, exclusive) in the target's folder; the extension is
+    /// kept so that it still selects the format. Throws IoError naming the target.
+    explicit AtomicFile(const std::string& target);
+    /// Removes the temporary unless Commit() succeeded.
+    ~AtomicFile();
+    AtomicFile(const AtomicFile&) = delete;
+    AtomicFile& operator=(const AtomicFile&) = delete;
+
+    const std::string& TempPath() const { return temp_; }
+    const std::string& Target() const { return target_; }
+    /// Flushes the temporary to disk and renames it over the target. Throws IoError.
+    void Commit();
+
+private:
+    std::string target_;
+    std::string temp_;
+    bool committed_ = false;
+};
+
+}  // namespace softcam
