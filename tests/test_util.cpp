@@ -7,13 +7,52 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <hwy/targets.h>
 #include <mutex>
 
+#include "core/math.h"
+
 namespace softcam::test {
+
+std::string FreshDir(const std::string& name) {
+    const std::filesystem::path dir = std::filesystem::path(TempDir()) / name;
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir);
+    return dir.string();
+}
+
+std::vector<std::string> FilesIn(const std::string& dir) {
+    std::vector<std::string> names;
+    for (const auto& e : std::filesystem::directory_iterator(dir)) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+}
+
+std::string FileBytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+ImageRGBA Panorama(int w, int h) {
+    ImageRGBA image(w, h);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            float* p = image.Pixel(x, y);
+            const double theta = (x + 0.5) / w * 2 * dmath::kPi, phi = (y + 0.5) / h * dmath::kPi;
+            p[0] = float(0.5 + 0.4 * std::sin(3 * theta) * std::sin(phi));
+            p[1] = float(0.5 + 0.4 * std::cos(5 * theta + 2 * phi));
+            p[2] = float((x * 37 + y * 101) % 17) / 17.0f;
+            p[3] = 1.0f;
+        }
+    return image;
+}
 
 std::string SharedData(const std::string& relative) {
     return std::string(SOFTCAM_SHARED_DATA_DIR) + "/" + relative;

@@ -5,12 +5,23 @@
 #include <string>
 #include <vector>
 
+#include "core/image.h"
+
 namespace softcam::test {
 
 /// ../shared/data, the project's read-only test data (present in CI at the same relative path).
 std::string SharedData(const std::string& relative);
 /// A fresh, empty temporary folder for this test process (removed at exit).
 std::string TempDir();
+/// A fresh, empty subfolder `name` of TempDir() (emptied if it exists).
+std::string FreshDir(const std::string& name);
+/// The names of the entries of a folder, sorted.
+std::vector<std::string> FilesIn(const std::string& dir);
+/// A file's bytes ("" when it cannot be read).
+std::string FileBytes(const std::string& path);
+/// A smooth, colourful, seamless test panorama: every texel distinct, periodic in u, alpha 1.
+ImageRGBA Panorama(int w, int h);
+
 /// Runs f once per Highway target that is both compiled in and supported here, restricting
 /// dispatch to that target (RASTER_RULES R22). Returns the names of the targets that ran.
 std::vector<std::string> ForEachSimdTarget(const std::function<void(const std::string& target)>& f);

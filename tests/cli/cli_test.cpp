@@ -18,10 +18,7 @@ using test::RunSoftcam;
 namespace {
 std::string Forest() { return test::SharedData("hdri/forest.exr"); }
 std::string Out(const std::string& name) { return test::TempDir() + "/" + name; }
-std::string FileBytes(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-}
+using test::FileBytes;
 bool Exists(const std::string& path) { return std::filesystem::exists(path); }
 }  // namespace
 

@@ -19,10 +19,7 @@ namespace {
 
 std::string Forest() { return test::SharedData("hdri/forest.exr"); }
 std::string Out(const std::string& name) { return test::TempDir() + "/" + name; }
-std::string FileBytes(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-}
+using test::FileBytes;
 
 /// The temporary pyramids (D19) under `dir`.
 std::vector<std::string> TemporaryPyramids(const std::string& dir) {

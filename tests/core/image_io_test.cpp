@@ -26,20 +26,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-/// A fresh subfolder of the test's temporary folder.
-std::string FreshDir(const std::string& name) {
-    const fs::path dir = fs::path(test::TempDir()) / name;
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir.string();
-}
+using test::FreshDir;
 
-std::vector<std::string> FilesIn(const std::string& dir) {
-    std::vector<std::string> names;
-    for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
-    std::sort(names.begin(), names.end());
-    return names;
-}
+using test::FilesIn;
 
 std::vector<uint8_t> FileBytes(const std::string& path) {
     std::ifstream in(path, std::ios::binary);

@@ -15,20 +15,7 @@ using namespace softcam::raster;
 
 namespace {
 
-// A smooth, colourful, seamless test panorama: every texel distinct, periodic in u.
-ImageRGBA Panorama(int w, int h) {
-    ImageRGBA image(w, h);
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) {
-            float* p = image.Pixel(x, y);
-            const double theta = (x + 0.5) / w * 2 * dmath::kPi, phi = (y + 0.5) / h * dmath::kPi;
-            p[0] = float(0.5 + 0.4 * std::sin(3 * theta) * std::sin(phi));
-            p[1] = float(0.5 + 0.4 * std::cos(5 * theta + 2 * phi));
-            p[2] = float((x * 37 + y * 101) % 17) / 17.0f;
-            p[3] = 1.0f;
-        }
-    return image;
-}
+using test::Panorama;
 
 bool Identical(const ImageRGBA& a, const ImageRGBA& b) {
     return a.Width() == b.Width() && a.Height() == b.Height() &&

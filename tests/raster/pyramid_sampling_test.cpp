@@ -15,26 +15,14 @@
 #include "core/tile_cache.h"
 #include "core/tile_source.h"
 #include "raster/exact_renderer.h"
+#include "tests/test_util.h"
 
 using namespace softcam;
 using namespace softcam::raster;
 
 namespace {
 
-// A smooth, colourful panorama, every texel distinct (as in exact_renderer_test.cpp).
-ImageRGBA Panorama(int w, int h) {
-    ImageRGBA image(w, h);
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) {
-            float* p = image.Pixel(x, y);
-            const double theta = (x + 0.5) / w * 2 * dmath::kPi, phi = (y + 0.5) / h * dmath::kPi;
-            p[0] = float(0.5 + 0.4 * std::sin(3 * theta) * std::sin(phi));
-            p[1] = float(0.5 + 0.4 * std::cos(5 * theta + 2 * phi));
-            p[2] = float((x * 37 + y * 101) % 17) / 17.0f;
-            p[3] = 1.0f;
-        }
-    return image;
-}
+using test::Panorama;
 
 bool SamePixel(const float* a, const float* b) { return std::memcmp(a, b, 4 * sizeof(float)) == 0; }
 
