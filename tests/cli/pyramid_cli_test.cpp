@@ -120,3 +120,40 @@ TEST_CASE("softcam info reports a pyramid's levels, tiles and projection") {
     CHECK(r.output.find("pyramid:        none") != std::string::npos);
     CHECK(r.output.find("inferring a full spherical panorama") != std::string::npos);
 }
+
+TEST_CASE("A DZI made by vips dzsave renders as the image it was made from (tests/data/dzi)") {
+    // The fixture is vips's pyramid of a 300x200 crop of earth-xplanet.jpg at (1000, 300); the
+    // same crop, decoded by softcam, is the reference. Both are rendered as a planar input seen
+    // through a perspective lens of the same field of view: one texel per pixel.
+    const LoadedImage earth = ReadImage(test::SharedData("ldr/earth-xplanet.jpg"));
+    ImageRGBA crop(300, 200);
+    for (int y = 0; y < 200; ++y)
+        for (int x = 0; x < 300; ++x)
+            for (int c = 0; c < 4; ++c) crop.Pixel(x, y)[c] = earth.pixels.Pixel(1000 + x, 300 + y)[c];
+    const std::string reference = Out("earth-crop.exr");
+    ExrWriteOptions w;
+    w.halfFloat = false;
+    WriteExr(reference, crop, w);
+
+    const std::string dzi = std::string(SOFTCAM_SOURCE_DIR) + "/tests/data/dzi/earth300x200.dzi";
+    const std::vector<std::string> flags = {"--projection", "planar", "--hfov", "60", "--lens", "perspective",
+                                            "--fov", "60", "--size", "300x200", "-q"};
+    std::vector<std::string> a = {"render", dzi, "-o", Out("earth-dzi.png")};
+    std::vector<std::string> b = {"render", reference, "-o", Out("earth-ref.png")};
+    a.insert(a.end(), flags.begin(), flags.end());
+    b.insert(b.end(), flags.begin(), flags.end());
+    test::ProcessResult r = RunSoftcam(a);
+    REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+    r = RunSoftcam(b);
+    REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+    const ImageComparison c = ComparePngs(Out("earth-dzi.png"), Out("earth-ref.png"));
+    CHECK(c.coverageMismatchCount == 0);
+    CHECK(c.coveredBoth == 300 * 200);
+    // JPEG quality 75 in the tiles is the only difference.
+    CHECK(c.psnrDb > 30.0);
+    CHECK(c.meanAbsDelta < 0.02);
+    // And softcam info knows it for a DZI.
+    r = RunSoftcam({"info", dzi});
+    REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+    CHECK(r.output.find("pyramid:        dzi, 10 levels of 128x128 tiles: 300x200 150x100") != std::string::npos);
+}
