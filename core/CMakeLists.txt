@@ -11,6 +11,7 @@ softcam_add_library(core
     exr_pyramid.cpp
     pyramid_builder.cpp
     geometry.cpp
+    icc_profile.cpp
     input_mapping.cpp
     level_texels.cpp
     lens.cpp

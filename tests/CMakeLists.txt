@@ -26,6 +26,7 @@ softcam_add_test_executable(softcam_core_tests
     core/dzi_test.cpp
     core/exr_pyramid_test.cpp
     core/image_compare_test.cpp
+    core/icc_profile_test.cpp
     core/image_io_test.cpp
     core/input_mapping_test.cpp
     core/lens_test.cpp

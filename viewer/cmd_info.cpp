@@ -13,6 +13,7 @@
 #include "core/color.h"
 #include "core/dzi.h"
 #include "core/exr_pyramid.h"
+#include "core/icc_profile.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "viewer/cli_common.h"
@@ -237,7 +238,14 @@ void Run(const InfoOptions& o) {
     if (info.iccProfile.empty()) {
         std::printf("ICC profile:    none\n");
     } else {
-        std::printf("ICC profile:    %zu bytes\n", info.iccProfile.size());
+        const std::optional<IccColorSpace> icc = ParseIccProfile(info.iccProfile);
+        if (icc) {
+            std::printf("ICC profile:    %zu bytes, \"%s\": primaries %s, %s\n", info.iccProfile.size(),
+                        Printable(icc->description).c_str(), color::NameOf(icc->primaries).c_str(),
+                        icc->srgbCurve ? "sRGB curve" : "not the sRGB curve");
+        } else {
+            std::printf("ICC profile:    %zu bytes (not an RGB matrix profile)\n", info.iccProfile.size());
+        }
     }
     if (!info.attributes.empty()) {
         std::printf("attributes:\n");

@@ -14,6 +14,7 @@
 #include "core/error.h"
 #include "core/dzi.h"
 #include "core/exr_pyramid.h"
+#include "core/icc_profile.h"
 #include "core/math.h"
 
 namespace softcam {
@@ -192,8 +193,16 @@ color::Chromaticities ResolveInputPrimaries(const ImageInfo& info, const InputMa
     }
     if (info.chromaticities) return *info.chromaticities;
     if (!info.iccProfile.empty()) {
-        notes->push_back("the embedded ICC profile is not interpreted yet; assuming sRGB primaries "
-                         "(override with --colorspace)");
+        // D21: the embedded profile names the colour space.
+        if (const std::optional<IccColorSpace> icc = ParseIccProfile(info.iccProfile)) {
+            if (info.srgbEncoded && !icc->srgbCurve) {
+                notes->push_back(info.path + ": the embedded ICC profile's tone curve is not the sRGB curve; "
+                                 "its values are decoded with the sRGB curve (full ICC conversion: issue 5)");
+            }
+            return icc->primaries;
+        }
+        notes->push_back(info.path + ": the embedded ICC profile is not an RGB matrix profile; assuming sRGB "
+                         "primaries (override with --colorspace)");
     }
     return color::Rec709();
 }

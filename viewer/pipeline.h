@@ -37,8 +37,8 @@ struct InputMappingOptions {
 /// `notes` for everything it inferred. Throws UsageError for inconsistent combinations.
 InputMapping ResolveInputMapping(const ImageInfo& info, const InputMappingOptions& options,
                                  std::vector<std::string>* notes);
-/// The input's primaries: --colorspace, else EXR chromaticities, else an ICC profile's colorants
-/// are not yet interpreted (noted), else Rec.709/sRGB (noted).
+/// The input's primaries: --colorspace, else EXR chromaticities, else an embedded ICC profile's
+/// (D21, core/icc_profile.h), else Rec.709/sRGB.
 color::Chromaticities ResolveInputPrimaries(const ImageInfo& info, const InputMappingOptions& options,
                                             std::vector<std::string>* notes);
 

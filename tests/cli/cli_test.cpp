@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iterator>
 
+#include "core/image_compare.h"
 #include "core/image_io.h"
 #include "core/math.h"
 #include "core/mip.h"
@@ -191,4 +192,30 @@ TEST_CASE("build refuses DZI flags that do not fit, with exit 2 and nothing writ
         CHECK(RunSoftcam(args).exitCode == 2);
     }
     CHECK(std::filesystem::is_empty(dir));
+}
+
+TEST_CASE("A PNG tagged with an ICC profile is read in its colour space (D21)") {
+    // forest -> Display P3 PNG (with softcam's lcms2 profile) -> back to sRGB must match forest ->
+    // sRGB up to the two 8-bit quantisations; read as if it were sRGB it would not.
+    const std::vector<std::string> view = {"--lens", "spherical", "--fov", "360", "--size", "1024x512", "-q"};
+    auto render = [&](const std::string& in, const std::string& out, std::vector<std::string> extra) {
+        std::vector<std::string> args = {"render", in, "-o", out};
+        args.insert(args.end(), view.begin(), view.end());
+        args.insert(args.end(), extra.begin(), extra.end());
+        const test::ProcessResult r = RunSoftcam(args);
+        REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+        return r;
+    };
+    render(Forest(), Out("icc-srgb.png"), {});
+    render(Forest(), Out("icc-p3.png"), {"--display", "p3"});
+    const test::ProcessResult back = render(Out("icc-p3.png"), Out("icc-back.png"), {"--projection", "spherical"});
+    CHECK(back.output.find("ICC") == std::string::npos);  // understood, nothing to say
+    render(Out("icc-p3.png"), Out("icc-wrong.png"), {"--projection", "spherical", "--colorspace", "srgb"});
+    auto encoded = [](const std::string& path) { return EncodeSrgbForCompare(ReadImage(path).pixels); };
+    const ImageComparison right = CompareImages(encoded(Out("icc-srgb.png")), encoded(Out("icc-back.png")));
+    const ImageComparison wrong = CompareImages(encoded(Out("icc-srgb.png")), encoded(Out("icc-wrong.png")));
+    // Measured: 51.3 dB and mean |d| 0.0016 through the profile; 37.7 dB and 0.0063 ignoring it.
+    CHECK(right.psnrDb > 46.0);
+    CHECK(right.meanAbsDelta < 0.003);
+    CHECK(wrong.psnrDb < 42.0);
 }
