@@ -26,7 +26,8 @@ std::optional<double> Attribute(const ImageInfo& info, const std::string& key) {
     if (it == info.attributes.end()) return std::nullopt;
     char* end = nullptr;
     const double v = std::strtod(it->second.c_str(), &end);
-    if (end == it->second.c_str() || !std::isfinite(v)) {
+    while (*end == ' ' || *end == '\t') ++end;
+    if (end == it->second.c_str() || *end != '\0' || !std::isfinite(v)) {
         throw FormatError(info.path + ": metadata " + key + " = '" + it->second + "' is not a number");
     }
     return v;
@@ -35,8 +36,8 @@ std::optional<double> Attribute(const ImageInfo& info, const std::string& key) {
 Mat3 ParsePose(const std::string& text) {
     std::stringstream s(text);
     double angles[3];
-    char comma;
-    if (!(s >> angles[0] >> comma >> angles[1] >> comma >> angles[2]) || !s.eof() ||
+    char comma1 = 0, comma2 = 0;
+    if (!(s >> angles[0] >> comma1 >> angles[1] >> comma2 >> angles[2]) || !s.eof() || comma1 != ',' || comma2 != ',' ||
         !std::isfinite(angles[0] + angles[1] + angles[2])) {
         throw UsageError("--pose expects yaw,pitch,roll in degrees, got '" + text + "'");
     }
@@ -285,6 +286,8 @@ Scene LoadScene(const std::string& path, const InputMappingOptions& options, con
         build.halfFloat = false;
         build.mapping = scene.mapping;
         build.chromaticities = scene.primaries;
+        // Ctrl-C during a long build must not leave gigabytes in $TMPDIR.
+        build.removeTemporaryOnSignal = true;
         const BuildResult built = BuildExrPyramid(path, pyramid, build, sceneOptions.buildProgress);
         if (built.sanitizedCount > 0) {
             scene.notes.push_back(std::to_string(built.sanitizedCount) +

@@ -56,6 +56,7 @@ TEST_CASE("Bad flags and values exit 2 and write nothing (D20)") {
              {"render", Forest(), "-o", out, "--lens", "perspective", "--fov", "179"},
              {"render", Forest(), "-o", out, "--lens", "toric"},
              {"render", Forest(), "-o", out, "--view", "lens=auto,zoom=2"},
+             {"render", Forest(), "-o", out, "--pose", "1;2;3"},
              {"render", Forest(), "-o", Out("never.jpg")},
              {"render", Forest(), "-o", out, "--projection", "planar", "--theta-min", "-10", "--theta-max", "10"},
              {"render", Forest(), "-o", out, "--hfov", "90", "--theta-min", "-45", "--theta-max", "45"},
