@@ -31,50 +31,6 @@ constexpr uint64_t kMaxDecodedTileBytes = uint64_t{256} << 20;
 /// Idle readers kept for reuse; more are opened while more threads read at once.
 constexpr size_t kMaxIdleReaders = 16;
 
-/// The channels that become R, G, B and A (as core/image_io.cpp picks them for whole images).
-struct ChannelPick {
-    std::string r, g, b, a;  // grey: r holds the Y (or only) channel
-    bool grey = false;
-};
-
-bool HasChannel(const exr::Part& p, const std::string& name) {
-    return std::any_of(p.channels.begin(), p.channels.end(), [&](const exr::Channel& c) { return c.name == name; });
-}
-
-std::optional<ChannelPick> PickChannels(const exr::Part& p, const std::string& path) {
-    ChannelPick pick;
-    auto alpha = [&](const std::string& prefix) { return HasChannel(p, prefix + "A") ? prefix + "A" : std::string(); };
-    if (HasChannel(p, "R") && HasChannel(p, "G") && HasChannel(p, "B")) {
-        pick.r = "R", pick.g = "G", pick.b = "B", pick.a = alpha("");
-        return pick;
-    }
-    if (HasChannel(p, "Y")) {
-        if (HasChannel(p, "RY") && HasChannel(p, "BY")) {
-            throw FormatError(path + ": tiled luminance/chroma (Y, RY, BY) images are not supported as pyramids");
-        }
-        pick.grey = true;
-        pick.r = "Y", pick.a = alpha("");
-        return pick;
-    }
-    // Layered files ("diffuse.R", ...): the first layer with all three colour channels.
-    for (const exr::Channel& c : p.channels) {
-        const std::string& n = c.name;
-        if (n.size() > 2 && n.compare(n.size() - 2, 2, ".R") == 0) {
-            const std::string prefix = n.substr(0, n.size() - 1);
-            if (HasChannel(p, prefix + "G") && HasChannel(p, prefix + "B")) {
-                pick.r = prefix + "R", pick.g = prefix + "G", pick.b = prefix + "B", pick.a = alpha(prefix);
-                return pick;
-            }
-        }
-    }
-    if (p.channels.size() == 1) {
-        pick.grey = true;
-        pick.r = p.channels[0].name;
-        return pick;
-    }
-    return std::nullopt;
-}
-
 /// One OpenEXR reader of the file: not thread-safe, so used by one ReadTile call at a time.
 struct Reader {
     std::unique_ptr<Imf::MultiPartInputFile> file;
@@ -88,7 +44,10 @@ public:
         const exr::File file = exr::ValidateExr(path);  // D22, before OpenEXR sees the file
         const exr::Part& p = file.parts.front();
         if (!p.tiled) throw FormatError(path + ": not a tiled OpenEXR file (scanline images are not pyramids)");
-        const std::optional<ChannelPick> pick = PickChannels(p, path);
+        const std::optional<exr::ChannelPick> pick = exr::PickChannels(p);
+        if (pick && pick->yc) {
+            throw FormatError(path + ": tiled luminance/chroma (Y, RY, BY) images are not supported as pyramids");
+        }
         if (!pick) {
             std::string names;
             for (const exr::Channel& c : p.channels) names += (names.empty() ? "" : ", ") + c.name;
@@ -196,7 +155,7 @@ private:
     }
 
     std::string path_;
-    ChannelPick pick_;
+    exr::ChannelPick pick_;
     PyramidInfo info_;
     mutable std::mutex mutex_;
     mutable std::vector<std::unique_ptr<Reader>> idle_;

@@ -789,4 +789,50 @@ File ValidateExr(const std::string& path) {
     return result;
 }
 
+const Channel* FindChannel(const Part& p, const std::string& name) {
+    for (const Channel& c : p.channels) {
+        if (c.name == name) return &c;
+    }
+    return nullptr;
+}
+
+namespace {
+std::string AlphaName(const Part& p, const std::string& prefix) {
+    return FindChannel(p, prefix + "A") ? prefix + "A" : "";
+}
+}  // namespace
+
+std::optional<ChannelPick> PickChannels(const Part& p) {
+    ChannelPick pick;
+    if (FindChannel(p, "R") && FindChannel(p, "G") && FindChannel(p, "B")) {
+        pick.r = "R", pick.g = "G", pick.b = "B", pick.a = AlphaName(p, "");
+        return pick;
+    }
+    if (FindChannel(p, "Y")) {
+        pick.grey = true;
+        pick.r = "Y";
+        pick.a = AlphaName(p, "");
+        pick.yc = FindChannel(p, "RY") && FindChannel(p, "BY");
+        return pick;
+    }
+    // Layered files ("diffuse.R", ...): the first layer with all three colour channels.
+    for (const Channel& c : p.channels) {
+        const std::string& n = c.name;
+        if (n.size() > 2 && n.compare(n.size() - 2, 2, ".R") == 0) {
+            const std::string prefix = n.substr(0, n.size() - 1);
+            if (FindChannel(p, prefix + "G") && FindChannel(p, prefix + "B")) {
+                pick.r = prefix + "R", pick.g = prefix + "G", pick.b = prefix + "B";
+                pick.a = AlphaName(p, prefix);
+                return pick;
+            }
+        }
+    }
+    if (p.channels.size() == 1) {
+        pick.grey = true;
+        pick.r = p.channels[0].name;
+        return pick;
+    }
+    return std::nullopt;
+}
+
 }  // namespace softcam::exr

@@ -98,4 +98,17 @@ File ValidateExr(const std::string& path);
 /// OpenEXR's name for a compression enum value ("zip", "piz", ...).
 std::string CompressionName(int compression);
 
+/// The channels of a part that become R, G, B and A (shared by whole-image reads and the tiled
+/// pyramid reader, so both show the same channels of a file).
+struct ChannelPick {
+    std::string r, g, b, a;  // grey: r holds the Y (or only) channel, g and b are empty
+    bool grey = false;
+    bool yc = false;  // luminance/chroma (Y, RY, BY)
+};
+/// The channel of that name, or nullptr.
+const Channel* FindChannel(const Part& p, const std::string& name);
+/// R, G, B (and A); else Y (and A); else the first layer "x.R", "x.G", "x.B"; else the only
+/// channel as grey. nullopt when the part has none softcam can show.
+std::optional<ChannelPick> PickChannels(const Part& p);
+
 }  // namespace softcam::exr

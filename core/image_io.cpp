@@ -117,58 +117,6 @@ std::string LowerExtension(const std::string& path) {
 // ------------------------------------------------------------------------------------------
 // OpenEXR
 
-/// The channels of an EXR part that become R, G, B, A.
-struct ExrPick {
-    std::string r, g, b, a;  // grey: r holds the Y (or only) channel, g and b are empty
-    bool grey = false;
-    bool yc = false;  // luminance/chroma (Y, RY, BY): decoded by RgbaInputFile
-};
-
-const exr::Channel* FindChannel(const exr::Part& p, const std::string& name) {
-    for (const exr::Channel& c : p.channels) {
-        if (c.name == name) return &c;
-    }
-    return nullptr;
-}
-
-std::string AlphaName(const exr::Part& p, const std::string& prefix) {
-    return FindChannel(p, prefix + "A") ? prefix + "A" : "";
-}
-
-/// Chooses the channels to read; nullopt when the part has none softcam can show.
-std::optional<ExrPick> PickExrChannels(const exr::Part& p) {
-    ExrPick pick;
-    if (FindChannel(p, "R") && FindChannel(p, "G") && FindChannel(p, "B")) {
-        pick.r = "R", pick.g = "G", pick.b = "B", pick.a = AlphaName(p, "");
-        return pick;
-    }
-    if (FindChannel(p, "Y")) {
-        pick.grey = true;
-        pick.r = "Y";
-        pick.a = AlphaName(p, "");
-        pick.yc = FindChannel(p, "RY") && FindChannel(p, "BY");
-        return pick;
-    }
-    // Layered files ("diffuse.R", ...): the first layer with all three colour channels.
-    for (const exr::Channel& c : p.channels) {
-        const std::string& n = c.name;
-        if (n.size() > 2 && n.compare(n.size() - 2, 2, ".R") == 0) {
-            const std::string prefix = n.substr(0, n.size() - 1);
-            if (FindChannel(p, prefix + "G") && FindChannel(p, prefix + "B")) {
-                pick.r = prefix + "R", pick.g = prefix + "G", pick.b = prefix + "B";
-                pick.a = AlphaName(p, prefix);
-                return pick;
-            }
-        }
-    }
-    if (p.channels.size() == 1) {
-        pick.grey = true;
-        pick.r = p.channels[0].name;
-        return pick;
-    }
-    return std::nullopt;
-}
-
 std::string PixelTypeName(exr::PixelType t) {
     switch (t) {
         case exr::PixelType::kHalf: return "half";
@@ -185,14 +133,14 @@ ImageInfo ExrInfo(const std::string& path, const exr::File& file) {
     info.width = static_cast<int>(p.dataWindow.Width());
     info.height = static_cast<int>(p.dataWindow.Height());
     info.channels = static_cast<int>(p.channels.size());
-    const std::optional<ExrPick> pick = PickExrChannels(p);
-    info.hasAlpha = pick ? !pick->a.empty() : FindChannel(p, "A") != nullptr;
+    const std::optional<exr::ChannelPick> pick = exr::PickChannels(p);
+    info.hasAlpha = pick ? !pick->a.empty() : exr::FindChannel(p, "A") != nullptr;
     // The pixel type of the colour channels (the widest when they differ).
-    const exr::Channel* typed = pick ? FindChannel(p, pick->r) : &p.channels.front();
+    const exr::Channel* typed = pick ? exr::FindChannel(p, pick->r) : &p.channels.front();
     exr::PixelType type = typed->type;
     if (pick && !pick->grey) {
         for (const std::string* n : {&pick->g, &pick->b}) {
-            const exr::PixelType t = FindChannel(p, *n)->type;
+            const exr::PixelType t = exr::FindChannel(p, *n)->type;
             if (t == exr::PixelType::kFloat || (t == exr::PixelType::kUint && type == exr::PixelType::kHalf)) {
                 type = t;
             }
@@ -225,7 +173,7 @@ ImageInfo ExrInfo(const std::string& path, const exr::File& file) {
 
 /// Float RGBA slices for the picked channels over `box` (data window coordinates; `base` holds
 /// box.min, rows `ys` bytes apart). Grey lands in R only (the caller copies it to G and B).
-Imf::FrameBuffer ExrFrameBuffer(const ExrPick& pick, char* base, const Imath::Box2i& box, size_t ys) {
+Imf::FrameBuffer ExrFrameBuffer(const exr::ChannelPick& pick, char* base, const Imath::Box2i& box, size_t ys) {
     const size_t xs = 4 * sizeof(float);
     Imf::FrameBuffer fb;
     fb.insert(pick.r, Imf::Slice::Make(Imf::FLOAT, base, box, xs, ys, 1, 1, 0.0));
@@ -244,7 +192,7 @@ LoadedImage ReadExr(const std::string& path, const ReadOptions& options) {
     LoadedImage result;
     result.info = ExrInfo(path, file);
 
-    const std::optional<ExrPick> pick = PickExrChannels(p);
+    const std::optional<exr::ChannelPick> pick = exr::PickChannels(p);
     if (!pick) {
         std::string names;
         for (const exr::Channel& c : p.channels) names += (names.empty() ? "" : ", ") + c.name;
@@ -255,7 +203,7 @@ LoadedImage ReadExr(const std::string& path, const ReadOptions& options) {
     }
     for (const std::string* n : {&pick->r, &pick->g, &pick->b, &pick->a}) {
         if (n->empty() || pick->yc) continue;
-        const exr::Channel* c = FindChannel(p, *n);
+        const exr::Channel* c = exr::FindChannel(p, *n);
         if (c->xSampling != 1 || c->ySampling != 1) {
             throw FormatError(path + ": subsampled channel '" + *n + "' is not supported");
         }
@@ -658,7 +606,7 @@ public:
         const exr::File file = exr::ValidateExr(path);
         const exr::Part& p = file.parts.front();
         info_ = ExrInfo(path, file);
-        const std::optional<ExrPick> pick = PickExrChannels(p);
+        const std::optional<exr::ChannelPick> pick = exr::PickChannels(p);
         if (!pick) {
             std::string names;
             for (const exr::Channel& c : p.channels) names += (names.empty() ? "" : ", ") + c.name;
@@ -670,7 +618,7 @@ public:
         }
         for (const std::string* n : {&pick_.r, &pick_.g, &pick_.b, &pick_.a}) {
             if (n->empty() || pick_.yc) continue;
-            const exr::Channel* c = FindChannel(p, *n);
+            const exr::Channel* c = exr::FindChannel(p, *n);
             if (c->xSampling != 1 || c->ySampling != 1) {
                 throw FormatError(path + ": subsampled channel '" + *n + "' is not supported");
             }
@@ -742,7 +690,7 @@ private:
         }
     }
 
-    ExrPick pick_;
+    exr::ChannelPick pick_;
     int xMin_ = 0, yMin_ = 0;
     bool tiled_ = false;
     std::unique_ptr<Imf::MultiPartInputFile> file_;
