@@ -52,6 +52,7 @@
 
 #include "core/color.h"
 #include "core/error.h"
+#include "core/signal_guard.h"
 #include "core/mip.h"
 #include "core/pyramid_builder.h"
 
@@ -932,37 +933,21 @@ struct Interrupted {
     int signal;
 };
 
+/// OnInterruptSignal, with no signal recorded yet (cleared before the handler is installed).
+ScopedSignalHandler::Handler ClearedInterruptHandler() {
+    gInterruptSignal = 0;
+    return OnInterruptSignal;
+}
+
 class InterruptGuard {
 public:
-    explicit InterruptGuard(bool enabled) : enabled_(enabled) {
-        if (!enabled_) return;
-        gInterruptSignal = 0;
-        struct sigaction action {};
-        action.sa_handler = OnInterruptSignal;
-        sigemptyset(&action.sa_mask);
-        for (size_t i = 0; i < kSignals.size(); ++i) {
-            installed_[i] = ::sigaction(kSignals[i], &action, &previous_[i]) == 0;
-            if (installed_[i] && previous_[i].sa_handler == SIG_IGN) {  // e.g. SIGHUP under nohup: stay ignored
-                ::sigaction(kSignals[i], &previous_[i], nullptr);
-                installed_[i] = false;
-            }
-        }
-    }
-    ~InterruptGuard() {
-        if (!enabled_) return;
-        for (size_t i = 0; i < kSignals.size(); ++i) {
-            if (installed_[i]) ::sigaction(kSignals[i], &previous_[i], nullptr);
-        }
-        gInterruptSignal = 0;
-    }
+    explicit InterruptGuard(bool enabled) : handler_(ClearedInterruptHandler(), enabled) {}
+    ~InterruptGuard() { gInterruptSignal = 0; }
     InterruptGuard(const InterruptGuard&) = delete;
     InterruptGuard& operator=(const InterruptGuard&) = delete;
 
 private:
-    static constexpr std::array<int, 3> kSignals = {SIGINT, SIGTERM, SIGHUP};
-    bool enabled_;
-    std::array<bool, 3> installed_{};
-    std::array<struct sigaction, 3> previous_{};
+    ScopedSignalHandler handler_;
 };
 
 /// A full band of one level: the rows of one tile row with overlap, ready to cut into tiles.

@@ -34,6 +34,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/signal_guard.h"
 #include "core/exr_validate.h"
 #include "core/geometry.h"
 #include "core/image_io.h"
@@ -73,30 +74,20 @@ extern "C" void RemoveTemporaryAndReraise(int sig) {
 /// While alive, SIGINT, SIGTERM and SIGHUP remove the temporary file before ending the process.
 class SignalGuard {
 public:
-    explicit SignalGuard(const std::string& temp) {
-        if (temp.size() >= sizeof gSignalTemp) return;
-        std::memcpy(gSignalTemp, temp.c_str(), temp.size() + 1);
-        gSignalArmed = 1;
-        struct sigaction action {};
-        action.sa_handler = RemoveTemporaryAndReraise;
-        sigemptyset(&action.sa_mask);
-        for (size_t i = 0; i < kSignals.size(); ++i) {
-            installed_[i] = ::sigaction(kSignals[i], &action, &previous_[i]) == 0;
-        }
-    }
-    ~SignalGuard() {
-        for (size_t i = 0; i < kSignals.size(); ++i) {
-            if (installed_[i]) ::sigaction(kSignals[i], &previous_[i], nullptr);
-        }
-        gSignalArmed = 0;
-    }
+    explicit SignalGuard(const std::string& temp) : armed_(Arm(temp)), handler_(RemoveTemporaryAndReraise, armed_) {}
+    ~SignalGuard() { gSignalArmed = 0; }
     SignalGuard(const SignalGuard&) = delete;
     SignalGuard& operator=(const SignalGuard&) = delete;
 
 private:
-    static constexpr std::array<int, 3> kSignals = {SIGINT, SIGTERM, SIGHUP};
-    std::array<struct sigaction, 3> previous_{};
-    std::array<bool, 3> installed_{};
+    static bool Arm(const std::string& temp) {
+        if (temp.size() >= sizeof gSignalTemp) return false;
+        std::memcpy(gSignalTemp, temp.c_str(), temp.size() + 1);
+        gSignalArmed = 1;
+        return true;
+    }
+    bool armed_;
+    ScopedSignalHandler handler_;
 };
 
 
