@@ -1,0 +1,51 @@
+// Attribute interpolation from exact edge values (RASTER_RULES R6; DECISIONS D4;
+// docs/rasterizer.md "Interpolation"), as a Highway SIMD kernel with dynamic dispatch and the
+// scalar reference it must equal bit for bit on every target (R9, R22).
+//
+// For pixel p of a triangle, with the triangle's edge values E_i (int64, exact; E_i / doubleArea
+// is vertex i's barycentric weight) shifted right by the triangle's `shift` so that they fit
+// int32 (e_i = float(int32(E_i >> shift)): one exact-rounded int32 -> float conversion, the same
+// on every target; the shift cancels in the ratio below):
+//
+//     den = (e0 * r0 + e1 * r1) + e2 * r2
+//     u   = ((e0 * pu0 + e1 * pu1) + e2 * pu2) / den        (IEEE division)
+//     v   = ((e0 * pv0 + e1 * pv1) + e2 * pv2) / den
+//     qu  = NearestInt(u * 256),  qv = NearestInt(v * 256)  (ties to even, under ScopedFpEnvironment)
+//
+// every product and sum a separate float operation in exactly this order. Perspective-correct
+// interpolation uses r_i = 1/w_i and p_i = f_i / w_i; screen-linear interpolation r_i = 1 and
+// p_i = f_i (VK [triangle_perspective_interpolation] with the 2·area factor cancelled). The
+// attributes f_i are the vertices' float texture-coordinate offsets from the triangle's integer
+// origin (D4), so qu, qv are offsets in 1/256 units.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+namespace softcam::raster {
+
+/// Per-triangle constants of the kernel.
+struct AttributePlanes {
+    std::array<float, 3> r{1, 1, 1};   ///< 1/w_i, or 1 for screen-linear
+    std::array<float, 3> pu{};         ///< u_i * r_i
+    std::array<float, 3> pv{};         ///< v_i * r_i
+};
+
+/// Interpolates n pixels: e0, e1, e2 are the shifted edge values (SoA), qu/qv receive the
+/// quantised offsets. u * 256 and v * 256 are clamped to [-2^30, 2^30] before rounding, and a
+/// NaN (den = 0: only helpers far outside a clipped triangle can get there) gives 0, so the
+/// result is always defined and the same on every target. Buffers may be unaligned; exactly n
+/// elements are read and written (a partial last vector is handled without changing the
+/// formulas, R9). Dispatches to the best Highway target, or the one tests select.
+void InterpolateTexcoords(const AttributePlanes& planes, const int32_t* e0, const int32_t* e1,
+                          const int32_t* e2, size_t n, int32_t* qu, int32_t* qv);
+/// The scalar reference: the formulas above written directly, one pixel at a time.
+void InterpolateTexcoordsScalar(const AttributePlanes& planes, const int32_t* e0, const int32_t* e1,
+                                const int32_t* e2, size_t n, int32_t* qu, int32_t* qv);
+
+/// The smallest right shift s >= 0 such that every |E >> s| of a triangle whose edge values are
+/// bounded by maxAbsEdge in magnitude fits int32 with a margin (|E >> s| < 2^30).
+int EdgeShiftFor(int64_t maxAbsEdge);
+
+}  // namespace softcam::raster

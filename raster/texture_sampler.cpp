@@ -1,0 +1,1 @@
+#include "raster/texture_sampler.h"

@@ -1,0 +1,73 @@
+// Texture sampling for the rasterizer, as a GPU's texture unit does it (RASTER_RULES R10-R16;
+// DECISIONS D4, D5; docs/rasterizer.md "Sampling"): the LOD from a quad's coarse derivatives with
+// 8 fractional bits, level selection, texel addressing with 8-bit sub-texel weights, clamp or wrap
+// per axis, and trilinear filtering of float (half-float-valued) texels.
+//
+// Texture coordinates arrive in fixed point (D4): level-0 texel coordinates in 1/256 units
+// (texel i spans [256 i, 256 i + 256), its centre is 256 i + 128). Everything up to the filter
+// weights is integer arithmetic, and the filter itself is a fixed sequence of float Mul and Add
+// with weights that are exact multiples of 1/65536, so the result is the same on every target.
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+#include "core/level_texels.h"
+
+namespace softcam::raster {
+
+/// D3D11.3 §7.18.16.1 / VK subTexelPrecisionBits = 8 and mipmapPrecisionBits = 8.
+inline constexpr int kSubtexelBits = 8;
+inline constexpr int kLodFractionBits = 8;
+/// The LOD returned for a zero, subnormal or non-finite footprint: far below any magnification
+/// threshold, and far from overflow when a bias is added.
+inline constexpr int32_t kLodMinusInfinity = -(1 << 24);
+
+/// A texture coordinate at level 0 in 1/256 texel units (D4).
+struct FixedTexcoord {
+    int64_t u = 0, v = 0;
+    bool operator==(const FixedTexcoord&) const = default;
+};
+
+/// R11: lambda8 = floor(128 * log2(rho2) + 0.5), with rho2 = max(dudx^2 + dvdx^2, dudy^2 + dvdy^2)
+/// formed in float with separate Mul and Add, derivatives in level-0 texels per pixel.
+/// The rounding is exact (no log2 is evaluated): rho2's exponent gives the integer part and its
+/// mantissa is compared with the 128 float thresholds 2^((k - 0.5)/128), k = 1..128, so the result
+/// is the correctly rounded quantisation of the float rho2. Zero, subnormal, Inf or NaN rho2 ->
+/// kLodMinusInfinity (NaN/Inf cannot occur for finite derivatives below 2^63).
+int32_t LodFromDerivatives(float dudx, float dvdx, float dudy, float dvdy);
+/// The same from rho2 itself.
+int32_t LodFromRho2(float rho2);
+
+/// R12: which levels a LOD selects. d = clamp(lambda8, 0, 256 q) with q = levelCount - 1;
+/// fine = d >> 8, coarse = min(fine + 1, q), delta = d & 255 (the coarse level's weight in
+/// 1/256). lambda8 <= 0 is magnification: level 0, delta 0 (the magnification filter is
+/// bilinear too, so this is the same formula). `nearest` = (d + 128) >> 8, the Vulkan
+/// "alternative" rounding, for bilinear-only sampling.
+struct LevelSelection {
+    int fine = 0, coarse = 0;
+    int delta = 0;
+    int nearest = 0;
+};
+LevelSelection SelectLevels(int32_t lambda8, int levelCount);
+
+/// R13-R15 for one level: the level coordinate u_l = u_0 * W_l / W_0 (D5) rounded to 1/256 in
+/// integers (round half up), minus the half texel: U = round(256 u_l) - 128; i0 = U >> 8 (floor),
+/// alpha = U & 255 (the weight of i1 = i0 + 1); likewise v. Then wrap (u only, when wrapU) or
+/// clamp each of i0, i1, j0, j1 independently into the level.
+struct TexelFootprint {
+    int i0 = 0, i1 = 0, j0 = 0, j1 = 0;
+    int alpha = 0, beta = 0;  ///< 0..255
+};
+TexelFootprint AddressLevel(FixedTexcoord t, int levelWidth, int levelHeight, int width0, int height0,
+                            bool wrapU);
+
+/// R16, float path: bilinear C = ((w00 c00 + w10 c10) + w01 c01) + w11 c11, with the exact float
+/// weights w_ij = (256 - alpha or alpha)(256 - beta or beta) / 65536, each product and sum a
+/// separate float operation in that order; trilinear T = (256 - delta)/256 C_fine +
+/// delta/256 C_coarse (C_coarse is not fetched when delta is 0). Premultiplied RGBA.
+std::array<float, 4> SampleBilinearFixed(const LevelTexels& texels, int level, FixedTexcoord t, bool wrapU);
+std::array<float, 4> SampleTrilinearFixed(const LevelTexels& texels, const LevelSelection& levels,
+                                          FixedTexcoord t, bool wrapU);
+
+}  // namespace softcam::raster
