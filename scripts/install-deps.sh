@@ -10,6 +10,7 @@ packages=(
   libopencolorio-dev
   libtbb-dev libhwy-dev libglm-dev libsdl2-dev
   doctest-dev libcli11-dev liblcms2-dev nlohmann-json3-dev libjpeg-dev
+  libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri
 )
 if [[ "${1:-}" == "--ci" ]]; then
   packages+=(clang libclang-rt-14-dev)
