@@ -12,7 +12,13 @@
 //     v   = ((e0 * pv0 + e1 * pv1) + e2 * pv2) / den
 //     qu  = NearestInt(u * 256),  qv = NearestInt(v * 256)  (ties to even, under ScopedFpEnvironment)
 //
-// every product and sum a separate float operation in exactly this order. Perspective-correct
+// every product and sum a separate float operation in exactly this order (no FMA). Both entry
+// points set ScopedFpEnvironment themselves, so the caller's MXCSR (rounding mode, FTZ/DAZ) does
+// not matter (R23). For a pixel inside the triangle (all e_i >= 0, r_i > 0) the result is within
+// 0.5 + 256 * 9 * 2^-24 * max|f_i| of 256 times the exact interpolant of these planes (4 roundings
+// per sum term, 1 per division; tests/raster/interpolation_test.cpp): at most 1 for |f_i| <= 2^11,
+// about 1.07 at D4's 2^12. At a vertex (e = (A, 0, 0)) it is NearestInt(f_i * 256) unless f_i * 256
+// lies within about |f_i * 256| * 2^-22 of a half-integer. Perspective-correct
 // interpolation uses r_i = 1/w_i and p_i = f_i / w_i; screen-linear interpolation r_i = 1 and
 // p_i = f_i (VK [triangle_perspective_interpolation] with the 2·area factor cancelled). The
 // attributes f_i are the vertices' float texture-coordinate offsets from the triangle's integer
@@ -33,19 +39,22 @@ struct AttributePlanes {
 };
 
 /// Interpolates n pixels: e0, e1, e2 are the shifted edge values (SoA), qu/qv receive the
-/// quantised offsets. u * 256 and v * 256 are clamped to [-2^30, 2^30] before rounding, and a
-/// NaN (den = 0: only helpers far outside a clipped triangle can get there) gives 0, so the
-/// result is always defined and the same on every target. Buffers may be unaligned; exactly n
-/// elements are read and written (a partial last vector is handled without changing the
-/// formulas, R9). Dispatches to the best Highway target, or the one tests select.
+/// quantised offsets. u * 256 and v * 256 are clamped to [-2^30, 2^30] before rounding (so
+/// +-Inf, e.g. den = 0 with a nonzero numerator, gives +-2^30), and a NaN (0/0 at e = (0, 0, 0)
+/// or where den cancels to 0 together with the numerator, or Inf - Inf from overflowing planes;
+/// only helpers far outside a clipped triangle can get there) gives 0, so the result is always
+/// defined and the same on every target. Buffers may be unaligned; exactly n elements are read
+/// and written (a partial last vector is handled without changing the formulas, R9). No
+/// allocation. Dispatches to the best Highway target, or the one tests select.
 void InterpolateTexcoords(const AttributePlanes& planes, const int32_t* e0, const int32_t* e1,
                           const int32_t* e2, size_t n, int32_t* qu, int32_t* qv);
 /// The scalar reference: the formulas above written directly, one pixel at a time.
 void InterpolateTexcoordsScalar(const AttributePlanes& planes, const int32_t* e0, const int32_t* e1,
                                 const int32_t* e2, size_t n, int32_t* qu, int32_t* qv);
 
-/// The smallest right shift s >= 0 such that every |E >> s| of a triangle whose edge values are
-/// bounded by maxAbsEdge in magnitude fits int32 with a margin (|E >> s| < 2^30).
+/// The smallest right shift s >= 0 with (maxAbsEdge >> s) < 2^30, so that every E of a triangle
+/// whose edge values are bounded by maxAbsEdge in magnitude fits int32 with a margin after the
+/// (arithmetic, flooring) shift: E >> s lies in [-2^30, 2^30). 0 for maxAbsEdge <= 0.
 int EdgeShiftFor(int64_t maxAbsEdge);
 
 }  // namespace softcam::raster
