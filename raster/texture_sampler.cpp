@@ -1,1 +1,240 @@
+// The texture unit's arithmetic (RASTER_RULES R11-R16, DECISIONS D4, D5). Everything that
+// decides which texels are read and with what weight is integer arithmetic; the filter is a fixed
+// sequence of IEEE float Sub, Mul and Add (the project builds with -ffp-contract=off), so every
+// build, target and thread count gives the same bits (D1). These functions run per pixel: no
+// allocation, no libm, and no virtual call besides the LevelTexels geometry and Footprint.
 #include "raster/texture_sampler.h"
+
+#include <algorithm>
+#include <bit>
+
+namespace softcam::raster {
+namespace {
+
+// R11: t_k = the smallest float >= 2^((k - 0.5)/128), k = 1..128, i.e. 2^((k - 0.5)/128)
+// rounded up to float. 2^((k - 0.5)/128) is irrational, so no float equals it and
+// floor(128 log2(m) + 0.5) = #{k : m >= t_k} exactly for every float m in [1, 2). Generated
+// with mpmath at 300 bits; the nearest threshold lies 0.0024 float ulps from a float, and
+// tests/raster/texture_sampler_test.cpp re-derives every entry with exp2l.
+constexpr float kLodThresholds[128] = {
+    0x1.00b1b0p+0f, 0x1.021682p+0f, 0x1.037d44p+0f, 0x1.04e5f8p+0f,
+    0x1.0650a2p+0f, 0x1.07bd44p+0f, 0x1.092be0p+0f, 0x1.0a9c7ap+0f,
+    0x1.0c0f16p+0f, 0x1.0d83b4p+0f, 0x1.0efa56p+0f, 0x1.107304p+0f,
+    0x1.11edbcp+0f, 0x1.136a82p+0f, 0x1.14e95ap+0f, 0x1.166a46p+0f,
+    0x1.17ed4ap+0f, 0x1.197266p+0f, 0x1.1af9a0p+0f, 0x1.1c82fap+0f,
+    0x1.1e0e76p+0f, 0x1.1f9c1ap+0f, 0x1.212be4p+0f, 0x1.22bddcp+0f,
+    0x1.245200p+0f, 0x1.25e858p+0f, 0x1.2780e4p+0f, 0x1.291ba8p+0f,
+    0x1.2ab8a8p+0f, 0x1.2c57e4p+0f, 0x1.2df962p+0f, 0x1.2f9d26p+0f,
+    0x1.314330p+0f, 0x1.32eb84p+0f, 0x1.349628p+0f, 0x1.36431cp+0f,
+    0x1.37f264p+0f, 0x1.39a402p+0f, 0x1.3b57fcp+0f, 0x1.3d0e56p+0f,
+    0x1.3ec70ep+0f, 0x1.40822ep+0f, 0x1.423fb4p+0f, 0x1.43ffa4p+0f,
+    0x1.45c206p+0f, 0x1.4786d8p+0f, 0x1.494e20p+0f, 0x1.4b17e0p+0f,
+    0x1.4ce41cp+0f, 0x1.4eb2dap+0f, 0x1.508418p+0f, 0x1.5257e0p+0f,
+    0x1.542e30p+0f, 0x1.56070ep+0f, 0x1.57e27ep+0f, 0x1.59c084p+0f,
+    0x1.5ba120p+0f, 0x1.5d845ap+0f, 0x1.5f6a34p+0f, 0x1.6152b0p+0f,
+    0x1.633dd2p+0f, 0x1.652ba0p+0f, 0x1.671c1ep+0f, 0x1.690f4cp+0f,
+    0x1.6b0530p+0f, 0x1.6cfdcep+0f, 0x1.6ef92ap+0f, 0x1.70f748p+0f,
+    0x1.72f82ap+0f, 0x1.74fbd4p+0f, 0x1.77024cp+0f, 0x1.790b94p+0f,
+    0x1.7b17b2p+0f, 0x1.7d26a8p+0f, 0x1.7f387ap+0f, 0x1.814d2cp+0f,
+    0x1.8364c2p+0f, 0x1.857f42p+0f, 0x1.879caep+0f, 0x1.89bd0cp+0f,
+    0x1.8be05cp+0f, 0x1.8e06a6p+0f, 0x1.902feep+0f, 0x1.925c36p+0f,
+    0x1.948b84p+0f, 0x1.96bddap+0f, 0x1.98f340p+0f, 0x1.9b2bb6p+0f,
+    0x1.9d6742p+0f, 0x1.9fa5eap+0f, 0x1.a1e7b0p+0f, 0x1.a42c9ap+0f,
+    0x1.a674aap+0f, 0x1.a8bfe6p+0f, 0x1.ab0e54p+0f, 0x1.ad5ff4p+0f,
+    0x1.afb4d0p+0f, 0x1.b20ce8p+0f, 0x1.b46842p+0f, 0x1.b6c6e4p+0f,
+    0x1.b928d0p+0f, 0x1.bb8e0cp+0f, 0x1.bdf69ep+0f, 0x1.c06288p+0f,
+    0x1.c2d1cep+0f, 0x1.c54478p+0f, 0x1.c7ba8ap+0f, 0x1.ca3406p+0f,
+    0x1.ccb0f4p+0f, 0x1.cf3156p+0f, 0x1.d1b534p+0f, 0x1.d43c90p+0f,
+    0x1.d6c770p+0f, 0x1.d955d8p+0f, 0x1.dbe7cep+0f, 0x1.de7d58p+0f,
+    0x1.e11678p+0f, 0x1.e3b334p+0f, 0x1.e65394p+0f, 0x1.e8f798p+0f,
+    0x1.eb9f4ap+0f, 0x1.ee4aacp+0f, 0x1.f0f9c2p+0f, 0x1.f3ac96p+0f,
+    0x1.f66328p+0f, 0x1.f91d82p+0f, 0x1.fbdba4p+0f, 0x1.fe9d98p+0f,
+};
+
+constexpr int kMantissaBits = 23;
+constexpr uint32_t kMantissaMask = (uint32_t{1} << kMantissaBits) - 1;
+// The mantissa is looked up by its top 7 bits (128 buckets of width 1/128 in [1, 2)). The
+// thresholds are at least t_1 (2^(1/128) - 1) > 0.0054 apart, more than half a bucket, so a
+// bucket holds at most two of them and two compare-and-steps finish the count.
+constexpr int kBucketBits = 7;
+constexpr int kBucketShift = kMantissaBits - kBucketBits;
+
+struct LodTables {
+    // Thresholds as 23-bit mantissas, with two sentinels above every mantissa so that the two
+    // correction steps never read past the end.
+    uint32_t mantissa[130] = {};
+    // bucketBase[b] = #{k : mantissa[k] <= b << kBucketShift}.
+    uint8_t bucketBase[1 << kBucketBits] = {};
+};
+
+constexpr LodTables MakeLodTables() {
+    LodTables t;
+    for (int k = 0; k < 128; ++k) t.mantissa[k] = std::bit_cast<uint32_t>(kLodThresholds[k]) & kMantissaMask;
+    t.mantissa[128] = t.mantissa[129] = kMantissaMask + 1;
+    int count = 0;
+    for (int b = 0; b < (1 << kBucketBits); ++b) {
+        const uint32_t start = uint32_t(b) << kBucketShift;
+        while (count < 128 && t.mantissa[count] <= start) ++count;
+        t.bucketBase[b] = static_cast<uint8_t>(count);
+    }
+    return t;
+}
+
+constexpr LodTables kLod = MakeLodTables();
+
+constexpr bool AtMostTwoPerBucket() {
+    for (int b = 0; b < (1 << kBucketBits); ++b) {
+        const int next = b + 1 < (1 << kBucketBits) ? kLod.bucketBase[b + 1] : 128;
+        if (next - kLod.bucketBase[b] > 2) return false;
+    }
+    return true;
+}
+static_assert(AtMostTwoPerBucket(), "the LOD lookup's two correction steps must be enough");
+
+// |coordinate| bound, in 1/256 texel units, for the axes that clamp. 2^38 units are 2^30 texels,
+// 64 times the largest level (2^24), so every texel index it produces clamps to the same edge
+// texel as the unbounded coordinate would (only alpha/beta, which then weigh two copies of that
+// texel, can differ). It keeps u * levelWidth + width0 / 2 < 2^62 + 2^23 inside int64.
+constexpr int64_t kClampCoordLimit = int64_t{1} << 38;
+
+// round_half_up(c * sizeL / size0) for any int64 c with |c| * sizeL < 2^62:
+// floor((2 c sizeL + size0) / (2 size0)) = floor((c sizeL + floor(size0 / 2)) / size0), which
+// holds for odd size0 too (the fraction of (c sizeL + (size0 - 1)/2) / size0 is at most
+// (size0 - 1)/size0, so the missing 1/(2 size0) never carries).
+inline int64_t ScaleToLevel(int64_t c, int sizeL, int size0) {
+    if (sizeL == size0) return c;  // level 0, and levels of a pyramid that does not shrink an axis
+    const int64_t n = c * sizeL + (size0 >> 1);
+    int64_t q = n / size0;  // truncates towards zero; step down to the floor for negative n
+    if (n % size0 < 0) --q;
+    return q;
+}
+
+inline int ClampIndex(int64_t i, int size) {
+    return static_cast<int>(std::clamp<int64_t>(i, 0, size - 1));
+}
+
+// R16 float path: a + t (b - a) with t = k/256 exact. Unlike (1 - t) a + t b it returns a
+// exactly when a == b (so a constant texture stays constant, D3D11.3 §7.18.16.3), it is
+// monotonic in t (a composition of monotonic roundings with b - a fixed), and since t <= 255/256
+// it never leaves [min(a, b), max(a, b)].
+inline float Lerp(float a, float b, float t) {
+    const float d = b - a;
+    const float td = t * d;
+    return a + td;
+}
+
+std::array<float, 4> Bilinear(const LevelTexels& texels, int level, FixedTexcoord t, bool wrapU, int width0,
+                              int height0) {
+    const TexelFootprint f =
+        AddressLevel(t, texels.Width(level), texels.Height(level), width0, height0, wrapU);
+    const float* p[4];
+    texels.Footprint(level, f.i0, f.i1, f.j0, f.j1, p);
+    constexpr float kStep = 1.0f / 256.0f;
+    const float a = static_cast<float>(f.alpha) * kStep;  // exact: alpha < 2^8
+    const float b = static_cast<float>(f.beta) * kStep;
+    std::array<float, 4> c;
+    for (int k = 0; k < 4; ++k) {
+        const float row0 = Lerp(p[0][k], p[1][k], a);
+        const float row1 = Lerp(p[2][k], p[3][k], a);
+        c[k] = Lerp(row0, row1, b);
+    }
+    return c;
+}
+
+}  // namespace
+
+int32_t LodFromRho2(float rho2) {
+    const uint32_t bits = std::bit_cast<uint32_t>(rho2);
+    // One unsigned compare rejects zero and subnormals (biased exponent 0), Inf and NaN (255)
+    // and every negative value (the sign bit makes bits >> 23 at least 256).
+    const uint32_t biased = bits >> kMantissaBits;
+    if (biased - 1u >= 254u) return kLodMinusInfinity;
+    const uint32_t m = bits & kMantissaMask;
+    uint32_t count = kLod.bucketBase[m >> kBucketShift];
+    count += kLod.mantissa[count] <= m ? 1u : 0u;
+    count += kLod.mantissa[count] <= m ? 1u : 0u;
+    // rho2 = 2^e m: floor(128 log2 rho2 + 0.5) = 128 e + floor(128 log2 m + 0.5).
+    return 128 * (static_cast<int32_t>(biased) - 127) + static_cast<int32_t>(count);
+}
+
+int32_t LodFromDerivatives(float dudx, float dvdx, float dudy, float dvdy) {
+    // Separate roundings (R11): with -ffp-contract=off these stay two Muls and an Add.
+    const float ux = dudx * dudx;
+    const float vx = dvdx * dvdx;
+    const float uy = dudy * dudy;
+    const float vy = dvdy * dvdy;
+    const float rhoX2 = ux + vx;
+    const float rhoY2 = uy + vy;
+    // std::max would pass a NaN through or not depending on the argument order.
+    if (rhoX2 != rhoX2 || rhoY2 != rhoY2) return kLodMinusInfinity;
+    return LodFromRho2(rhoX2 > rhoY2 ? rhoX2 : rhoY2);
+}
+
+LevelSelection SelectLevels(int32_t lambda8, int levelCount) {
+    const int q = std::max(levelCount - 1, 0);
+    const int d = std::clamp<int32_t>(lambda8, 0, 256 * q);  // R12: no brilinear snapping of d
+    LevelSelection s;
+    s.fine = d >> kLodFractionBits;
+    s.coarse = std::min(s.fine + 1, q);
+    s.delta = d & 255;
+    s.nearest = (d + 128) >> kLodFractionBits;
+    return s;
+}
+
+TexelFootprint AddressLevel(FixedTexcoord t, int levelWidth, int levelHeight, int width0, int height0,
+                            bool wrapU) {
+    int64_t u = t.u;
+    if (wrapU) {
+        // Shifting u by one level-0 period 256 W0 shifts the level-l coordinate by exactly
+        // 256 W_l (an integer, so the rounding commutes), i.e. i0 and i1 by W_l: reducing u into
+        // [0, 256 W0) first is exact for every int64 u and bounds what follows.
+        const int64_t period = int64_t{256} * width0;
+        if (u < 0 || u >= period) {
+            u %= period;
+            if (u < 0) u += period;
+        }
+    } else {
+        u = std::clamp(u, -kClampCoordLimit, kClampCoordLimit);
+    }
+    const int64_t v = std::clamp(t.v, -kClampCoordLimit, kClampCoordLimit);
+
+    // R13: U = round(256 u_l) - 128 with u_l = u_0 W_l / W_0 (D5); i0 = floor(U / 256).
+    const int64_t U = ScaleToLevel(u, levelWidth, width0) - 128;
+    const int64_t V = ScaleToLevel(v, levelHeight, height0) - 128;
+    const int64_t i0 = U >> kSubtexelBits;  // arithmetic shift: floor, C++20
+    const int64_t j0 = V >> kSubtexelBits;
+
+    TexelFootprint f;
+    f.alpha = static_cast<int>(U & 255);
+    f.beta = static_cast<int>(V & 255);
+    if (wrapU) {
+        // With u in [0, 256 W0): U_l in [0, 256 W_l], so i0 in [-1, W_l - 1] and i1 in [0, W_l].
+        const int64_t i1 = i0 + 1;
+        f.i0 = static_cast<int>(i0 < 0 ? i0 + levelWidth : i0);
+        f.i1 = static_cast<int>(i1 >= levelWidth ? i1 - levelWidth : i1);
+    } else {
+        f.i0 = ClampIndex(i0, levelWidth);  // R15: each index on its own
+        f.i1 = ClampIndex(i0 + 1, levelWidth);
+    }
+    f.j0 = ClampIndex(j0, levelHeight);
+    f.j1 = ClampIndex(j0 + 1, levelHeight);
+    return f;
+}
+
+std::array<float, 4> SampleBilinearFixed(const LevelTexels& texels, int level, FixedTexcoord t, bool wrapU) {
+    return Bilinear(texels, level, t, wrapU, texels.Width(0), texels.Height(0));
+}
+
+std::array<float, 4> SampleTrilinearFixed(const LevelTexels& texels, const LevelSelection& levels,
+                                          FixedTexcoord t, bool wrapU) {
+    const int width0 = texels.Width(0), height0 = texels.Height(0);
+    const std::array<float, 4> fine = Bilinear(texels, levels.fine, t, wrapU, width0, height0);
+    if (levels.delta == 0) return fine;  // every magnified pixel and every exact level: one fetch
+    const std::array<float, 4> coarse = Bilinear(texels, levels.coarse, t, wrapU, width0, height0);
+    const float w = static_cast<float>(levels.delta) * (1.0f / 256.0f);
+    std::array<float, 4> c;
+    for (int k = 0; k < 4; ++k) c[k] = Lerp(fine[k], coarse[k], w);
+    return c;
+}
+
+}  // namespace softcam::raster

@@ -5,8 +5,8 @@
 //
 // Texture coordinates arrive in fixed point (D4): level-0 texel coordinates in 1/256 units
 // (texel i spans [256 i, 256 i + 256), its centre is 256 i + 128). Everything up to the filter
-// weights is integer arithmetic, and the filter itself is a fixed sequence of float Mul and Add
-// with weights that are exact multiples of 1/65536, so the result is the same on every target.
+// weights is integer arithmetic, and the filter itself is a fixed sequence of float Sub, Mul and
+// Add with weights that are exact multiples of 1/256, so the result is the same on every target.
 #pragma once
 
 #include <array>
@@ -33,8 +33,9 @@ struct FixedTexcoord {
 /// formed in float with separate Mul and Add, derivatives in level-0 texels per pixel.
 /// The rounding is exact (no log2 is evaluated): rho2's exponent gives the integer part and its
 /// mantissa is compared with the 128 float thresholds 2^((k - 0.5)/128), k = 1..128, so the result
-/// is the correctly rounded quantisation of the float rho2. Zero, subnormal, Inf or NaN rho2 ->
-/// kLodMinusInfinity (NaN/Inf cannot occur for finite derivatives below 2^63).
+/// is the correctly rounded quantisation of the float rho2. Zero, subnormal, negative, Inf or NaN
+/// rho2 -> kLodMinusInfinity (NaN/Inf cannot occur for finite derivatives below 2^63; rho2
+/// overflows to Inf, and so gives kLodMinusInfinity, for derivatives of 2^64 and above).
 int32_t LodFromDerivatives(float dudx, float dvdx, float dudy, float dvdy);
 /// The same from rho2 itself.
 int32_t LodFromRho2(float rho2);
@@ -53,8 +54,11 @@ LevelSelection SelectLevels(int32_t lambda8, int levelCount);
 
 /// R13-R15 for one level: the level coordinate u_l = u_0 * W_l / W_0 (D5) rounded to 1/256 in
 /// integers (round half up), minus the half texel: U = round(256 u_l) - 128; i0 = U >> 8 (floor),
-/// alpha = U & 255 (the weight of i1 = i0 + 1); likewise v. Then wrap (u only, when wrapU) or
-/// clamp each of i0, i1, j0, j1 independently into the level.
+/// alpha = U & 255 (the weight of i1 = i0 + 1); likewise v with the heights. Then wrap (u only,
+/// when wrapU; true modulo) or clamp each of i0, i1, j0, j1 independently into the level.
+/// Sizes are 1 to 2^24. Exact for every int64 coordinate when wrapping; a clamped coordinate is
+/// first saturated to +-2^38 (2^30 texels, beyond every level), which keeps the products inside
+/// int64 and changes no texel index, only alpha/beta between two copies of the edge texel.
 struct TexelFootprint {
     int i0 = 0, i1 = 0, j0 = 0, j1 = 0;
     int alpha = 0, beta = 0;  ///< 0..255
@@ -62,10 +66,17 @@ struct TexelFootprint {
 TexelFootprint AddressLevel(FixedTexcoord t, int levelWidth, int levelHeight, int width0, int height0,
                             bool wrapU);
 
-/// R16, float path: bilinear C = ((w00 c00 + w10 c10) + w01 c01) + w11 c11, with the exact float
-/// weights w_ij = (256 - alpha or alpha)(256 - beta or beta) / 65536, each product and sum a
-/// separate float operation in that order; trilinear T = (256 - delta)/256 C_fine +
-/// delta/256 C_coarse (C_coarse is not fetched when delta is 0). Premultiplied RGBA.
+/// R16, float path, built from one lerp L(a, b, t) = a + t (b - a) with t = k/256 an exact float
+/// and each Sub, Mul and Add a separate float operation: bilinear
+/// C = L(L(c00, c10, alpha/256), L(c01, c11, alpha/256), beta/256), trilinear
+/// T = L(C_fine, C_coarse, delta/256) (C_coarse is not fetched when delta is 0, T = C_fine).
+/// This form keeps D3D11.3 §7.18.16.3's invariants exactly for all finite texels below 2^127 in
+/// magnitude: a constant texture returns that constant (-0 as +0), the result lies within
+/// [min, max] of the fetched texels, and each lerp is monotonic in its weight. The 4-weight sum
+/// ((w00 c00 + w10 c10) + w01 c01) + w11 c11 with w_ij = (256 - alpha or alpha)(256 - beta or
+/// beta)/65536 does not: it changes a constant for 0.5% of (half-float constant, alpha, beta).
+/// Premultiplied RGBA. The level sizes come from texels.Width/Height (the level's and level 0's);
+/// the texels from one Footprint call per level.
 std::array<float, 4> SampleBilinearFixed(const LevelTexels& texels, int level, FixedTexcoord t, bool wrapU);
 std::array<float, 4> SampleTrilinearFixed(const LevelTexels& texels, const LevelSelection& levels,
                                           FixedTexcoord t, bool wrapU);
