@@ -21,6 +21,7 @@
 #include "core/mip.h"
 #include "core/tile_cache.h"
 #include "core/view.h"
+#include "raster/residency.h"
 
 namespace softcam::raster {
 
@@ -64,16 +65,6 @@ ImageRGBA RenderExact(const LevelTexels& source, const InputMapping& mapping, co
 ImageRGBA RenderExactComplete(TileCache& cache, const InputMapping& mapping, const View& view,
                               const ExactOptions& options = {}, size_t* fallbacks = nullptr);
 
-/// A frame drawn from whatever is resident (the viewer's mode): nothing waits for I/O.
-struct ProgressiveFrame {
-    ImageRGBA image;
-    /// Every tile the frame samples was resident (or has failed for good): drawing again with
-    /// the same view gives the same frame.
-    bool complete = false;
-    size_t tilesTouched = 0;
-    size_t tilesMissing = 0;   ///< sampled from coarser resident ancestors instead
-    size_t fallbacks = 0;      ///< texel fetches that came from a coarser level
-};
 /// Progressive mode: renders from the resident tiles, a missing tile sampled from its finest
 /// resident ancestor, and asks the cache (Request, asynchronous) for what the frame lacks: the
 /// missing tiles' ancestors (coarsest first), then the missing visible tiles, then a prefetch

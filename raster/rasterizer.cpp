@@ -1,5 +1,7 @@
 #include "raster/rasterizer.h"
 
+#include <chrono>
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -114,13 +116,15 @@ std::vector<std::vector<uint32_t>> BinTriangles(std::span<const TriangleSetup> t
 }
 
 RasterStats Rasterize(std::span<const TriangleSetup> triangles, int width, int height,
-                      const RasterOptions& options, QuadSink& sink) {
+                      const RasterOptions& options, QuadSink& sink, double* binMs) {
     ScopedFpEnvironment fp;
     const TileGrid grid(width, height, options.tileSize);
     for (const TriangleSetup& t : triangles) {
         SOFTCAM_CHECK(t.bounds.x1 <= width && t.bounds.y1 <= height);  // set up for this framebuffer
     }
+    const auto binStart = std::chrono::steady_clock::now();
     const std::vector<std::vector<uint32_t>> bins = BinTriangles(triangles, grid);
+    if (binMs) *binMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - binStart).count();
 
     std::vector<RasterStats> tileStats(size_t(grid.Count()));
     const auto run = [&] {

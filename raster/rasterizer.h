@@ -78,7 +78,8 @@ std::vector<std::vector<uint32_t>> BinTriangles(std::span<const TriangleSetup> t
 
 /// Rasterizes the triangles (set up for this width x height) in order and shades them through
 /// `sink`. Runs under ScopedFpEnvironment on every worker (R23). Deterministic (D1).
+/// `binMs` (optional) receives the wall-clock time binning took, for reports only.
 RasterStats Rasterize(std::span<const TriangleSetup> triangles, int width, int height,
-                      const RasterOptions& options, QuadSink& sink);
+                      const RasterOptions& options, QuadSink& sink, double* binMs = nullptr);
 
 }  // namespace softcam::raster

@@ -41,6 +41,7 @@ softcam_add_test_executable(softcam_core_tests
 softcam_add_test_executable(softcam_raster_tests
   SOURCES raster/exact_renderer_test.cpp raster/pyramid_sampling_test.cpp raster/progressive_test.cpp
     raster/rasterizer_test.cpp raster/texture_sampler_test.cpp raster/interpolation_test.cpp
+    raster/mesh_renderer_test.cpp
   DEPS softcam::raster)
 
 softcam_add_test_executable(softcam_tonemap_tests

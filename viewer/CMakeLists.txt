@@ -7,6 +7,7 @@ softcam_add_library(pipeline
 add_executable(softcam
   main.cpp
   cli_common.cpp
+  cmd_bench.cpp
   cmd_build.cpp
   cmd_compare.cpp
   cmd_info.cpp

@@ -12,6 +12,7 @@ namespace softcam::cli {
 // Each subcommand registers itself on the top-level app; its callback runs the command and
 // throws softcam::Error (or a subclass) on failure. main() maps errors to exit codes (D20).
 void AddRenderCommand(CLI::App& app);
+void AddBenchCommand(CLI::App& app);
 void AddBuildCommand(CLI::App& app);
 void AddCompareCommand(CLI::App& app);
 void AddInfoCommand(CLI::App& app);

@@ -9,6 +9,8 @@
 #include "core/image_io.h"
 #include "core/math.h"
 #include "raster/exact_renderer.h"
+#include "raster/mesh_renderer.h"
+#include "raster/simd.h"
 #include "tonemap/display.h"
 #include "viewer/cli_common.h"
 #include "viewer/pipeline.h"
@@ -25,7 +27,10 @@ struct RenderArgs {
     std::optional<double> yaw, pitch, roll, fov;
     std::optional<std::string> lens, curved, fisheye;
     InputMappingOptions mapping;
-    std::string renderer = "exact";
+    std::string renderer = "raster";
+    int tileSize = 64;
+    std::string simdTarget = "auto";
+    std::vector<std::string> debug;
     std::string footprint = "gpu";
     bool bilinear = false;
     int threads = 0;
@@ -53,9 +58,16 @@ void RunRender(const RenderArgs& a) {
     if (a.yaw) spec.yaw = *a.yaw;
     if (a.pitch) spec.pitch = *a.pitch;
     if (a.roll) spec.roll = *a.roll;
-    if (a.renderer != "exact") {
-        throw UsageError("--renderer " + a.renderer + " is not available in this build yet; use --renderer exact");
+    if (a.tileSize < 2 || a.tileSize % 2 != 0 || a.tileSize > 4096) {
+        throw UsageError("--tile-size must be an even number of pixels from 2 to 4096 (quads are 2x2, R8)");
     }
+    if (!raster::SelectSimdTarget(a.simdTarget)) {
+        std::string names;
+        for (const std::string& n : raster::SimdTargetNames()) names += " " + n;
+        throw UsageError("--simd-target " + a.simdTarget + " is not available here; choose auto or one of:" + names);
+    }
+    if (!a.debug.empty() && a.renderer != "raster") throw UsageError("--debug needs --renderer raster");
+    std::vector<std::string> debugPaths;
     if (a.tonemap != "fixed") {
         throw UsageError("--tonemap " + a.tonemap + " is not available in this build yet; use --tonemap fixed");
     }
@@ -69,6 +81,12 @@ void RunRender(const RenderArgs& a) {
     const auto display = tonemap::DisplayByName(a.display);
     if (!display) throw UsageError("--display must be srgb, p3 or rec2020, not '" + a.display + "'");
     RefuseToOverwriteInputs(a.output, {a.input});
+    for (const std::string& kind : a.debug) {
+        // OUT.png -> OUT.coverage.exr and so on, beside the output.
+        const std::filesystem::path out(a.output);
+        debugPaths.push_back((out.parent_path() / (out.stem().string() + "." + kind + ".exr")).string());
+        RefuseToOverwriteInputs(debugPaths.back(), {a.input});
+    }
 
     const auto start = std::chrono::steady_clock::now();
     SceneOptions sceneOptions;
@@ -91,7 +109,26 @@ void RunRender(const RenderArgs& a) {
     }
     const auto renderStart = std::chrono::steady_clock::now();
     size_t fallbacks = 0;
-    ImageRGBA frame = RenderScene(scene, view, options, &fallbacks);
+    ImageRGBA frame;
+    if (a.renderer == "raster") {
+        raster::RasterRenderOptions r;
+        r.tileSize = a.tileSize;
+        r.threads = a.threads;
+        r.trilinear = options.trilinear;
+        r.background = options.background;
+        raster::RasterDebug debug;
+        if (!a.debug.empty()) r.debug = &debug;
+        frame = RenderScene(scene, view, r, &fallbacks);
+        for (size_t k = 0; k < a.debug.size(); ++k) {
+            const ImageRGBA& buffer = a.debug[k] == "coverage" ? debug.coverage : a.debug[k] == "uv" ? debug.uv : debug.lod;
+            ExrWriteOptions w;
+            w.halfFloat = false;  // texel coordinates need float
+            w.attributes["softcam:debug"] = a.debug[k];
+            WriteExr(debugPaths[k], buffer, w);
+        }
+    } else {
+        frame = RenderScene(scene, view, options, &fallbacks);
+    }
     if (fallbacks > 0) {
         Notice(std::to_string(fallbacks) + " texel fetches came from coarser levels because tiles failed to load");
     }
@@ -159,8 +196,18 @@ void AddRenderCommand(CLI::App& app) {
     c->add_option("--fisheye", args->fisheye, "Fisheye mapping (default equidistant)")
         ->check(CLI::IsMember({"equidistant", "stereographic", "equisolid", "orthographic"}));
     AddInputMappingOptions(c, &args->mapping);
-    c->add_option("--renderer", args->renderer, "Renderer: exact (the per-pixel reference)")
+    c->add_option("--renderer", args->renderer,
+                  "Renderer: raster (the GPU path: proxy mesh, tiled rasterizer, trilinear sampling) or exact "
+                  "(the per-pixel reference)")
         ->check(CLI::IsMember({"exact", "raster"}))->capture_default_str();
+    c->add_option("--tile-size", args->tileSize, "Raster: screen tile side in pixels (even)")->capture_default_str();
+    c->add_option("--simd-target", args->simdTarget,
+                  "Force one Highway target (e.g. AVX2, SSE4, SCALAR; `softcam version` lists them) or auto")
+        ->capture_default_str();
+    c->add_option("--debug", args->debug,
+                  "Raster: also write per-pixel buffers as EXR beside the output (OUT.KIND.exr): coverage "
+                  "(triangles per pixel), uv (level-0 texel coordinates), lod (lambda, level, delta)")
+        ->delimiter(',')->check(CLI::IsMember({"coverage", "uv", "lod"}));
     c->add_option("--footprint", args->footprint,
                   "Exact renderer's footprint policy (D13): gpu (2x2 quads, LOD in 1/256) or ideal (per pixel)")
         ->check(CLI::IsMember({"ideal", "gpu"}))->capture_default_str();

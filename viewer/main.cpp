@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
     app.require_subcommand(1);
     app.fallthrough(false);
     softcam::cli::AddRenderCommand(app);
+    softcam::cli::AddBenchCommand(app);
     softcam::cli::AddBuildCommand(app);
     softcam::cli::AddCompareCommand(app);
     softcam::cli::AddInfoCommand(app);

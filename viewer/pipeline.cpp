@@ -321,4 +321,14 @@ ImageRGBA RenderScene(Scene& scene, const View& view, const raster::ExactOptions
     return raster::RenderExactComplete(*scene.cache, scene.mapping, view, options, fallbacks);
 }
 
+ImageRGBA RenderScene(Scene& scene, const View& view, const raster::RasterRenderOptions& options, size_t* fallbacks,
+                      raster::RasterFrameStats* stats) {
+    if (scene.mips) {
+        if (fallbacks) *fallbacks = 0;
+        return raster::RenderRaster(*scene.mips, scene.mapping, view, options, stats);
+    }
+    if (!scene.cache) throw std::logic_error("RenderScene: the scene holds no texels");
+    return raster::RenderRasterComplete(*scene.cache, scene.mapping, view, options, stats, fallbacks);
+}
+
 }  // namespace softcam

@@ -17,6 +17,7 @@
 #include "core/tile_cache.h"
 #include "core/view.h"
 #include "raster/exact_renderer.h"
+#include "raster/mesh_renderer.h"
 
 namespace softcam {
 
@@ -107,5 +108,9 @@ Scene LoadScene(const std::string& path, const InputMappingOptions& options, con
 /// receives how many texel fetches came from a coarser level because a tile failed.
 ImageRGBA RenderScene(Scene& scene, const View& view, const raster::ExactOptions& options,
                       size_t* fallbacks = nullptr);
+/// The same with the rasterizer (the GPU path, issue 4); `stats` (optional) receives the frame's
+/// counts and stage times.
+ImageRGBA RenderScene(Scene& scene, const View& view, const raster::RasterRenderOptions& options,
+                      size_t* fallbacks = nullptr, raster::RasterFrameStats* stats = nullptr);
 
 }  // namespace softcam

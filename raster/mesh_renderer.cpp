@@ -1,0 +1,344 @@
+#include "raster/mesh_renderer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <vector>
+
+#include "core/fp_env.h"
+#include "core/math.h"
+#include "raster/interpolation.h"
+#include "raster/texture_sampler.h"
+
+namespace softcam::raster {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double MsSince(Clock::time_point t) {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t).count();
+}
+
+// D4: float offsets within +-2^12 texels (at the level they are sampled at; proxy_mesh.cpp
+// refines cells until that holds).
+constexpr double kMaxOffset = 4096;
+
+// A vertex during clipping: homogeneous pixel coordinates and the texture-coordinate offsets
+// from the triangle's origin, in level-0 texels. Clipping interpolates all of it linearly
+// (exact in clip space, so perspective-correct interpolation is preserved, VK
+// [primsrast-polygons-basic]).
+struct ClipVertex {
+    double x, y, w;
+    double du, dv;
+};
+
+// One plane of the clipper: keeps points with a x + b y + c w + d >= 0.
+struct ClipPlane {
+    double a, b, c, d;
+    double Distance(const ClipVertex& p) const { return a * p.x + b * p.y + c * p.w + d; }
+};
+// The near plane of pure perspective (R3): w = Z >= 1e-6.
+constexpr ClipPlane kNearPlane{0, 0, 1, -1e-6};
+
+// Sutherland-Hodgman against one plane, with the fixed formula t = d0 / (d0 - d1) (R3). The
+// polygon keeps its vertex order, so fan triangulation preserves submission order.
+int ClipPolygon(const ClipPlane& plane, const ClipVertex* in, int n, ClipVertex* out) {
+    int m = 0;
+    for (int k = 0; k < n; ++k) {
+        const ClipVertex& p = in[k];
+        const ClipVertex& q = in[(k + 1) % n];
+        const double dp = plane.Distance(p), dq = plane.Distance(q);
+        if (dp >= 0) out[m++] = p;
+        if ((dp >= 0) != (dq >= 0)) {
+            const double t = dp / (dp - dq);
+            out[m++] = {p.x + t * (q.x - p.x), p.y + t * (q.y - p.y), p.w + t * (q.w - p.w),
+                        p.du + t * (q.du - p.du), p.dv + t * (q.dv - p.dv)};
+        }
+    }
+    return m;
+}
+
+// Per set-up triangle: what the quad shader needs.
+struct TriangleShading {
+    AttributePlanes planes;
+    int shift = 0;        // edge values are shifted right by this before the int32 kernel
+    int offsetLevel = 0;  // offsets are in units of 2^offsetLevel level-0 texels (D4)
+    int64_t originU = 0, originV = 0;  // 1/256 level-0 texels
+};
+
+class TriangleAssembler {
+public:
+    TriangleAssembler(const ProxyMesh& mesh, const View& view, const RasterRenderOptions& options,
+                      RasterFrameStats& stats)
+        : mesh_(mesh), view_(view), options_(options), stats_(stats) {
+        const double g = options.guardBandPixels;
+        // The guard band, kept inside the 16.8 range (R3, D10): |x|, |y| < 2^15 after snapping.
+        const double lo = std::max(-g, -32000.0);
+        const double hiX = std::min(view.width + g, 32000.0), hiY = std::min(view.height + g, 32000.0);
+        planes_[planeCount_++] = {1, 0, -lo, 0};
+        planes_[planeCount_++] = {-1, 0, hiX, 0};
+        planes_[planeCount_++] = {0, 1, -lo, 0};
+        planes_[planeCount_++] = {0, -1, hiY, 0};
+    }
+
+    void Run() {
+        for (const std::array<uint32_t, 3>& tri : mesh_.triangles) Assemble(tri);
+    }
+
+    std::vector<TriangleSetup> setups;
+    std::vector<TriangleShading> shading;
+
+private:
+    void Assemble(const std::array<uint32_t, 3>& tri) {
+        const MeshVertex* v[3] = {&mesh_.vertices[tri[0]], &mesh_.vertices[tri[1]], &mesh_.vertices[tri[2]]};
+        for (const MeshVertex* p : v) {
+            // Behind the cull threshold (alpha < 1) or outside the lens's domain: the whole
+            // triangle goes (D10). Pure perspective clips against the near plane instead.
+            if (p->status == VertexStatus::Invalid || (!mesh_.perspective && p->status == VertexStatus::Behind)) {
+                ++stats_.culledTriangles;
+                return;
+            }
+        }
+        if (mesh_.fisheyeRim && WrapsFisheyeAntipode(*v[0], *v[1], *v[2])) {
+            ++stats_.culledTriangles;
+            return;
+        }
+        // D4: an integer origin at vertex 0, offsets from it.
+        const int64_t originU = std::llround(v[0]->u * 256.0), originV = std::llround(v[0]->v * 256.0);
+        ClipVertex corners[3];
+        for (int k = 0; k < 3; ++k) {
+            corners[k] = {v[k]->x, v[k]->y, v[k]->w, v[k]->u - double(originU) / 256.0,
+                          v[k]->v - double(originV) / 256.0};
+        }
+        if (mesh_.outputSeam) {
+            double minX = corners[0].x, maxX = minX;
+            for (const ClipVertex& c : corners) minX = std::min(minX, c.x), maxX = std::max(maxX, c.x);
+            if (maxX - minX > 0.5 * mesh_.seamPeriodPixels) {
+                // Crosses the output seam (ALGORITHMS §3.6 rule 2): once with the vertices left
+                // of the centre moved right by 2 pi f, once with those right of it moved left.
+                const double centre = 0.5 * view_.width, period = mesh_.seamPeriodPixels;
+                ClipVertex shifted[3];
+                for (int side = 0; side < 2; ++side) {
+                    for (int k = 0; k < 3; ++k) {
+                        shifted[k] = corners[k];
+                        if (side == 0 && corners[k].x < centre) shifted[k].x += period;
+                        if (side == 1 && corners[k].x >= centre) shifted[k].x -= period;
+                    }
+                    ClipAndSetUp(shifted, originU, originV);
+                }
+                ++stats_.seamCopies;
+                return;
+            }
+        }
+        ClipAndSetUp(corners, originU, originV);
+    }
+
+    void ClipAndSetUp(const ClipVertex corners[3], int64_t originU, int64_t originV) {
+        ClipVertex bufferA[16], bufferB[16];
+        ClipVertex* polygon = bufferA;
+        ClipVertex* scratch = bufferB;
+        int n = 3;
+        std::copy(corners, corners + 3, polygon);
+        bool clipped = false;
+        const auto clipAgainst = [&](const ClipPlane& plane) {
+            bool inside = true;
+            for (int k = 0; k < n; ++k) inside = inside && plane.Distance(polygon[k]) >= 0;
+            if (inside) return;
+            clipped = true;
+            n = ClipPolygon(plane, polygon, n, scratch);
+            std::swap(polygon, scratch);
+        };
+        if (mesh_.perspective) clipAgainst(kNearPlane);
+        for (int k = 0; k < planeCount_ && n >= 3; ++k) clipAgainst(planes_[k]);
+        if (clipped) ++stats_.clippedTriangles;
+        if (n < 3) return;
+
+        // D4: offsets in units of 2^level texels so that they stay within +-2^12.
+        double extent = 0;
+        for (int k = 0; k < n; ++k) extent = std::max({extent, std::fabs(polygon[k].du), std::fabs(polygon[k].dv)});
+        int level = 0;
+        while (extent > kMaxOffset * double(int64_t(1) << level) && level < 40) ++level;
+        const double toUnits = 1.0 / double(int64_t(1) << level);
+
+        for (int k = 1; k + 1 < n; ++k) {
+            const ClipVertex* fan[3] = {&polygon[0], &polygon[k], &polygon[k + 1]};
+            std::array<ScreenPosition, 3> screen;
+            for (int c = 0; c < 3; ++c) {
+                screen[c] = {float(fan[c]->x / fan[c]->w), float(fan[c]->y / fan[c]->w)};
+            }
+            TriangleSetup setup;
+            const uint32_t id = uint32_t(setups.size());
+            if (SetupTriangle(screen, view_.width, view_.height, id, &setup) != SetupResult::Accepted) continue;
+            TriangleShading s;
+            s.offsetLevel = level;
+            s.originU = originU;
+            s.originV = originV;
+            for (int i = 0; i < 3; ++i) {
+                const ClipVertex& p = *fan[setup.sourceCorner[i]];
+                const float r = mesh_.perspective ? float(1.0 / p.w) : 1.0f;
+                s.planes.r[i] = r;
+                s.planes.pu[i] = float(p.du * toUnits) * r;
+                s.planes.pv[i] = float(p.dv * toUnits) * r;
+            }
+            s.shift = EdgeShiftFor(MaxEdgeMagnitude(setup));
+            setups.push_back(setup);
+            shading.push_back(s);
+        }
+    }
+
+    // The largest |E| the shader can meet: at the corners of the bounds widened by the quad
+    // alignment (helper pixels), where a linear function takes its extremes.
+    static int64_t MaxEdgeMagnitude(const TriangleSetup& t) {
+        int64_t m = 0;
+        const int xs[2] = {t.bounds.x0 - 2, t.bounds.x1 + 1}, ys[2] = {t.bounds.y0 - 2, t.bounds.y1 + 1};
+        for (const EdgeFunction& e : t.edge)
+            for (int x : xs)
+                for (int y : ys) m = std::max(m, std::abs(e.AtPixel(x, y)));
+        return m;
+    }
+
+    const ProxyMesh& mesh_;
+    const View& view_;
+    const RasterRenderOptions& options_;
+    RasterFrameStats& stats_;
+    ClipPlane planes_[4];
+    int planeCount_ = 0;
+};
+
+// Shades covered quads: interpolation (R6), one LOD per quad from coarse derivatives (R10-R12),
+// trilinear sampling (R13-R16), and the pixel write. Only the quads' own pixels are written, so
+// tiles need no locking (rasterizer.h).
+class SamplingSink final : public QuadSink {
+public:
+    SamplingSink(const LevelTexels& texels, const std::vector<TriangleShading>& shading, bool wrapU, bool trilinear,
+                 ImageRGBA& out, RasterDebug* debug)
+        : texels_(texels), shading_(shading), wrapU_(wrapU), trilinear_(trilinear), out_(out), debug_(debug) {}
+
+    void Shade(const TriangleSetup& triangle, std::span<const QuadFragment> quads, const PixelRect& /*tile*/) override {
+        const TriangleShading& s = shading_[triangle.id];
+        thread_local std::vector<int32_t> buffer;
+        const size_t n = 4 * quads.size();
+        buffer.resize(5 * n);
+        int32_t* e[3] = {buffer.data(), buffer.data() + n, buffer.data() + 2 * n};
+        int32_t* qu = buffer.data() + 3 * n;
+        int32_t* qv = buffer.data() + 4 * n;
+        for (size_t q = 0; q < quads.size(); ++q) {
+            for (int i = 0; i < 3; ++i)
+                for (int p = 0; p < 4; ++p) e[i][4 * q + p] = int32_t(quads[q].edge[i][p] >> s.shift);
+        }
+        InterpolateTexcoords(s.planes, e[0], e[1], e[2], n, qu, qv);
+
+        const float derivativeScale = float(std::ldexp(1.0, s.offsetLevel - kSubtexelBits));
+        const int levelCount = texels_.LevelCount();
+        for (size_t q = 0; q < quads.size(); ++q) {
+            const QuadFragment& quad = quads[q];
+            const int32_t* u = qu + 4 * q;
+            const int32_t* v = qv + 4 * q;
+            // R10: coarse derivatives from P0: d/dx = P1 - P0, d/dy = P2 - P0, one LOD per quad.
+            // The differences are exact integers; scaling by a power of two is exact.
+            const float dudx = float(int64_t(u[1]) - u[0]) * derivativeScale;
+            const float dvdx = float(int64_t(v[1]) - v[0]) * derivativeScale;
+            const float dudy = float(int64_t(u[2]) - u[0]) * derivativeScale;
+            const float dvdy = float(int64_t(v[2]) - v[0]) * derivativeScale;
+            const int32_t lambda8 = LodFromDerivatives(dudx, dvdx, dudy, dvdy);
+            const LevelSelection levels = SelectLevels(lambda8, levelCount);
+            for (int p = 0; p < 4; ++p) {
+                if (!(quad.mask & (1 << p))) continue;
+                const int x = quad.x + (p & 1), y = quad.y + (p >> 1);
+                const FixedTexcoord t{s.originU + (int64_t(u[p]) << s.offsetLevel),
+                                      s.originV + (int64_t(v[p]) << s.offsetLevel)};
+                const std::array<float, 4> c = trilinear_ ? SampleTrilinearFixed(texels_, levels, t, wrapU_)
+                                                          : SampleBilinearFixed(texels_, levels.nearest, t, wrapU_);
+                float* out = out_.Pixel(x, y);
+                out[0] = c[0], out[1] = c[1], out[2] = c[2], out[3] = c[3];
+                if (debug_) {
+                    debug_->coverage.Pixel(x, y)[0] += 1.0f;
+                    float* uv = debug_->uv.Pixel(x, y);
+                    uv[0] = float(double(t.u) / 256.0), uv[1] = float(double(t.v) / 256.0), uv[3] = 1.0f;
+                    float* lod = debug_->lod.Pixel(x, y);
+                    lod[0] = float(lambda8) / 256.0f, lod[1] = float(levels.fine);
+                    lod[2] = float(levels.delta) / 256.0f, lod[3] = 1.0f;
+                }
+            }
+        }
+    }
+
+private:
+    const LevelTexels& texels_;
+    const std::vector<TriangleShading>& shading_;
+    bool wrapU_, trilinear_;
+    ImageRGBA& out_;
+    RasterDebug* debug_;
+};
+
+}  // namespace
+
+ImageRGBA RenderRaster(const LevelTexels& source, const InputMapping& mapping, const View& view,
+                       const RasterRenderOptions& options, RasterFrameStats* statsOut) {
+    ScopedFpEnvironment fp;
+    RasterFrameStats stats;
+    auto t0 = Clock::now();
+    const ProxyMesh mesh = BuildProxyMesh(mapping, view, options.mesh);
+    stats.mesh = mesh.stats;
+    stats.meshTriangles = mesh.triangles.size();
+    stats.meshMs = MsSince(t0);
+
+    t0 = Clock::now();
+    TriangleAssembler assembler(mesh, view, options, stats);
+    assembler.Run();
+    stats.setupTriangles = assembler.setups.size();
+    stats.setupMs = MsSince(t0);
+
+    t0 = Clock::now();
+    ImageRGBA out(view.width, view.height);
+    for (int y = 0; y < view.height; ++y) {
+        float* row = out.Row(y);
+        for (int x = 0; x < view.width; ++x) {
+            row[4 * x] = options.background[0], row[4 * x + 1] = options.background[1];
+            row[4 * x + 2] = options.background[2], row[4 * x + 3] = 0.0f;
+        }
+    }
+    if (options.debug) {
+        options.debug->coverage = ImageRGBA(view.width, view.height);
+        options.debug->uv = ImageRGBA(view.width, view.height);
+        options.debug->lod = ImageRGBA(view.width, view.height);
+    }
+    SamplingSink sink(source, assembler.shading, mapping.WrapU(), options.trilinear, out, options.debug);
+    RasterOptions raster;
+    raster.tileSize = options.tileSize;
+    raster.threads = options.threads;
+    raster.forceInt64 = options.forceInt64;
+    stats.raster = Rasterize(assembler.setups, view.width, view.height, raster, sink, &stats.binMs);
+    stats.rasterMs = MsSince(t0) - stats.binMs;
+    if (statsOut) *statsOut = stats;
+    return out;
+}
+
+ImageRGBA RenderRaster(const MipChain& source, const InputMapping& mapping, const View& view,
+                       const RasterRenderOptions& options, RasterFrameStats* stats) {
+    return RenderRaster(MipChainTexels(source), mapping, view, options, stats);
+}
+
+ImageRGBA RenderRasterComplete(TileCache& cache, const InputMapping& mapping, const View& view,
+                               const RasterRenderOptions& options, RasterFrameStats* stats, size_t* fallbacks) {
+    RasterRenderOptions recording = options;
+    recording.debug = nullptr;
+    bool first = true;
+    return RenderCompleteFrame(
+        cache,
+        [&](const LevelTexels& texels) {
+            const bool recordingPass = first;
+            first = false;
+            return RenderRaster(texels, mapping, view, recordingPass ? recording : options,
+                                recordingPass ? nullptr : stats);
+        },
+        fallbacks);
+}
+
+ProgressiveFrame RenderRasterProgressive(TileCache& cache, const InputMapping& mapping, const View& view,
+                                         const RasterRenderOptions& options) {
+    return RenderProgressiveFrame(
+        cache, mapping, [&](const LevelTexels& texels) { return RenderRaster(texels, mapping, view, options); });
+}
+
+}  // namespace softcam::raster

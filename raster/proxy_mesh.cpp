@@ -1,0 +1,580 @@
+#include "raster/proxy_mesh.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "core/math.h"
+
+namespace softcam::raster {
+
+namespace {
+
+// The lattice: root cell (i, j) spans lattice points [i 2^kLatticeBits, (i + 1) 2^kLatticeBits]
+// in each axis, so a quadtree may descend kLatticeBits levels below a root. With root cells of
+// at most 8 degrees this reaches single texels of inputs up to about 2^25 texels wide, and
+// I * W stays below 2^53 (exact in double) for every lattice point.
+constexpr int kLatticeBits = 20;
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
+// D4: float texture-coordinate offsets stay within +-2^12 texels of the level they are sampled at.
+constexpr double kMaxOffsetTexels = 4096;
+
+uint64_t VertexKey(int64_t I, int64_t J) { return (uint64_t(I) << 32) | uint64_t(J); }
+uint64_t CellKey(int depth, int64_t i, int64_t j) {
+    return (uint64_t(depth) << 58) | (uint64_t(i) << 29) | uint64_t(j);
+}
+
+// IEEE sqrt is correctly rounded on every target; hypot is a libm function (D2).
+double Distance(double dx, double dy) { return std::sqrt(dx * dx + dy * dy); }
+
+struct Cell {
+    int depth = 0;
+    int64_t i = 0, j = 0;
+};
+
+// One screen point, unwrapped across the output seam relative to a reference x.
+double Unwrap(double x, double reference, double period) {
+    if (period <= 0) return x;
+    while (x - reference > 0.5 * period) x -= period;
+    while (reference - x > 0.5 * period) x += period;
+    return x;
+}
+
+class MeshBuilder {
+public:
+    MeshBuilder(const InputMapping& mapping, const View& view, const MeshOptions& options, ProxyMesh* mesh)
+        : mapping_(mapping), view_(view), options_(options), mesh_(*mesh),
+          worldToCamera_(glm::transpose(view.cameraToWorld)) {
+        const double alpha = view.lens.EffectiveAlpha();
+        mesh_.perspective = alpha == 0.0;
+        mesh_.outputSeam = alpha == 1.0 && (view.lens.curved == LensType::Spherical ||
+                                            view.lens.curved == LensType::Cylindrical);
+        mesh_.seamPeriodPixels = mesh_.outputSeam ? dmath::kTwoPi * view.focal : 0.0;
+        mesh_.fisheyeRim = alpha == 1.0 && view.lens.curved == LensType::Fisheye;
+        cullZ_ = CullThreshold(view);
+        period_ = mesh_.seamPeriodPixels;
+        cosBoundary_ = dmath::Cos(options.boundaryCellDegrees * kDegrees);
+        cosRim_ = dmath::Cos(1.0 / view.focal);
+        const double minAngle = 1.0 / (64.0 * view.focal);
+        minChord2_ = minAngle * minAngle;
+
+        // Root grid: curved proxies in cells of at most rootCellDegrees; a plane in roughly
+        // square cells.
+        // Root grid: cells of at most rootCellDegrees in each direction, so that a cell whose
+        // nine lattice points are all invisible is invisible (the cull margin exceeds half a
+        // root cell's diagonal spacing of lattice points).
+        const double cellRadians = options.rootCellDegrees * kDegrees;
+        rootsU_ = std::max<int64_t>(1, int64_t(std::ceil(mapping.HorizontalExtent() / cellRadians - 1e-9)));
+        rootsV_ = std::max<int64_t>(1, int64_t(std::ceil(mapping.VerticalExtent() / cellRadians - 1e-9)));
+        spanI_ = rootsU_ << kLatticeBits;
+        spanJ_ = rootsV_ << kLatticeBits;
+        wrapU_ = mapping.WrapU();
+        const double halfPi = dmath::kPi / 2;
+        topPole_ = mapping.projection == Projection::Spherical && std::fabs(mapping.top - halfPi) < 1e-12;
+        bottomPole_ = mapping.projection == Projection::Spherical && std::fabs(mapping.bottom + halfPi) < 1e-12;
+    }
+
+    void Build() {
+        std::vector<Cell> frontier;
+        for (int64_t j = 0; j < rootsV_; ++j)
+            for (int64_t i = 0; i < rootsU_; ++i) frontier.push_back({0, i, j});
+        mesh_.stats.rootCells = frontier.size();
+
+        // Breadth-first refinement under the global budget: every cell of one depth is decided
+        // before any of the next, so the budget cuts evenly and deterministically.
+        size_t leafCount = frontier.size();
+        while (!frontier.empty()) {
+            std::vector<Cell> splitting;
+            for (const Cell& c : frontier) {
+                const Evaluation e = Evaluate(c);
+                if (e.culled) culled_.insert(Key(c));
+                if (e.split) splitting.push_back(c);
+            }
+            if (splitting.empty()) break;
+            if (leafCount + 3 * splitting.size() > options_.maxCells) {
+                mesh_.stats.budgetReached = true;
+                break;
+            }
+            leafCount += 3 * splitting.size();
+            std::vector<Cell> next;
+            next.reserve(4 * splitting.size());
+            for (const Cell& c : splitting) {
+                split_.insert(Key(c));
+                for (int k = 0; k < 4; ++k) next.push_back(Child(c, k));
+            }
+            frontier = std::move(next);
+        }
+        Balance();
+        for (int64_t j = 0; j < rootsV_; ++j)
+            for (int64_t i = 0; i < rootsU_; ++i) Emit({0, i, j});
+    }
+
+private:
+    struct Evaluation {
+        bool culled = false;
+        bool split = false;
+        double error = 0;
+    };
+
+    static uint64_t Key(const Cell& c) { return CellKey(c.depth, c.i, c.j); }
+    static Cell Child(const Cell& c, int k) { return {c.depth + 1, 2 * c.i + (k & 1), 2 * c.j + (k >> 1)}; }
+    int64_t Step(const Cell& c) const { return int64_t(1) << (kLatticeBits - c.depth); }
+
+    double LatticeU(int64_t I) const { return double(I) * double(mapping_.width) / double(spanI_); }
+    double LatticeV(int64_t J) const { return double(J) * double(mapping_.height) / double(spanJ_); }
+
+    // The world direction of a lattice point: the input seam and the poles are copies (D11).
+    Vec3 LatticeDirection(int64_t I, int64_t J) const {
+        if (wrapU_ && I == spanI_) I = 0;
+        if (topPole_ && J == 0) return mapping_.pose * Vec3(0, 1, 0);
+        if (bottomPole_ && J == spanJ_) return mapping_.pose * Vec3(0, -1, 0);
+        return mapping_.TexelToDirection(LatticeU(I), LatticeV(J));
+    }
+
+    uint32_t Vertex(int64_t I, int64_t J) {
+        const auto [it, inserted] = vertexIndex_.try_emplace(VertexKey(I, J), uint32_t(mesh_.vertices.size()));
+        if (!inserted) return it->second;
+        MeshVertex v;
+        v.u = LatticeU(I);
+        v.v = LatticeV(J);
+        const Vec3 camera = worldToCamera_ * LatticeDirection(I, J);
+        // The longitude a vertex on the lens's pole takes: its own column's (D11), from a point a
+        // little way down (or up) the column.
+        const double dv = double(mapping_.height) / double(spanJ_);
+        const double hintV = J == spanJ_ ? LatticeV(J) - dv : LatticeV(J) + dv;
+        const Vec3 hint = worldToCamera_ * mapping_.TexelToDirection(LatticeU(I), hintV);
+        ProjectDirection(view_, cullZ_, camera, &hint, &v);
+        mesh_.vertices.push_back(v);
+        return it->second;
+    }
+
+    // Screen position of a homogeneous sum of vertices, unwrapped around the first vertex's x.
+    bool Drawn(std::initializer_list<uint32_t> ids, double* x, double* y) const {
+        const MeshVertex& ref = mesh_.vertices[*ids.begin()];
+        double sx = 0, sy = 0, sw = 0;
+        for (uint32_t id : ids) {
+            const MeshVertex& v = mesh_.vertices[id];
+            if (v.status != VertexStatus::Visible) return false;
+            sx += Unwrap(v.x, ref.x, period_ * v.w);
+            sy += v.y;
+            sw += v.w;
+        }
+        if (!(sw > 0)) return false;
+        *x = sx / sw;
+        *y = sy / sw;
+        return true;
+    }
+
+    // The true screen position of texel point (u, v).
+    bool Truth(double u, double v, double referenceX, double* x, double* y) const {
+        MeshVertex p;
+        ProjectDirection(view_, cullZ_, worldToCamera_ * mapping_.TexelToDirection(u, v), nullptr, &p);
+        if (p.status != VertexStatus::Visible || !(p.w > 0)) return false;
+        *x = Unwrap(p.x / p.w, referenceX, period_);
+        *y = p.y / p.w;
+        return true;
+    }
+
+    Evaluation Evaluate(const Cell& c) {
+        Evaluation e;
+        const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
+        const int64_t Im = I0 + s / 2, Jm = J0 + s / 2;
+        const uint32_t c00 = Vertex(I0, J0), c10 = Vertex(I1, J0), c01 = Vertex(I0, J1), c11 = Vertex(I1, J1);
+        // Cells may go below a texel (a lens singularity needs cells proportional to their
+        // distance from it), but not below 1/64 pixel at the view centre's scale: at a
+        // singular point itself (the spherical lens's pole, the fisheye's antipode) the error
+        // does not shrink with the cell, and that is where refinement stops.
+        const bool canSplit = c.depth < kLatticeBits && Chord2(c00, c11) > minChord2_ && Chord2(c10, c01) > minChord2_;
+        const uint32_t lattice[9] = {c00, c10, c01, c11, Vertex(Im, J0), Vertex(Im, J1), Vertex(I0, Jm),
+                                     Vertex(I1, Jm), Vertex(Im, Jm)};
+        int visible = 0, invalid = 0;
+        for (uint32_t id : lattice) {
+            visible += mesh_.vertices[id].status == VertexStatus::Visible;
+            invalid += mesh_.vertices[id].status == VertexStatus::Invalid;
+        }
+        if (visible == 0) {
+            e.culled = true;
+            return e;
+        }
+        if (visible < 9) {
+            // Straddles the cull threshold or the lens's domain: refine to small cells, so that
+            // culling (or clipping) whole triangles there leaves no hole on screen. The cull
+            // threshold lies 4 degrees outside the view, so half a degree will do there; the
+            // lens's rim is on screen, so cells there go down to a pixel.
+            e.error = kInfinity;
+            const double cosLimit = invalid > 0 ? std::max(cosBoundary_, cosRim_) : cosBoundary_;
+            e.split = canSplit && AngularSize(c00, c10, c01, c11) < cosLimit;
+            return e;
+        }
+
+        // D13's error model: seven test points, where the rasterizer draws each one's texture
+        // coordinate against where it truly projects.
+        const MeshVertex& v00 = mesh_.vertices[c00];
+        const double uM = LatticeU(Im), vM = LatticeV(Jm);
+        const double u0 = LatticeU(I0), u1 = LatticeU(I1), w0 = LatticeV(J0), w1 = LatticeV(J1);
+        struct Test {
+            std::initializer_list<uint32_t> ids;
+            double u, v;
+        };
+        const Test tests[7] = {
+            {{c00, c10}, uM, w0},
+            {{c01, c11}, uM, w1},
+            {{c00, c01}, u0, vM},
+            {{c10, c11}, u1, vM},
+            {{c00, c11}, uM, vM},
+            {{c00, c10, c11}, (u0 + 2 * u1) / 3, (2 * w0 + w1) / 3},
+            {{c00, c11, c01}, (2 * u0 + u1) / 3, (w0 + 2 * w1) / 3},
+        };
+        double minX = kInfinity, maxX = -kInfinity, minY = kInfinity, maxY = -kInfinity;
+        for (const Test& t : tests) {
+            double dx, dy, tx, ty;
+            if (!Drawn(t.ids, &dx, &dy) || !Truth(t.u, t.v, dx, &tx, &ty)) {
+                e.error = kInfinity;
+                continue;
+            }
+            e.error = std::max(e.error, Distance(tx - dx, ty - dy));
+            minX = std::min({minX, dx, tx}), maxX = std::max({maxX, dx, tx});
+            minY = std::min({minY, dy, ty}), maxY = std::max({maxY, dy, ty});
+        }
+        for (uint32_t id : lattice) {
+            const MeshVertex& v = mesh_.vertices[id];
+            const double x = Unwrap(v.x / v.w, v00.x / v00.w, period_), y = v.y / v.w;
+            minX = std::min(minX, x), maxX = std::max(maxX, x);
+            minY = std::min(minY, y), maxY = std::max(maxY, y);
+        }
+        if (std::isfinite(e.error)) {
+            // Off screen, even allowing for the curvature the error measures: culled. (Near the
+            // output seam a cell may show on the other side of the screen too.)
+            const double margin = 2 * e.error + 2;
+            const auto offScreen = [&](double shift) {
+                return maxX + shift < -margin || minX + shift > view_.width + margin ||
+                       maxY < -margin || minY > view_.height + margin;
+            };
+            if (offScreen(0) && (period_ == 0 || (offScreen(period_) && offScreen(-period_)))) {
+                e.culled = true;
+                return e;
+            }
+        }
+        e.split = canSplit && (e.error > options_.maxErrorPixels || OffsetsTooLarge(c00, c10, c01, c11));
+        return e;
+    }
+
+    // The squared chord between two vertices' unit camera directions (about the angle squared).
+    double Chord2(uint32_t p, uint32_t q) const {
+        const MeshVertex& a = mesh_.vertices[p];
+        const MeshVertex& b = mesh_.vertices[q];
+        const double dx = a.cx - b.cx, dy = a.cy - b.cy, dz = a.cz - b.cz;
+        return dx * dx + dy * dy + dz * dz;
+    }
+
+    // The cosine of the largest angle between opposite corners (smaller = larger cell).
+    double AngularSize(uint32_t a, uint32_t b, uint32_t c, uint32_t d) const {
+        const auto dot = [&](uint32_t p, uint32_t q) {
+            const MeshVertex& x = mesh_.vertices[p];
+            const MeshVertex& y = mesh_.vertices[q];
+            return x.cx * y.cx + x.cy * y.cy + x.cz * y.cz;
+        };
+        return std::min({dot(a, d), dot(b, c), dot(a, b), dot(a, c)});
+    }
+
+    // D4: a triangle's float offsets must stay within +-2^12 texels at the finest level it is
+    // sampled at, estimated from the cell's edges as the smallest texels-per-pixel ratio.
+    bool OffsetsTooLarge(uint32_t c00, uint32_t c10, uint32_t c01, uint32_t c11) const {
+        const MeshVertex* v[4] = {&mesh_.vertices[c00], &mesh_.vertices[c10], &mesh_.vertices[c11], &mesh_.vertices[c01]};
+        double extent = 0, ratio = kInfinity;
+        for (int k = 0; k < 4; ++k) {
+            const MeshVertex& a = *v[k];
+            const MeshVertex& b = *v[(k + 1) % 4];
+            const double texels = Distance(b.u - a.u, b.v - a.v);
+            const double ax = a.x / a.w, bx = Unwrap(b.x / b.w, ax, period_);
+            const double pixels = Distance(bx - ax, b.y / b.w - a.y / a.w);
+            extent = std::max(extent, texels);
+            if (pixels > 0) ratio = std::min(ratio, texels / pixels);
+        }
+        // ilogb and ldexp are exact: no libm rounding feeds the mesh (D2).
+        const double levelScale = ratio >= 2 && std::isfinite(ratio) ? std::ldexp(1.0, std::ilogb(ratio)) : 1.0;
+        return extent > kMaxOffsetTexels * levelScale;
+    }
+
+    // 2:1 balance: a leaf whose neighbour has children split again must split too, so that every
+    // leaf edge carries at most one extra (midpoint) vertex and the fan triangulation closes.
+    void Balance() {
+        for (;;) {
+            std::vector<Cell> marked;
+            CollectLeaves([&](const Cell& leaf) {
+                if (culled_.count(Key(leaf)) || leaf.depth + 2 > kLatticeBits) return;
+                for (int side = 0; side < 4; ++side) {
+                    Cell n;
+                    if (!Neighbour(leaf, side, &n) || !split_.count(Key(n))) continue;
+                    // The neighbour's two children along the shared edge.
+                    const int facing = side ^ 1;  // 0 left, 1 right, 2 top, 3 bottom
+                    Cell a = Child(n, 0), b = Child(n, 0);
+                    if (facing == 0) a = Child(n, 0), b = Child(n, 2);
+                    if (facing == 1) a = Child(n, 1), b = Child(n, 3);
+                    if (facing == 2) a = Child(n, 0), b = Child(n, 1);
+                    if (facing == 3) a = Child(n, 2), b = Child(n, 3);
+                    if (split_.count(Key(a)) || split_.count(Key(b))) {
+                        marked.push_back(leaf);
+                        return;
+                    }
+                }
+            });
+            if (marked.empty()) return;
+            for (const Cell& c : marked) {
+                split_.insert(Key(c));
+                ++mesh_.stats.balanceSplits;
+                for (int k = 0; k < 4; ++k) {
+                    const Cell child = Child(c, k);
+                    if (Evaluate(child).culled) culled_.insert(Key(child));
+                }
+            }
+        }
+    }
+
+    // side: 0 left (i - 1), 1 right (i + 1), 2 top (j - 1), 3 bottom (j + 1); wraps in i for
+    // 360-degree inputs.
+    bool Neighbour(const Cell& c, int side, Cell* n) const {
+        const int64_t countI = rootsU_ << c.depth, countJ = rootsV_ << c.depth;
+        *n = c;
+        if (side == 0) n->i -= 1;
+        if (side == 1) n->i += 1;
+        if (side == 2) n->j -= 1;
+        if (side == 3) n->j += 1;
+        if (n->j < 0 || n->j >= countJ) return false;
+        if (n->i < 0 || n->i >= countI) {
+            if (!wrapU_) return false;
+            n->i = (n->i + countI) % countI;
+        }
+        return true;
+    }
+
+    template <typename F>
+    void CollectLeaves(const F& f) const {
+        std::vector<Cell> stack;
+        for (int64_t j = rootsV_ - 1; j >= 0; --j)
+            for (int64_t i = rootsU_ - 1; i >= 0; --i) stack.push_back({0, i, j});
+        while (!stack.empty()) {
+            const Cell c = stack.back();
+            stack.pop_back();
+            if (split_.count(Key(c))) {
+                for (int k = 3; k >= 0; --k) stack.push_back(Child(c, k));
+            } else {
+                f(c);
+            }
+        }
+    }
+
+    void Emit(const Cell& root) {
+        CollectLeavesFrom(root, [&](const Cell& c) {
+            ++mesh_.stats.leafCells;
+            mesh_.stats.maxDepth = std::max(mesh_.stats.maxDepth, c.depth);
+            if (culled_.count(Key(c))) {
+                ++mesh_.stats.culledCells;
+                return;
+            }
+            const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
+            const uint32_t c00 = Vertex(I0, J0), c10 = Vertex(I1, J0), c01 = Vertex(I0, J1), c11 = Vertex(I1, J1);
+            bool finer[4];  // top, right, bottom, left
+            const int sides[4] = {2, 1, 3, 0};
+            bool any = false;
+            for (int k = 0; k < 4; ++k) {
+                Cell n;
+                finer[k] = Neighbour(c, sides[k], &n) && split_.count(Key(n)) > 0;
+                any = any || finer[k];
+            }
+            const Evaluation e = Evaluate(c);
+            if (std::isinf(e.error)) {
+                ++mesh_.stats.boundaryCells;
+            } else if (e.error > options_.maxErrorPixels) {
+                ++mesh_.stats.cellsOverBound;
+            }
+            if (!any) {
+                mesh_.triangles.push_back({c00, c10, c11});
+                mesh_.triangles.push_back({c00, c11, c01});
+                return;
+            }
+            // A fan around the centre through the corners and the finer neighbours' midpoints.
+            const int64_t Im = I0 + s / 2, Jm = J0 + s / 2;
+            const uint32_t centre = Vertex(Im, Jm);
+            uint32_t ring[8];
+            int n = 0;
+            ring[n++] = c00;
+            if (finer[0]) ring[n++] = Vertex(Im, J0);
+            ring[n++] = c10;
+            if (finer[1]) ring[n++] = Vertex(I1, Jm);
+            ring[n++] = c11;
+            if (finer[2]) ring[n++] = Vertex(Im, J1);
+            ring[n++] = c01;
+            if (finer[3]) ring[n++] = Vertex(I0, Jm);
+            for (int k = 0; k < n; ++k) mesh_.triangles.push_back({centre, ring[k], ring[(k + 1) % n]});
+        });
+    }
+
+    template <typename F>
+    void CollectLeavesFrom(const Cell& root, const F& f) {
+        std::vector<Cell> stack{root};
+        while (!stack.empty()) {
+            const Cell c = stack.back();
+            stack.pop_back();
+            if (split_.count(Key(c))) {
+                for (int k = 3; k >= 0; --k) stack.push_back(Child(c, k));
+            } else {
+                f(c);
+            }
+        }
+    }
+
+    const InputMapping& mapping_;
+    const View& view_;
+    const MeshOptions& options_;
+    ProxyMesh& mesh_;
+    Mat3 worldToCamera_;
+    double cullZ_ = -2;
+    double period_ = 0;
+    double cosBoundary_ = 1;
+    double minChord2_ = 0;
+    double cosRim_ = 1;
+    int64_t rootsU_ = 1, rootsV_ = 1, spanI_ = 0, spanJ_ = 0;
+    bool wrapU_ = false, topPole_ = false, bottomPole_ = false;
+    std::unordered_map<uint64_t, uint32_t> vertexIndex_;
+    std::unordered_set<uint64_t> split_;
+    std::unordered_set<uint64_t> culled_;
+};
+
+}  // namespace
+
+double CullThreshold(const View& view) {
+    const double alpha = view.lens.EffectiveAlpha();
+    if (alpha >= 1.0) return -2.0;
+    // The rays through the screen's border: Z is smallest at the corners for these separable,
+    // monotone lenses, but the edge midpoints cost nothing.
+    double zMin = 1.0;
+    const double xs[3] = {0.0, 0.5 * view.width, double(view.width)};
+    const double ys[3] = {0.0, 0.5 * view.height, double(view.height)};
+    for (double x : xs) {
+        for (double y : ys) {
+            Vec3 d;
+            if (view.lens.Inverse(view.PixelToLens(x, y), &d)) zMin = std::min(zMin, d.z / glm::length(d));
+        }
+    }
+    constexpr double kMargin = 4.0 * kDegrees;
+    const double angle = dmath::Acos(std::clamp(zMin, -1.0, 1.0)) + kMargin;
+    // Below alpha = 1 nothing with Z <= 0 is ever visible (ALGORITHMS §3.4); tan() would give a
+    // wrong-sign but finite position there.
+    constexpr double kFloor = 1e-6;
+    return angle >= dmath::kPi / 2 ? kFloor : std::max(kFloor, dmath::Cos(angle));
+}
+
+void ProjectDirection(const View& view, double cullZ, const Vec3& cameraDir, const Vec3* longitudeHint,
+                      MeshVertex* out) {
+    const Vec3 d = cameraDir;
+    out->cx = d.x, out->cy = d.y, out->cz = d.z;
+    out->x = out->y = 0;
+    out->w = 1;
+    if (!(std::isfinite(d.x) && std::isfinite(d.y) && std::isfinite(d.z))) {
+        out->status = VertexStatus::Invalid;
+        return;
+    }
+    const double alpha = view.lens.EffectiveAlpha();
+    const double cxs = 0.5 * view.width, cys = 0.5 * view.height, f = view.focal;
+    if (alpha == 0.0) {
+        // Homogeneous pixel coordinates: x / w = W/2 + f X / Z, y / w = H/2 - f Y / Z.
+        out->x = cxs * d.z + f * d.x;
+        out->y = cys * d.z - f * d.y;
+        out->w = d.z;
+        out->status = d.z > cullZ ? VertexStatus::Visible : VertexStatus::Behind;
+        return;
+    }
+    if (alpha < 1.0 && !(d.z > cullZ)) {
+        out->status = VertexStatus::Behind;
+        return;
+    }
+    if (alpha == 1.0 && view.lens.curved == LensType::Fisheye) {
+        // The rim band (D11, ALGORITHMS §3.6 rule 4): within two pixels of the rim, triangles turn
+        // into chords of the rim circle that cut deep inside it (near the antipode of an
+        // equidistant fisheye their azimuths span the whole circle). Vertices there are outside
+        // the domain, so their triangles are culled and a band about two pixels wide stays empty.
+        const double theta = dmath::Atan2(std::sqrt(d.x * d.x + d.y * d.y), d.z);
+        if (theta > FisheyeMaxTheta(view.lens.fisheye) - 2.0 / view.focal) {
+            out->status = VertexStatus::Invalid;
+            return;
+        }
+    }
+    Vec2 ab;
+    const bool poleLens = alpha == 1.0 && (view.lens.curved == LensType::Spherical ||
+                                           view.lens.curved == LensType::Cylindrical);
+    const double rho2 = d.x * d.x + d.z * d.z;
+    if (poleLens && rho2 < 1e-24 && longitudeHint != nullptr) {
+        // On the lens's own pole the longitude is undefined: take the column's (D11).
+        if (view.lens.curved == LensType::Cylindrical) {
+            out->status = VertexStatus::Invalid;
+            return;
+        }
+        ab = Vec2(dmath::Atan2(longitudeHint->x, longitudeHint->z), d.y > 0 ? dmath::kPi / 2 : -dmath::kPi / 2);
+    } else if (!view.lens.Forward(d, &ab)) {
+        out->status = VertexStatus::Invalid;
+        return;
+    }
+    out->x = cxs + f * ab.x;
+    out->y = cys - f * ab.y;
+    out->status = std::isfinite(out->x) && std::isfinite(out->y) ? VertexStatus::Visible : VertexStatus::Invalid;
+}
+
+bool WrapsFisheyeAntipode(const MeshVertex& a, const MeshVertex& b, const MeshVertex& c) {
+    const MeshVertex* v[3] = {&a, &b, &c};
+    bool back = false;
+    for (const MeshVertex* p : v) back = back || p->cz < 0;
+    if (!back) return false;
+    double azimuth[3];
+    for (int k = 0; k < 3; ++k) azimuth[k] = dmath::Atan2(v[k]->cy, v[k]->cx);
+    // The winding of the azimuths: +-2 pi around the axis (the antipode inside), else 0.
+    double winding = 0;
+    for (int k = 0; k < 3; ++k) {
+        double d = azimuth[(k + 1) % 3] - azimuth[k];
+        if (d > dmath::kPi) d -= dmath::kTwoPi;
+        if (d < -dmath::kPi) d += dmath::kTwoPi;
+        winding += d;
+    }
+    return std::fabs(winding) > dmath::kPi;
+}
+
+bool WrapsFisheyeAntipode(const ProxyMesh& mesh, size_t triangle) {
+    const std::array<uint32_t, 3>& t = mesh.triangles[triangle];
+    return WrapsFisheyeAntipode(mesh.vertices[t[0]], mesh.vertices[t[1]], mesh.vertices[t[2]]);
+}
+
+ProxyMesh BuildProxyMesh(const InputMapping& mapping, const View& view, const MeshOptions& options) {
+    ProxyMesh mesh;
+    MeshBuilder builder(mapping, view, options, &mesh);
+    builder.Build();
+    return mesh;
+}
+
+double InterpolationError(const ProxyMesh& mesh, const InputMapping& mapping, const View& view, size_t t,
+                          const std::array<double, 3>& b) {
+    const std::array<uint32_t, 3>& tri = mesh.triangles[t];
+    double u = 0, v = 0, x = 0, y = 0, w = 0;
+    const double period = mesh.seamPeriodPixels;
+    const MeshVertex& ref = mesh.vertices[tri[0]];
+    for (int k = 0; k < 3; ++k) {
+        const MeshVertex& p = mesh.vertices[tri[k]];
+        if (p.status != VertexStatus::Visible) return -1;
+        u += b[k] * p.u;
+        v += b[k] * p.v;
+        x += b[k] * Unwrap(p.x, ref.x, period * p.w);
+        y += b[k] * p.y;
+        w += b[k] * p.w;
+    }
+    if (!(w > 0)) return -1;
+    MeshVertex truth;
+    ProjectDirection(view, CullThreshold(view), glm::transpose(view.cameraToWorld) * mapping.TexelToDirection(u, v),
+                     nullptr, &truth);
+    if (truth.status != VertexStatus::Visible) return -1;
+    const double dx = x / w, dy = y / w;
+    const double tx = Unwrap(truth.x / truth.w, dx, period), ty = truth.y / truth.w;
+    return Distance(tx - dx, ty - dy);
+}
+
+}  // namespace softcam::raster

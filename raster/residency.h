@@ -1,0 +1,41 @@
+// Frames over a tile pyramid, for any renderer that samples a LevelTexels (the exact renderer and
+// the rasterizer share this): complete mode (D1) and progressive mode (the viewer's).
+#pragma once
+
+#include <cstddef>
+#include <functional>
+
+#include "core/image.h"
+#include "core/input_mapping.h"
+#include "core/level_texels.h"
+#include "core/tile_cache.h"
+
+namespace softcam::raster {
+
+/// Renders one frame from the given texels. Called once with a TileRecorder (which returns black
+/// and records the tiles touched) and once with the resident tiles.
+using TexelFrameRenderer = std::function<ImageRGBA(const LevelTexels&)>;
+
+/// Complete mode (D1): a first pass records every tile the frame samples, the cache loads them all
+/// (and the ancestors of any that fail), then the frame renders from exactly that resident set.
+/// `fallbacks` (optional) receives how many texel fetches came from a coarser level.
+ImageRGBA RenderCompleteFrame(TileCache& cache, const TexelFrameRenderer& render, size_t* fallbacks = nullptr);
+
+/// A frame drawn from whatever is resident (the viewer's mode): nothing waits for I/O.
+struct ProgressiveFrame {
+    ImageRGBA image;
+    /// Every tile the frame samples was resident (or has failed for good): drawing again with
+    /// the same view gives the same frame.
+    bool complete = false;
+    size_t tilesTouched = 0;
+    size_t tilesMissing = 0;   ///< sampled from coarser resident ancestors instead
+    size_t fallbacks = 0;      ///< texel fetches that came from a coarser level
+};
+/// Progressive mode: renders from the resident tiles, a missing tile sampled from its finest
+/// resident ancestor, and asks the cache (Request, asynchronous) for what the frame lacks: the
+/// missing tiles' ancestors (coarsest first), then the missing visible tiles, then a prefetch
+/// ring around the view (wrapping across the seam of 360-degree inputs). Never waits for a tile.
+ProgressiveFrame RenderProgressiveFrame(TileCache& cache, const InputMapping& mapping,
+                                        const TexelFrameRenderer& render);
+
+}  // namespace softcam::raster

@@ -1,0 +1,254 @@
+// The GPU path end to end (issue 4 "Guarantees, tested"): the proxy mesh's error model (D13),
+// watertight coverage for every lens (D11), bit-exactness over threads, tile sizes and SIMD
+// targets (D1), and accuracy against the exact renderer with the gpu footprint policy (D13).
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+
+#include "core/image_compare.h"
+#include "core/image_io.h"
+#include "core/mip.h"
+#include "raster/exact_renderer.h"
+#include "raster/mesh_renderer.h"
+#include "raster/proxy_mesh.h"
+#include "tests/test_util.h"
+
+using namespace softcam;
+using namespace softcam::raster;
+
+namespace {
+
+bool Identical(const ImageRGBA& a, const ImageRGBA& b) {
+    return a.Width() == b.Width() && a.Height() == b.Height() &&
+           std::memcmp(a.Data(), b.Data(), a.PixelCount() * 4 * sizeof(float)) == 0;
+}
+
+uint64_t Fnv1a(const ImageRGBA& image) {
+    uint64_t h = 1469598103934665603ull;
+    const auto* bytes = reinterpret_cast<const unsigned char*>(image.Data());
+    for (size_t i = 0; i < image.PixelCount() * 4 * sizeof(float); ++i) h = (h ^ bytes[i]) * 1099511628211ull;
+    return h;
+}
+
+View MakeView(const std::string& text, int w, int h, Projection p = Projection::Spherical) {
+    return ResolveView(ViewSpec::Parse(text), w, h, p);
+}
+
+// Views covering every lens, blends, zooms, the output seam and poles.
+const char* const kViews[] = {
+    "lens=perspective,fov=70,yaw=20,pitch=10",
+    "lens=perspective,fov=150,yaw=-60,pitch=-35",
+    "lens=auto,fov=90,yaw=100,pitch=20",
+    "lens=auto,fov=200,yaw=0,pitch=0",
+    "lens=cylindrical,fov=250,yaw=45,pitch=5",
+    "lens=spherical,fov=360,yaw=0,pitch=0",
+    "lens=spherical,fov=300,yaw=170,pitch=30",
+    "lens=fisheye,fov=220,yaw=-30,pitch=60",
+    "lens=fisheye,fov=360,yaw=0,pitch=0",
+};
+
+}  // namespace
+
+TEST_CASE("proxy mesh: the interpolation error stays within 0.125 px (D13) away from lens singularities") {
+    const InputMapping mapping = InputMapping::Spherical(4096, 2048);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    for (const char* text : kViews) {
+        INFO(std::string(text));
+        const View view = MakeView(text, 640, 400);
+        const ProxyMesh mesh = BuildProxyMesh(mapping, view);
+        CHECK(!mesh.stats.budgetReached);
+        CHECK(mesh.triangles.size() > 0);
+        CHECK(mesh.triangles.size() < 400000);
+        // Samples weighted by their triangle's screen area, so that the fraction is one of screen
+        // area (the mesh is densest exactly where it is worst, at the singular points).
+        double samples = 0, over = 0;
+        double worst = 0;
+        for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+            const std::array<uint32_t, 3>& corners = mesh.triangles[t];
+            double sx[3], sy[3];
+            for (int k = 0; k < 3; ++k) {
+                const MeshVertex& p = mesh.vertices[corners[k]];
+                sx[k] = p.x / p.w, sy[k] = p.y / p.w;
+                // Unwrapped across the output seam, as the renderer draws it.
+                const double period = mesh.seamPeriodPixels;
+                if (period > 0 && k > 0) sx[k] += period * std::round((sx[0] - sx[k]) / period);
+            }
+            // The renderer culls the fisheye triangles that wrap around the antipode.
+            if (mesh.fisheyeRim && WrapsFisheyeAntipode(mesh, t)) continue;
+            const double area = 0.5 * std::fabs((sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0]));
+            if (!std::isfinite(area)) continue;
+            for (int k = 0; k < 4; ++k) {
+                double a = unit(rng), b = unit(rng);
+                if (a + b > 1) a = 1 - a, b = 1 - b;
+                const double e = InterpolationError(mesh, mapping, view, t, {1 - a - b, a, b});
+                if (e < 0) continue;
+                // Only points that land on screen matter.
+                const std::array<uint32_t, 3>& tri = mesh.triangles[t];
+                const double u = (1 - a - b) * mesh.vertices[tri[0]].u + a * mesh.vertices[tri[1]].u +
+                                 b * mesh.vertices[tri[2]].u;
+                const double v = (1 - a - b) * mesh.vertices[tri[0]].v + a * mesh.vertices[tri[1]].v +
+                                 b * mesh.vertices[tri[2]].v;
+                Vec2 pixel;
+                if (!view.DirectionToPixel(mapping.TexelToDirection(u, v), &pixel) || pixel.x < 0 ||
+                    pixel.x > view.width || pixel.y < 0 || pixel.y > view.height)
+                    continue;
+                samples += area;
+                worst = std::max(worst, e);
+                if (e > 0.125) over += area;
+            }
+        }
+        MESSAGE(std::string(text) << ": " << mesh.triangles.size() << " triangles, " << mesh.stats.cellsOverBound
+                     << " cells over the bound, worst sampled error " << worst << " px, screen fraction over "
+                     << over / samples);
+        CHECK(samples > 0);
+        // The exceptions are the cells at the lens's singular points (the spherical lens's poles,
+        // the fisheye's antipode), where refinement stops at a quarter pixel.
+        CHECK(over <= 0.001 * samples);
+    }
+}
+
+TEST_CASE("proxy mesh: refines with zoom and stays bounded for a terapixel input") {
+    const InputMapping huge = InputMapping::Spherical(1 << 21, 1 << 20);  // 2 Tpx
+    for (const char* text : {"lens=spherical,fov=360", "lens=perspective,fov=0.01,yaw=33,pitch=12",
+                             "lens=perspective,fov=90,pitch=89"}) {
+        INFO(std::string(text));
+        const View view = MakeView(text, 1920, 1080);
+        const ProxyMesh mesh = BuildProxyMesh(huge, view);
+        MESSAGE(std::string(text) << ": " << mesh.triangles.size() << " triangles, depth " << mesh.stats.maxDepth);
+        CHECK(mesh.triangles.size() > 0);
+        CHECK(mesh.triangles.size() < 300000);
+    }
+}
+
+TEST_CASE("mesh renderer: watertight for every lens: no pixel covered twice, no hole inside the silhouette") {
+    const InputMapping mapping = InputMapping::Spherical(512, 256);
+    const MipChain chain(test::Panorama(512, 256));
+    for (const char* text : kViews) {
+        INFO(std::string(text));
+        const View view = MakeView(text, 320, 200);
+        RasterDebug debug;
+        RasterRenderOptions options;
+        options.debug = &debug;
+        RenderRaster(chain, mapping, view, options);
+        int twice = 0, holes = 0;
+        for (int y = 0; y < view.height; ++y) {
+            for (int x = 0; x < view.width; ++x) {
+                const float count = debug.coverage.Pixel(x, y)[0];
+                if (count > 1) ++twice;
+                if (count == 0) {
+                    // The silhouette (D11): pixels the lens shows a ray through, with the whole
+                    // 3x3 neighbourhood in the lens's domain; for the pure fisheye, away from
+                    // its rim by 4 px (the rim band is culled, ALGORITHMS §3.6 rule 4).
+                    bool inside = true;
+                    for (int dy = -1; dy <= 1 && inside; ++dy)
+                        for (int dx = -1; dx <= 1 && inside; ++dx) {
+                            Vec3 d;
+                            inside = view.PixelToDirection(x + 0.5 + dx, y + 0.5 + dy, &d);
+                        }
+                    if (inside && view.lens.curved == LensType::Fisheye && view.lens.EffectiveAlpha() == 1.0) {
+                        const Vec2 ab = view.PixelToLens(x + 0.5, y + 0.5);
+                        inside = std::sqrt(ab.x * ab.x + ab.y * ab.y) * view.focal <
+                                 FisheyeRadius(view.lens.fisheye, FisheyeMaxTheta(view.lens.fisheye)) * view.focal - 4;
+                    }
+                    if (inside) ++holes;
+                }
+            }
+        }
+        CHECK(twice == 0);
+        CHECK(holes == 0);
+    }
+}
+
+TEST_CASE("mesh renderer: identical for threads 1, 2, 3, 7 and tiles 16, 32, 64, 128 (D1)") {
+    const InputMapping mapping = InputMapping::Spherical(512, 256);
+    const MipChain chain(test::Panorama(512, 256));
+    for (const char* text : {"lens=auto,fov=100,yaw=30,pitch=10", "lens=spherical,fov=360,yaw=180",
+                             "lens=perspective,fov=120,pitch=-80"}) {
+        INFO(std::string(text));
+        const View view = MakeView(text, 250, 170);
+        RasterRenderOptions options;
+        options.threads = 1;
+        options.tileSize = 64;
+        const ImageRGBA reference = RenderRaster(chain, mapping, view, options);
+        for (int threads : {1, 2, 3, 7}) {
+            for (int tile : {16, 32, 64, 128}) {
+                options.threads = threads;
+                options.tileSize = tile;
+                CAPTURE(threads);
+                CAPTURE(tile);
+                CHECK(Identical(RenderRaster(chain, mapping, view, options), reference));
+            }
+        }
+        options.forceInt64 = true;
+        CHECK(Identical(RenderRaster(chain, mapping, view, options), reference));
+    }
+}
+
+TEST_CASE("mesh renderer: identical on every compiled SIMD target (R9, R22)") {
+    const InputMapping mapping = InputMapping::Spherical(512, 256);
+    const MipChain chain(test::Panorama(512, 256));
+    const View view = MakeView("lens=auto,fov=140,yaw=-20,pitch=15", 240, 160);
+    std::vector<uint64_t> hashes;
+    const std::vector<std::string> targets =
+        test::ForEachSimdTarget([&](const std::string&) { hashes.push_back(Fnv1a(RenderRaster(chain, mapping, view))); });
+    MESSAGE("targets: " << targets.size());
+    CHECK(targets.size() >= 2);
+    for (uint64_t h : hashes) CHECK(h == hashes.front());
+}
+
+TEST_CASE("mesh renderer: accurate against the exact renderer (gpu footprint, D13) on the real panoramas") {
+    for (const char* name : {"forest.exr", "courtyard.exr"}) {
+        INFO(std::string(name));
+        LoadedImage loaded = ReadImage(test::SharedData(std::string("hdri/") + name));
+        const int w = loaded.pixels.Width(), h = loaded.pixels.Height();
+        const InputMapping mapping = InputMapping::Spherical(w, h);
+        const MipChain chain(std::move(loaded.pixels));
+        for (const char* text : kViews) {
+            INFO(std::string(text));
+            const View view = MakeView(text, 320, 200);
+            RasterDebug debug;
+            RasterRenderOptions options;
+            options.debug = &debug;
+            const ImageRGBA raster = RenderRaster(chain, mapping, view, options);
+            const ImageRGBA exact = RenderExact(chain, mapping, view);
+            // D13: PSNR on the linear values at exposure 0, clamped, over pixels both cover.
+            const ImageComparison c = CompareImages(raster, exact);
+            MESSAGE(std::string(name) << " " << std::string(text) << ": PSNR " << c.psnrDb << " dB, coverage mismatches "
+                         << c.coverageMismatchCount);
+            CHECK(c.psnrDb >= 45.0);
+            // Texture-coordinate error in pixels: the texel-space difference mapped back to the
+            // screen through the exact Jacobian, at pixels away from the seam and poles.
+            size_t compared = 0, over = 0;
+            for (int y = 1; y + 1 < view.height; y += 3) {
+                for (int x = 1; x + 1 < view.width; x += 3) {
+                    const float* uv = debug.uv.Pixel(x, y);
+                    if (uv[3] == 0) continue;
+                    Vec3 d, dx, dy;
+                    if (!view.PixelToDirection(x + 0.5, y + 0.5, &d) || !view.PixelToDirection(x + 1.5, y + 0.5, &dx) ||
+                        !view.PixelToDirection(x + 0.5, y + 1.5, &dy))
+                        continue;
+                    const TexelHit t = mapping.DirectionToTexel(d), tx = mapping.DirectionToTexel(dx),
+                                   ty = mapping.DirectionToTexel(dy);
+                    if (!t.inside || !tx.inside || !ty.inside) continue;
+                    const double a = tx.u - t.u, b = ty.u - t.u, c2 = tx.v - t.v, d2 = ty.v - t.v;
+                    if (std::fabs(a) > w / 4.0 || std::fabs(b) > w / 4.0) continue;  // the input seam
+                    double du = uv[0] - t.u;
+                    if (du > w / 2.0) du -= w;
+                    if (du < -w / 2.0) du += w;
+                    const double dv = uv[1] - t.v;
+                    const double det = a * d2 - b * c2;
+                    if (std::fabs(det) < 1e-12) continue;
+                    const double px = (d2 * du - b * dv) / det, py = (-c2 * du + a * dv) / det;
+                    ++compared;
+                    // The float uv buffer itself holds u to about 2^-12 texels at this size.
+                    if (std::sqrt(px * px + py * py) > 0.125) ++over;
+                }
+            }
+            CHECK(compared > 0);
+            CHECK(double(over) <= 0.002 * double(compared));
+        }
+    }
+}

@@ -1,0 +1,178 @@
+// softcam bench: frame times of one view, with the rasterizer or the exact renderer, in complete
+// mode (D1: every tile the frame samples resident), as a table or one JSON line per run.
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+
+#include "core/error.h"
+#include "raster/simd.h"
+#include "tonemap/display.h"
+#include "viewer/cli_common.h"
+#include "viewer/pipeline.h"
+
+namespace softcam::cli {
+
+namespace {
+
+struct BenchArgs {
+    std::string input;
+    std::string size = "1920x1080";
+    std::optional<std::string> view;
+    std::optional<double> yaw, pitch, fov;
+    std::optional<std::string> lens;
+    InputMappingOptions mapping;
+    std::string renderer = "raster";
+    std::string stage = "raster";
+    int frames = 20;
+    int warmup = 2;
+    int threads = 0;
+    int tileSize = 64;
+    int cacheMb = 0;
+    std::string simdTarget = "auto";
+    bool json = false;
+};
+
+double Median(std::vector<double> v) {
+    if (v.empty()) return 0;
+    std::sort(v.begin(), v.end());
+    const size_t n = v.size();
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+void RunBench(const BenchArgs& a) {
+    int width = 0, height = 0;
+    ParseSize(a.size, "--size", &width, &height);
+    ViewSpec spec;
+    if (a.view) spec = ViewSpec::Parse(*a.view);
+    if (a.lens) spec.lens = *ParseLensChoice(*a.lens);
+    if (a.fov) spec.fov = *a.fov;
+    if (a.yaw) spec.yaw = *a.yaw;
+    if (a.pitch) spec.pitch = *a.pitch;
+    if (a.frames < 1) throw UsageError("--frames must be at least 1");
+    if (a.tileSize < 2 || a.tileSize % 2 != 0 || a.tileSize > 4096) {
+        throw UsageError("--tile-size must be an even number of pixels from 2 to 4096");
+    }
+    if (!raster::SelectSimdTarget(a.simdTarget)) {
+        throw UsageError("--simd-target " + a.simdTarget + " is not available here (see softcam version)");
+    }
+
+    SceneOptions sceneOptions;
+    sceneOptions.cacheBytes = uint64_t(a.cacheMb) << 20;
+    Scene scene = LoadScene(a.input, a.mapping, sceneOptions);
+    const View view = ResolveView(ApplyViewLimits(spec, width, height, scene.mapping), width, height,
+                                  scene.mapping.projection);
+
+    raster::RasterRenderOptions rasterOptions;
+    rasterOptions.threads = a.threads;
+    rasterOptions.tileSize = a.tileSize;
+    raster::ExactOptions exactOptions;
+    exactOptions.threads = a.threads;
+    tonemap::EncodeOptions encode;
+    encode.inputPrimaries = scene.primaries;
+
+    using Clock = std::chrono::steady_clock;
+    std::vector<double> total, mesh, setup, binning, rasterize, encodeMs;
+    raster::RasterFrameStats stats;
+    for (int frame = 0; frame < a.warmup + a.frames; ++frame) {
+        const auto t0 = Clock::now();
+        ImageRGBA image = a.renderer == "raster" ? RenderScene(scene, view, rasterOptions, nullptr, &stats)
+                                                 : RenderScene(scene, view, exactOptions);
+        double encodeTime = 0;
+        if (a.stage == "frame") {
+            const auto e0 = Clock::now();
+            const PngImage png = tonemap::EncodeForDisplay(image, encode);
+            encodeTime = std::chrono::duration<double, std::milli>(Clock::now() - e0).count();
+            if (png.width != width) throw std::logic_error("bench: unexpected frame size");
+        }
+        const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+        if (frame < a.warmup) continue;
+        total.push_back(ms);
+        mesh.push_back(stats.meshMs);
+        setup.push_back(stats.setupMs);
+        binning.push_back(stats.binMs);
+        rasterize.push_back(stats.rasterMs);
+        encodeMs.push_back(encodeTime);
+    }
+    const double msPerFrame = Median(total);
+    const double mpix = double(width) * height / (msPerFrame * 1e3);
+    const bool raster = a.renderer == "raster";
+    nlohmann::json j = {
+        {"bench", "softcam"},
+        {"input", a.input},
+        {"renderer", a.renderer},
+        {"stage", a.stage},
+        {"width", width},
+        {"height", height},
+        {"view", spec.ToString()},
+        {"frames", a.frames},
+        {"threads", a.threads},
+        {"tile_size", a.tileSize},
+        {"simd_target", raster::ActiveSimdTarget()},
+        {"ms_per_frame", msPerFrame},
+        {"ms_min", *std::min_element(total.begin(), total.end())},
+        {"mpix_per_s", mpix},
+        // Per-stage medians in ms. Statistics and tone mapping arrive with issue 5 (null until then);
+        // display encode is the fixed-exposure sRGB encode with dither, measured with --stage frame.
+        {"stages_ms",
+         {{"mesh", raster ? nlohmann::json(Median(mesh)) : nlohmann::json(nullptr)},
+          {"setup", raster ? nlohmann::json(Median(setup)) : nlohmann::json(nullptr)},
+          {"binning", raster ? nlohmann::json(Median(binning)) : nlohmann::json(nullptr)},
+          {"raster_sampling", raster ? nlohmann::json(Median(rasterize)) : nlohmann::json(nullptr)},
+          {"statistics", nullptr},
+          {"tone", nullptr},
+          {"display_encode", a.stage == "frame" ? nlohmann::json(Median(encodeMs)) : nlohmann::json(nullptr)}}},
+    };
+    if (raster) {
+        j["triangles"] = stats.setupTriangles;
+        j["mesh_triangles"] = stats.meshTriangles;
+    }
+    if (a.json) {
+        std::printf("%s\n", j.dump().c_str());
+        return;
+    }
+    std::printf("softcam bench: %s, %dx%d, %s renderer, %s stage, %s, %d frames, threads %d, tile %d, SIMD %s\n",
+                a.input.c_str(), width, height, a.renderer.c_str(), a.stage.c_str(), spec.ToString().c_str(),
+                a.frames, a.threads, a.tileSize, raster::ActiveSimdTarget().c_str());
+    std::printf("  %.2f ms per frame (median), %.1f Mpx/s\n", msPerFrame, mpix);
+    if (raster) {
+        std::printf("  mesh %.2f ms, setup %.2f ms, binning %.2f ms, raster+sampling %.2f ms; %zu triangles\n",
+                    Median(mesh), Median(setup), Median(binning), Median(rasterize), stats.setupTriangles);
+    }
+    if (a.stage == "frame") std::printf("  display encode %.2f ms\n", Median(encodeMs));
+}
+
+}  // namespace
+
+void AddBenchCommand(CLI::App& app) {
+    auto args = std::make_shared<BenchArgs>();
+    CLI::App* c = app.add_subcommand("bench", "Time frames of one view (complete mode, median of N after a warm-up)");
+    c->footer("Prints ms_per_frame (median), mpix_per_s and per-stage times; --json prints one JSON line.\n"
+              "Exit codes: 0 success, 1 I/O or data error, 2 bad flag or value.");
+    c->add_option("input", args->input, "Input image or pyramid")->required();
+    c->add_option("--size", args->size, "Frame size WxH")->capture_default_str();
+    c->add_option("--view", args->view, "The whole camera (as softcam render --view)");
+    c->add_option("--lens", args->lens, "Output lens")
+        ->check(CLI::IsMember({"auto", "perspective", "cylindrical", "spherical", "fisheye"}));
+    c->add_option("--fov", args->fov, "Field of view in degrees");
+    c->add_option("--yaw", args->yaw, "Yaw in degrees");
+    c->add_option("--pitch", args->pitch, "Pitch in degrees");
+    AddInputMappingOptions(c, &args->mapping);
+    c->add_option("--renderer", args->renderer, "raster or exact")
+        ->check(CLI::IsMember({"raster", "exact"}))->capture_default_str();
+    c->add_option("--stage", args->stage, "raster (render only) or frame (render and display encode)")
+        ->check(CLI::IsMember({"raster", "frame"}))->capture_default_str();
+    c->add_option("--frames", args->frames, "Timed frames")->check(CLI::Range(1, 100000))->capture_default_str();
+    c->add_option("--warmup", args->warmup, "Untimed frames first")->check(CLI::Range(0, 1000))->capture_default_str();
+    c->add_option("--threads", args->threads, "Worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
+    c->add_option("--tile-size", args->tileSize, "Raster: screen tile side in pixels (even)")->capture_default_str();
+    c->add_option("--simd-target", args->simdTarget, "Force one Highway target, or auto")->capture_default_str();
+    c->add_option("--cache-mb", args->cacheMb, "Tile cache budget in MiB (0 = default)")->check(CLI::Range(0, 1 << 20));
+    c->add_flag("--json", args->json, "Print one JSON line");
+    c->callback([args] { RunBench(*args); });
+}
+
+}  // namespace softcam::cli
