@@ -41,11 +41,30 @@ run_llvmpipe() {
   LP_NUM_THREADS=$n GALLIVM_PERF='' EGL_PLATFORM=surfaceless "$peer" --json --frames "$frames" "$@"
 }
 
-# run_softcam THREADS PEER_ARGS...: the softcam side of the comparison, same scene, one JSON line.
-# ---- SOFTCAM SIDE: TO BE ADDED BY THE LEAD (same mesh, texture, view and frame count as the peer;
-# ---- see the header of bench/llvmpipe_peer.cpp). Until then it prints nothing.
+# run_softcam THREADS PEER_ARGS...: the softcam side, the same kind of scene in the same run: a
+# 2048x1024 half-float texture on the inside of the unit sphere, perspective at the peer's field
+# of view (90 degrees), trilinear, in complete mode; softcam's mesh is its own adaptive proxy
+# (D13), not the peer's fixed 16,384 triangles. Only --size and --fov of PEER_ARGS apply.
+texture=""
 run_softcam() {
-  :
+  local n=$1
+  shift
+  local size=1920x1080 fov=90
+  while [ $# -gt 0 ]; do
+    case $1 in
+      --size) size=$2; shift ;;
+      --fov) fov=$2; shift ;;
+    esac
+    shift
+  done
+  local softcam=$build/viewer/softcam
+  [ -x "$softcam" ] || { echo "$0: $softcam not found" >&2; exit 1; }
+  if [ -z "$texture" ]; then
+    texture=$(mktemp -d)/sphere-2048x1024.exr
+    "$softcam" pattern grid --size 2048x1024 --half -o "$texture" >/dev/null
+  fi
+  "$softcam" bench "$texture" --size "$size" --lens perspective --fov "$fov" --frames "$frames" \
+    --threads "$n" --json
 }
 
 for n in $threads; do

@@ -42,6 +42,7 @@ public:
     int Width(int level) const override { return chain_.Width(level); }
     int Height(int level) const override { return chain_.Height(level); }
     const float* Texel(int level, int x, int y) const override { return chain_.Level(level).Pixel(x, y); }
+    const MipChain& Chain() const { return chain_; }
 
 private:
     const MipChain& chain_;

@@ -2,8 +2,13 @@
 
 #include <algorithm>
 #include <chrono>
+#include <optional>
 #include <cmath>
 #include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include "core/fp_env.h"
 #include "core/math.h"
@@ -247,8 +252,7 @@ public:
                 const int x = quad.x + (p & 1), y = quad.y + (p >> 1);
                 const FixedTexcoord t{s.originU + (int64_t(u[p]) << s.offsetLevel),
                                       s.originV + (int64_t(v[p]) << s.offsetLevel)};
-                const std::array<float, 4> c = trilinear_ ? SampleTrilinearFixed(texels_, levels, t, wrapU_)
-                                                          : SampleBilinearFixed(texels_, levels.nearest, t, wrapU_);
+                const std::array<float, 4> c = direct_ ? Sample(*direct_, levels, t) : Sample(texels_, levels, t);
                 float* out = out_.Pixel(x, y);
                 out[0] = c[0], out[1] = c[1], out[2] = c[2], out[3] = c[3];
                 if (debug_) {
@@ -264,7 +268,15 @@ public:
     }
 
 private:
+    template <class Texels>
+    std::array<float, 4> Sample(const Texels& texels, const LevelSelection& levels, FixedTexcoord t) const {
+        return trilinear_ ? SampleTrilinearFixed(texels, levels, t, wrapU_)
+                          : SampleBilinearFixed(texels, levels.nearest, t, wrapU_);
+    }
+
     const LevelTexels& texels_;
+    // In-memory levels without a virtual call per fetch (the same filter template, the same bits).
+    const std::optional<DirectLevels> direct_ = DirectLevels::From(texels_);
     const std::vector<TriangleShading>& shading_;
     bool wrapU_, trilinear_;
     ImageRGBA& out_;
@@ -274,7 +286,14 @@ private:
 }  // namespace
 
 ImageRGBA RenderRaster(const LevelTexels& source, const InputMapping& mapping, const View& view,
-                       const RasterRenderOptions& options, RasterFrameStats* statsOut) {
+                       const RasterRenderOptions& options, RasterFrameStats* stats) {
+    ImageRGBA out;
+    RenderRasterInto(source, mapping, view, options, out, stats);
+    return out;
+}
+
+void RenderRasterInto(const LevelTexels& source, const InputMapping& mapping, const View& view,
+                      const RasterRenderOptions& options, ImageRGBA& out, RasterFrameStats* statsOut) {
     ScopedFpEnvironment fp;
     RasterFrameStats stats;
     auto t0 = Clock::now();
@@ -290,13 +309,24 @@ ImageRGBA RenderRaster(const LevelTexels& source, const InputMapping& mapping, c
     stats.setupMs = MsSince(t0);
 
     t0 = Clock::now();
-    ImageRGBA out(view.width, view.height);
-    for (int y = 0; y < view.height; ++y) {
-        float* row = out.Row(y);
-        for (int x = 0; x < view.width; ++x) {
-            row[4 * x] = options.background[0], row[4 * x + 1] = options.background[1];
-            row[4 * x + 2] = options.background[2], row[4 * x + 3] = 0.0f;
-        }
+    if (out.Width() != view.width || out.Height() != view.height) out = ImageRGBA(view.width, view.height);
+    // Background everywhere first (alpha 0: nothing seen); the rows in parallel.
+    const auto fill = [&] {
+        tbb::parallel_for(tbb::blocked_range<int>(0, view.height, 16), [&](const tbb::blocked_range<int>& rows) {
+            for (int y = rows.begin(); y < rows.end(); ++y) {
+                float* row = out.Row(y);
+                for (int x = 0; x < view.width; ++x) {
+                    row[4 * x] = options.background[0], row[4 * x + 1] = options.background[1];
+                    row[4 * x + 2] = options.background[2], row[4 * x + 3] = 0.0f;
+                }
+            }
+        });
+    };
+    if (options.threads > 0) {
+        tbb::task_arena arena(options.threads);
+        arena.execute(fill);
+    } else {
+        fill();
     }
     if (options.debug) {
         options.debug->coverage = ImageRGBA(view.width, view.height);
@@ -311,7 +341,6 @@ ImageRGBA RenderRaster(const LevelTexels& source, const InputMapping& mapping, c
     stats.raster = Rasterize(assembler.setups, view.width, view.height, raster, sink, &stats.binMs);
     stats.rasterMs = MsSince(t0) - stats.binMs;
     if (statsOut) *statsOut = stats;
-    return out;
 }
 
 ImageRGBA RenderRaster(const MipChain& source, const InputMapping& mapping, const View& view,

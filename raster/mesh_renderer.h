@@ -69,6 +69,10 @@ struct RasterFrameStats {
 /// Output: premultiplied linear RGBA, view.width x view.height; alpha 0 where no triangle covers.
 ImageRGBA RenderRaster(const LevelTexels& source, const InputMapping& mapping, const View& view,
                        const RasterRenderOptions& options = {}, RasterFrameStats* stats = nullptr);
+/// The same into `out`, reallocated only when its size differs from the view's: the viewer and
+/// the benchmarks reuse one frame instead of faulting in a new one each time.
+void RenderRasterInto(const LevelTexels& source, const InputMapping& mapping, const View& view,
+                      const RasterRenderOptions& options, ImageRGBA& out, RasterFrameStats* stats = nullptr);
 ImageRGBA RenderRaster(const MipChain& source, const InputMapping& mapping, const View& view,
                        const RasterRenderOptions& options = {}, RasterFrameStats* stats = nullptr);
 

@@ -77,6 +77,11 @@ public:
     }
 
     void Build() {
+        // Typical frames make tens of thousands of vertices and cells: growing the containers
+        // from empty costs more than the projections.
+        mesh_.vertices.reserve(size_t(1) << 15);
+        vertexIndex_.reserve(size_t(1) << 15);
+        evaluated_.reserve(size_t(1) << 15);
         std::vector<Cell> frontier;
         for (int64_t j = 0; j < rootsV_; ++j)
             for (int64_t i = 0; i < rootsU_; ++i) frontier.push_back({0, i, j});
@@ -141,11 +146,15 @@ private:
         v.v = LatticeV(J);
         const Vec3 camera = worldToCamera_ * LatticeDirection(I, J);
         // The longitude a vertex on the lens's pole takes: its own column's (D11), from a point a
-        // little way down (or up) the column.
-        const double dv = double(mapping_.height) / double(spanJ_);
-        const double hintV = J == spanJ_ ? LatticeV(J) - dv : LatticeV(J) + dv;
-        const Vec3 hint = worldToCamera_ * mapping_.TexelToDirection(LatticeU(I), hintV);
-        ProjectDirection(view_, cullZ_, camera, &hint, &v);
+        // little way down (or up) the column. Only the pure spherical lens has such a pole.
+        if (mesh_.outputSeam && camera.x * camera.x + camera.z * camera.z < 1e-20) {
+            const double dv = double(mapping_.height) / double(spanJ_);
+            const double hintV = J == spanJ_ ? LatticeV(J) - dv : LatticeV(J) + dv;
+            const Vec3 hint = worldToCamera_ * mapping_.TexelToDirection(LatticeU(I), hintV);
+            ProjectDirection(view_, cullZ_, camera, &hint, &v);
+        } else {
+            ProjectDirection(view_, cullZ_, camera, nullptr, &v);
+        }
         mesh_.vertices.push_back(v);
         return it->second;
     }
@@ -177,7 +186,16 @@ private:
         return true;
     }
 
+    // Evaluations are remembered: the emission pass needs each leaf's error again.
     Evaluation Evaluate(const Cell& c) {
+        const auto found = evaluated_.find(Key(c));
+        if (found != evaluated_.end()) return found->second;
+        const Evaluation e = EvaluateCell(c);
+        evaluated_.emplace(Key(c), e);
+        return e;
+    }
+
+    Evaluation EvaluateCell(const Cell& c) {
         Evaluation e;
         const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
         const int64_t Im = I0 + s / 2, Jm = J0 + s / 2;
@@ -214,23 +232,34 @@ private:
         const MeshVertex& v00 = mesh_.vertices[c00];
         const double uM = LatticeU(Im), vM = LatticeV(Jm);
         const double u0 = LatticeU(I0), u1 = LatticeU(I1), w0 = LatticeV(J0), w1 = LatticeV(J1);
+        // The edge midpoints and the centre are lattice points, already projected (`truth`);
+        // the two centroids are not.
+        constexpr uint32_t kNone = ~0u;
         struct Test {
             std::initializer_list<uint32_t> ids;
+            uint32_t truth;
             double u, v;
         };
         const Test tests[7] = {
-            {{c00, c10}, uM, w0},
-            {{c01, c11}, uM, w1},
-            {{c00, c01}, u0, vM},
-            {{c10, c11}, u1, vM},
-            {{c00, c11}, uM, vM},
-            {{c00, c10, c11}, (u0 + 2 * u1) / 3, (2 * w0 + w1) / 3},
-            {{c00, c11, c01}, (2 * u0 + u1) / 3, (w0 + 2 * w1) / 3},
+            {{c00, c10}, lattice[4], uM, w0},
+            {{c01, c11}, lattice[5], uM, w1},
+            {{c00, c01}, lattice[6], u0, vM},
+            {{c10, c11}, lattice[7], u1, vM},
+            {{c00, c11}, lattice[8], uM, vM},
+            {{c00, c10, c11}, kNone, (u0 + 2 * u1) / 3, (2 * w0 + w1) / 3},
+            {{c00, c11, c01}, kNone, (2 * u0 + u1) / 3, (w0 + 2 * w1) / 3},
         };
         double minX = kInfinity, maxX = -kInfinity, minY = kInfinity, maxY = -kInfinity;
         for (const Test& t : tests) {
             double dx, dy, tx, ty;
-            if (!Drawn(t.ids, &dx, &dy) || !Truth(t.u, t.v, dx, &tx, &ty)) {
+            bool known = Drawn(t.ids, &dx, &dy);
+            if (known && t.truth != kNone) {
+                const MeshVertex& p = mesh_.vertices[t.truth];
+                tx = Unwrap(p.x / p.w, dx, period_), ty = p.y / p.w;
+            } else if (known) {
+                known = Truth(t.u, t.v, dx, &tx, &ty);
+            }
+            if (!known) {
                 e.error = kInfinity;
                 continue;
             }
@@ -441,6 +470,7 @@ private:
     std::unordered_map<uint64_t, uint32_t> vertexIndex_;
     std::unordered_set<uint64_t> split_;
     std::unordered_set<uint64_t> culled_;
+    std::unordered_map<uint64_t, Evaluation> evaluated_;
 };
 
 }  // namespace

@@ -5,6 +5,8 @@
 // allocation, no libm, and no virtual call besides the LevelTexels geometry and Footprint.
 #include "raster/texture_sampler.h"
 
+#include "core/mip.h"
+
 #include <algorithm>
 #include <bit>
 
@@ -123,7 +125,8 @@ inline float Lerp(float a, float b, float t) {
     return a + td;
 }
 
-std::array<float, 4> Bilinear(const LevelTexels& texels, int level, FixedTexcoord t, bool wrapU, int width0,
+template <class Texels>
+std::array<float, 4> Bilinear(const Texels& texels, int level, FixedTexcoord t, bool wrapU, int width0,
                               int height0) {
     const TexelFootprint f =
         AddressLevel(t, texels.Width(level), texels.Height(level), width0, height0, wrapU);
@@ -225,8 +228,10 @@ std::array<float, 4> SampleBilinearFixed(const LevelTexels& texels, int level, F
     return Bilinear(texels, level, t, wrapU, texels.Width(0), texels.Height(0));
 }
 
-std::array<float, 4> SampleTrilinearFixed(const LevelTexels& texels, const LevelSelection& levels,
-                                          FixedTexcoord t, bool wrapU) {
+namespace {
+
+template <class Texels>
+std::array<float, 4> Trilinear(const Texels& texels, const LevelSelection& levels, FixedTexcoord t, bool wrapU) {
     const int width0 = texels.Width(0), height0 = texels.Height(0);
     const std::array<float, 4> fine = Bilinear(texels, levels.fine, t, wrapU, width0, height0);
     if (levels.delta == 0) return fine;  // every magnified pixel and every exact level: one fetch
@@ -235,6 +240,34 @@ std::array<float, 4> SampleTrilinearFixed(const LevelTexels& texels, const Level
     std::array<float, 4> c;
     for (int k = 0; k < 4; ++k) c[k] = Lerp(fine[k], coarse[k], w);
     return c;
+}
+
+}  // namespace
+
+std::array<float, 4> SampleTrilinearFixed(const LevelTexels& texels, const LevelSelection& levels,
+                                          FixedTexcoord t, bool wrapU) {
+    return Trilinear(texels, levels, t, wrapU);
+}
+
+std::optional<DirectLevels> DirectLevels::From(const LevelTexels& texels) {
+    const auto* chain = dynamic_cast<const MipChainTexels*>(&texels);
+    if (!chain || chain->LevelCount() > kMaxLevels) return std::nullopt;
+    DirectLevels d;
+    d.count_ = chain->LevelCount();
+    for (int l = 0; l < d.count_; ++l) {
+        const ImageRGBA& level = chain->Chain().Level(l);
+        d.levels_[size_t(l)] = {level.Data(), level.Width(), level.Height()};
+    }
+    return d;
+}
+
+std::array<float, 4> SampleBilinearFixed(const DirectLevels& texels, int level, FixedTexcoord t, bool wrapU) {
+    return Bilinear(texels, level, t, wrapU, texels.Width(0), texels.Height(0));
+}
+
+std::array<float, 4> SampleTrilinearFixed(const DirectLevels& texels, const LevelSelection& levels,
+                                          FixedTexcoord t, bool wrapU) {
+    return Trilinear(texels, levels, t, wrapU);
 }
 
 }  // namespace softcam::raster

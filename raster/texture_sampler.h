@@ -11,6 +11,7 @@
 
 #include <array>
 #include <cstdint>
+#include <optional>
 
 #include "core/level_texels.h"
 
@@ -79,6 +80,38 @@ TexelFootprint AddressLevel(FixedTexcoord t, int levelWidth, int levelHeight, in
 /// the texels from one Footprint call per level.
 std::array<float, 4> SampleBilinearFixed(const LevelTexels& texels, int level, FixedTexcoord t, bool wrapU);
 std::array<float, 4> SampleTrilinearFixed(const LevelTexels& texels, const LevelSelection& levels,
+                                          FixedTexcoord t, bool wrapU);
+
+/// The levels of an in-memory mip chain as plain arrays: the same filter as through LevelTexels
+/// (one template, so the same bits) without a virtual call per fetch. The rasterizer's fast path.
+class DirectLevels {
+public:
+    static constexpr int kMaxLevels = 40;
+    /// The chain's levels when `texels` is a MipChainTexels; nullopt otherwise.
+    static std::optional<DirectLevels> From(const LevelTexels& texels);
+
+    int LevelCount() const { return count_; }
+    int Width(int level) const { return levels_[size_t(level)].width; }
+    int Height(int level) const { return levels_[size_t(level)].height; }
+    void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
+        const Level& l = levels_[size_t(level)];
+        const size_t row0 = size_t(y0) * size_t(l.width), row1 = size_t(y1) * size_t(l.width);
+        out[0] = l.data + 4 * (row0 + size_t(x0));
+        out[1] = l.data + 4 * (row0 + size_t(x1));
+        out[2] = l.data + 4 * (row1 + size_t(x0));
+        out[3] = l.data + 4 * (row1 + size_t(x1));
+    }
+
+private:
+    struct Level {
+        const float* data = nullptr;
+        int width = 0, height = 0;
+    };
+    std::array<Level, kMaxLevels> levels_{};
+    int count_ = 0;
+};
+std::array<float, 4> SampleBilinearFixed(const DirectLevels& texels, int level, FixedTexcoord t, bool wrapU);
+std::array<float, 4> SampleTrilinearFixed(const DirectLevels& texels, const LevelSelection& levels,
                                           FixedTexcoord t, bool wrapU);
 
 }  // namespace softcam::raster

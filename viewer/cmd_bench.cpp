@@ -77,10 +77,16 @@ void RunBench(const BenchArgs& a) {
     using Clock = std::chrono::steady_clock;
     std::vector<double> total, mesh, setup, binning, rasterize, encodeMs;
     raster::RasterFrameStats stats;
+    ImageRGBA image;
     for (int frame = 0; frame < a.warmup + a.frames; ++frame) {
         const auto t0 = Clock::now();
-        ImageRGBA image = a.renderer == "raster" ? RenderScene(scene, view, rasterOptions, nullptr, &stats)
-                                                 : RenderScene(scene, view, exactOptions);
+        if (a.renderer == "raster" && scene.mips) {
+            // In-memory texels: one frame buffer reused, as the viewer does.
+            raster::RenderRasterInto(MipChainTexels(*scene.mips), scene.mapping, view, rasterOptions, image, &stats);
+        } else {
+            image = a.renderer == "raster" ? RenderScene(scene, view, rasterOptions, nullptr, &stats)
+                                           : RenderScene(scene, view, exactOptions);
+        }
         double encodeTime = 0;
         if (a.stage == "frame") {
             const auto e0 = Clock::now();

@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <random>
 
@@ -250,5 +251,37 @@ TEST_CASE("mesh renderer: accurate against the exact renderer (gpu footprint, D1
             CHECK(compared > 0);
             CHECK(double(over) <= 0.002 * double(compared));
         }
+    }
+}
+
+TEST_CASE("mesh renderer: golden hashes of a set of scenes (R9, D3: equal under g++ and clang++)") {
+    // A change to any of these hashes changes softcam's reference output: it needs a reason in
+    // the commit message (issue 4), never a silent regeneration.
+    const InputMapping sphere = InputMapping::Spherical(512, 256);
+    const MipChain chain(test::Panorama(512, 256));
+    const InputMapping plane = InputMapping::Planar(512, 256, 80 * kDegrees, std::nan(""), std::nan(""));
+    struct Golden {
+        const char* view;
+        bool planar;
+        uint64_t hash;
+    };
+    const Golden goldens[] = {
+        {"lens=perspective,fov=75,yaw=40,pitch=-20,roll=5", false, 0xa6cb36e3df9790b1ull},
+        {"lens=auto,fov=140,yaw=-100,pitch=30", false, 0xa0da40130ec7a338ull},
+        {"lens=spherical,fov=360,yaw=180,pitch=0", false, 0x6b86885b23954ba7ull},
+        {"lens=cylindrical,fov=200,yaw=10,pitch=10", false, 0xde668d5f02c0920aull},
+        {"lens=fisheye,fov=300,yaw=60,pitch=70", false, 0xb5cd58bb87318285ull},
+        {"lens=perspective,fov=60,yaw=10,pitch=5", true, 0x9d485c2da54789b1ull},
+    };
+    for (const Golden& g : goldens) {
+        INFO(std::string(g.view));
+        const InputMapping& mapping = g.planar ? plane : sphere;
+        const View view = MakeView(g.view, 192, 128, mapping.projection);
+        const uint64_t hash = Fnv1a(RenderRaster(chain, mapping, view));
+        char text[32];
+        std::snprintf(text, sizeof text, "0x%016llx", static_cast<unsigned long long>(hash));
+        const std::string line = std::string(g.view) + (g.planar ? " (planar)" : "") + ": " + text;
+        MESSAGE(line);
+        CHECK(hash == g.hash);
     }
 }
