@@ -62,6 +62,14 @@ TEST_CASE("Bad flags and values exit 2 and write nothing (D20)") {
              {"render", Forest(), "-o", out, "--hfov", "90", "--theta-min", "-45", "--theta-max", "45"},
              {"render", Forest(), "-o", out, "--pose", "1,2"},
              {"render", Forest()},
+             {"render", Forest(), "-o", out, "--renderer", "gpu"},
+             {"render", Forest(), "-o", out, "--tile-size", "7"},
+             {"render", Forest(), "-o", out, "--tile-size", "0"},
+             {"render", Forest(), "-o", out, "--simd-target", "NEON"},
+             {"render", Forest(), "-o", out, "--debug", "normals"},
+             {"render", Forest(), "-o", out, "--renderer", "exact", "--debug", "uv"},
+             {"bench", Forest(), "--frames", "0"},
+             {"bench", Forest(), "--stage", "display"},
              {"nosuchcommand"},
          }) {
         std::string joined;
@@ -219,4 +227,42 @@ TEST_CASE("A PNG tagged with an ICC profile is read in its colour space (D21)") 
     CHECK(right.psnrDb > 46.0);
     CHECK(right.meanAbsDelta < 0.003);
     CHECK(wrong.psnrDb < 42.0);
+}
+
+TEST_CASE("render --renderer raster (the default) matches --renderer exact, and --debug writes its buffers") {
+    const std::string raster = Out("raster.exr"), exact = Out("exact.exr");
+    const std::vector<std::string> view = {"--size", "160x100", "--lens", "auto", "--fov", "100", "--yaw", "30", "-q",
+                                           "--float"};
+    std::vector<std::string> a = {"render", Forest(), "-o", raster, "--debug", "coverage,uv,lod"};
+    a.insert(a.end(), view.begin(), view.end());
+    REQUIRE(RunSoftcam(a).exitCode == 0);
+    std::vector<std::string> b = {"render", Forest(), "-o", exact, "--renderer", "exact"};
+    b.insert(b.end(), view.begin(), view.end());
+    REQUIRE(RunSoftcam(b).exitCode == 0);
+    const ImageComparison c = CompareImages(ReadImage(raster).pixels, ReadImage(exact).pixels);
+    CHECK(c.coverageMismatchCount == 0);
+    CHECK(c.psnrDb >= 45.0);
+    // The coverage buffer: every pixel of this all-covering view drawn exactly once.
+    const ImageRGBA coverage = ReadImage(Out("raster.coverage.exr")).pixels;
+    REQUIRE(coverage.Width() == 160);
+    for (int y = 0; y < coverage.Height(); ++y)
+        for (int x = 0; x < coverage.Width(); ++x) CHECK(coverage.Pixel(x, y)[0] == 1.0f);
+    CHECK(Exists(Out("raster.uv.exr")));
+    CHECK(Exists(Out("raster.lod.exr")));
+    // Forcing a SIMD target or another tile size changes nothing.
+    std::vector<std::string> d = {"render", Forest(), "-o", Out("scalar.exr"), "--simd-target", "SSSE3",
+                                  "--tile-size", "16", "--threads", "1"};
+    d.insert(d.end(), view.begin(), view.end());
+    REQUIRE(RunSoftcam(d).exitCode == 0);
+    CHECK(FileBytes(Out("scalar.exr")) == FileBytes(raster));
+}
+
+TEST_CASE("softcam bench prints one JSON line with the frame time, throughput, stages and SIMD target") {
+    const test::ProcessResult r =
+        RunSoftcam({"bench", Forest(), "--size", "96x64", "--frames", "3", "--warmup", "1", "--json"});
+    REQUIRE(r.exitCode == 0);
+    for (const char* key : {"\"ms_per_frame\"", "\"mpix_per_s\"", "\"simd_target\"", "\"stages_ms\"",
+                            "\"raster_sampling\"", "\"threads\""}) {
+        CHECK(r.output.find(key) != std::string::npos);
+    }
 }
