@@ -297,7 +297,14 @@ void RenderRasterInto(const LevelTexels& source, const InputMapping& mapping, co
     ScopedFpEnvironment fp;
     RasterFrameStats stats;
     auto t0 = Clock::now();
-    const ProxyMesh mesh = BuildProxyMesh(mapping, view, options.mesh);
+    ProxyMesh mesh;
+    // The mesh evaluates its cells in parallel (pure functions: the same mesh for any count).
+    if (options.threads > 0) {
+        tbb::task_arena arena(options.threads);
+        arena.execute([&] { mesh = BuildProxyMesh(mapping, view, options.mesh); });
+    } else {
+        mesh = BuildProxyMesh(mapping, view, options.mesh);
+    }
     stats.mesh = mesh.stats;
     stats.meshTriangles = mesh.triangles.size();
     stats.meshMs = MsSince(t0);

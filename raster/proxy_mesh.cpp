@@ -6,6 +6,10 @@
 #include <unordered_map>
 #include <unordered_set>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "core/fp_env.h"
 #include "core/math.h"
 
 namespace softcam::raster {
@@ -91,9 +95,23 @@ public:
         // before any of the next, so the budget cuts evenly and deterministically.
         size_t leafCount = frontier.size();
         while (!frontier.empty()) {
+            // The vertices the frontier needs (serial: the lattice index), their projections and
+            // the cells' evaluations (parallel: pure functions), then the decisions (serial).
+            std::vector<CellLattice> lattices(frontier.size());
+            deferring_ = true;
+            for (size_t k = 0; k < frontier.size(); ++k) lattices[k] = Lattice(frontier[k]);
+            deferring_ = false;
+            ProjectPending();
+            std::vector<Evaluation> evaluations(frontier.size());
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, frontier.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+                ScopedFpEnvironment fp;
+                for (size_t k = r.begin(); k < r.end(); ++k) evaluations[k] = EvaluateCell(frontier[k], lattices[k]);
+            });
             std::vector<Cell> splitting;
-            for (const Cell& c : frontier) {
-                const Evaluation e = Evaluate(c);
+            for (size_t k = 0; k < frontier.size(); ++k) {
+                const Cell& c = frontier[k];
+                const Evaluation& e = evaluations[k];
+                evaluated_.emplace(Key(c), e);
                 if (e.culled) culled_.insert(Key(c));
                 if (e.split) splitting.push_back(c);
             }
@@ -138,9 +156,32 @@ private:
         return mapping_.TexelToDirection(LatticeU(I), LatticeV(J));
     }
 
+    // The vertex of lattice point (I, J), created on first use. While `deferring_`, new vertices
+    // are only allocated and queued, and ProjectPending() projects them in parallel.
     uint32_t Vertex(int64_t I, int64_t J) {
         const auto [it, inserted] = vertexIndex_.try_emplace(VertexKey(I, J), uint32_t(mesh_.vertices.size()));
         if (!inserted) return it->second;
+        if (deferring_) {
+            mesh_.vertices.emplace_back();
+            pending_.push_back({it->second, I, J});
+            return it->second;
+        }
+        mesh_.vertices.push_back(ProjectLattice(I, J));
+        return it->second;
+    }
+
+    void ProjectPending() {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, pending_.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+            ScopedFpEnvironment fp;  // R23 on every worker
+            for (size_t k = r.begin(); k < r.end(); ++k) {
+                mesh_.vertices[pending_[k].index] = ProjectLattice(pending_[k].I, pending_[k].J);
+            }
+        });
+        pending_.clear();
+    }
+
+    // A pure function of (I, J): the same bits whichever cell or thread asks.
+    MeshVertex ProjectLattice(int64_t I, int64_t J) const {
         MeshVertex v;
         v.u = LatticeU(I);
         v.v = LatticeV(J);
@@ -155,8 +196,7 @@ private:
         } else {
             ProjectDirection(view_, cullZ_, camera, nullptr, &v);
         }
-        mesh_.vertices.push_back(v);
-        return it->second;
+        return v;
     }
 
     // Screen position of a homogeneous sum of vertices, unwrapped around the first vertex's x.
@@ -195,18 +235,29 @@ private:
         return e;
     }
 
-    Evaluation EvaluateCell(const Cell& c) {
+    // The cell's nine lattice vertices: corners c00 c10 c01 c11, edge midpoints top, bottom,
+    // left, right, and the centre.
+    using CellLattice = std::array<uint32_t, 9>;
+    CellLattice Lattice(const Cell& c) {
+        const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
+        const int64_t Im = I0 + s / 2, Jm = J0 + s / 2;
+        return {Vertex(I0, J0), Vertex(I1, J0), Vertex(I0, J1), Vertex(I1, J1), Vertex(Im, J0),
+                Vertex(Im, J1),  Vertex(I0, Jm), Vertex(I1, Jm), Vertex(Im, Jm)};
+    }
+
+    Evaluation EvaluateCell(const Cell& c) { return EvaluateCell(c, Lattice(c)); }
+
+    // Read-only: safe to run for many cells at once once their vertices are projected.
+    Evaluation EvaluateCell(const Cell& c, const CellLattice& lattice) const {
         Evaluation e;
         const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
         const int64_t Im = I0 + s / 2, Jm = J0 + s / 2;
-        const uint32_t c00 = Vertex(I0, J0), c10 = Vertex(I1, J0), c01 = Vertex(I0, J1), c11 = Vertex(I1, J1);
+        const uint32_t c00 = lattice[0], c10 = lattice[1], c01 = lattice[2], c11 = lattice[3];
         // Cells may go below a texel (a lens singularity needs cells proportional to their
         // distance from it), but not below 1/64 pixel at the view centre's scale: at a
         // singular point itself (the spherical lens's pole, the fisheye's antipode) the error
         // does not shrink with the cell, and that is where refinement stops.
         const bool canSplit = c.depth < kLatticeBits && Chord2(c00, c11) > minChord2_ && Chord2(c10, c01) > minChord2_;
-        const uint32_t lattice[9] = {c00, c10, c01, c11, Vertex(Im, J0), Vertex(Im, J1), Vertex(I0, Jm),
-                                     Vertex(I1, Jm), Vertex(Im, Jm)};
         int visible = 0, invalid = 0;
         for (uint32_t id : lattice) {
             visible += mesh_.vertices[id].status == VertexStatus::Visible;
@@ -471,6 +522,12 @@ private:
     std::unordered_set<uint64_t> split_;
     std::unordered_set<uint64_t> culled_;
     std::unordered_map<uint64_t, Evaluation> evaluated_;
+    struct Pending {
+        uint32_t index;
+        int64_t I, J;
+    };
+    std::vector<Pending> pending_;
+    bool deferring_ = false;
 };
 
 }  // namespace

@@ -105,6 +105,10 @@ constexpr int64_t kClampCoordLimit = int64_t{1} << 38;
 // (size0 - 1)/size0, so the missing 1/(2 size0) never carries).
 inline int64_t ScaleToLevel(int64_t c, int sizeL, int size0) {
     if (sizeL == size0) return c;  // level 0, and levels of a pyramid that does not shrink an axis
+    // size0 = sizeL 2^s (every level of a power-of-two chain): the same floor as below, without
+    // the division, since floor((c sizeL + sizeL 2^(s-1)) / (sizeL 2^s)) = (c + 2^(s-1)) >> s.
+    const int s = std::bit_width(static_cast<unsigned>(size0)) - std::bit_width(static_cast<unsigned>(sizeL));
+    if (s > 0 && (int64_t{sizeL} << s) == size0) return (c + (int64_t{1} << (s - 1))) >> s;
     const int64_t n = c * sizeL + (size0 >> 1);
     int64_t q = n / size0;  // truncates towards zero; step down to the floor for negative n
     if (n % size0 < 0) --q;
