@@ -1,5 +1,5 @@
 add_executable(softcam_bench bench_main.cpp)
-target_link_libraries(softcam_bench PRIVATE softcam::pipeline softcam_flags nlohmann_json::nlohmann_json TBB::tbb)
+target_link_libraries(softcam_bench PRIVATE softcam::pipeline softcam_flags nlohmann_json::nlohmann_json TBB::tbb hwy::hwy)
 target_compile_definitions(softcam_bench PRIVATE SOFTCAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # Optional (issue 4): the llvmpipe peer, built only where EGL and GLES 3 are found

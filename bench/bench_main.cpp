@@ -4,13 +4,18 @@
 //   cache  a fixed 1920x1080 view through the tile cache (RenderExactComplete, tiles resident) from
 //          a 1-megapixel and a 1-terapixel procedural source at the same texel-to-pixel ratio;
 //   pan    a pan across the terapixel source through a cache of --cache-mb: peak resident bytes
-//          and the process's peak RSS against the budget (it runs first, so the RSS is its own).
+//          and the process's peak RSS against the budget (it runs first, so the RSS is its own);
+//   kernels  the rasterizer's kernels on their own, once per Highway target this build and CPU
+//          support: coverage (int32 and int64 edges), texcoord interpolation, trilinear sampling.
 //
-//   softcam_bench [--only exact,cache,pan] [--input FILE] [--size WxH] [--frames N] [--threads LIST]
-//                 [--cache-mb N] [--pan-frames N]
+//   softcam_bench [--only exact,cache,pan,kernels] [--input FILE] [--size WxH] [--frames N]
+//                 [--threads LIST] [--cache-mb N] [--pan-frames N]
 //
-// Each timed case renders one warm-up frame, then N timed frames, and reports the median.
+// Each timed case renders one warm-up frame, then N timed frames, and reports the median; the
+// kernels report the best of 5 repetitions of at least 50 ms each.
 #include <algorithm>
+#include <array>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -18,17 +23,26 @@
 #include <cstdlib>
 #include <cstring>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
+#include <hwy/targets.h>
 #include <sys/resource.h>
 
 #include "core/error.h"
+#include "core/level_texels.h"
+#include "core/mip.h"
 #include "core/tile_cache.h"
 #include "core/tile_source.h"
 #include "raster/exact_renderer.h"
+#include "raster/interpolation.h"
+#include "raster/quad_coverage.h"
+#include "raster/setup.h"
+#include "raster/texture_sampler.h"
 #include "viewer/pipeline.h"
 
 using namespace softcam;
@@ -68,8 +82,8 @@ Args Parse(int argc, char** argv) {
             std::stringstream s(next());
             std::string name;
             while (std::getline(s, name, ',')) {
-                if (name != "exact" && name != "cache" && name != "pan")
-                    throw UsageError("--only expects exact, cache or pan, not " + name);
+                if (name != "exact" && name != "cache" && name != "pan" && name != "kernels")
+                    throw UsageError("--only expects exact, cache, pan or kernels, not " + name);
                 a.only.insert(name);
             }
         } else if (arg == "--cache-mb") {
@@ -78,8 +92,8 @@ Args Parse(int argc, char** argv) {
         } else if (arg == "--pan-frames") {
             a.panFrames = std::max(2, std::atoi(next().c_str()));
         } else if (arg == "--help" || arg == "-h") {
-            std::printf("softcam_bench [--only exact,cache,pan] [--input FILE] [--size WxH] [--frames N] [--threads 1,2]\n"
-                        "              [--cache-mb N] [--pan-frames N]\n");
+            std::printf("softcam_bench [--only exact,cache,pan,kernels] [--input FILE] [--size WxH] [--frames N]\n"
+                        "              [--threads 1,2] [--cache-mb N] [--pan-frames N]\n");
             std::exit(0);
         } else {
             throw UsageError("unknown argument " + arg);
@@ -271,6 +285,196 @@ void BenchPan(const Args& args) {
     std::printf("%s\n", j.dump().c_str());
     std::fflush(stdout);
 }
+
+// ---- Kernel micro-benchmarks (per Highway target) ----
+
+// The nanoseconds one call of `pass` takes: one warm-up call (it also resolves the dynamic
+// dispatch for the current target), then the best of 5 repetitions, each of which calls `pass`
+// in doubling batches until at least 50 ms have elapsed (so the clock is read rarely).
+template <class Pass>
+double BestNsPerPass(Pass&& pass) {
+    using Clock = std::chrono::steady_clock;
+    constexpr Clock::duration kMinTime = std::chrono::milliseconds(50);
+    pass();
+    double best = INFINITY;
+    for (int rep = 0; rep < 5; ++rep) {
+        int64_t passes = 0, batch = 1;
+        Clock::duration elapsed{};
+        const auto t0 = Clock::now();
+        do {
+            for (int64_t k = 0; k < batch; ++k) pass();
+            passes += batch;
+            batch *= 2;
+            elapsed = Clock::now() - t0;
+        } while (elapsed < kMinTime);
+        best = std::min(best, std::chrono::duration<double, std::nano>(elapsed).count() / double(passes));
+    }
+    return best;
+}
+
+// The quad rows of a triangle's quad-aligned bounds, as the rasterizer walks them for a tile that
+// contains the whole triangle (rasterizer.cpp): x0 = bounds.x0 rounded down to even, every row
+// the same number of quads. The masks of all rows stay in one buffer, so the last pass's results
+// are still there to be checked.
+struct CoverageRows {
+    std::string triangle;  // "WxH" of the bounds
+    std::vector<raster::QuadRowEdges<int64_t>> edges;
+    size_t quadCount = 0, capacity = 0;
+    std::vector<uint8_t> masks;
+
+    explicit CoverageRows(const raster::TriangleSetup& t) {
+        const raster::PixelRect& b = t.bounds;
+        triangle = std::to_string(b.Width()) + "x" + std::to_string(b.Height());
+        const int x0 = b.x0 & ~1;
+        quadCount = size_t(b.x1 - x0 + 1) / 2;
+        capacity = raster::QuadMaskCapacity(quadCount);
+        for (int y = b.y0 & ~1; y < b.y1; y += 2) edges.push_back(raster::MakeQuadRowEdges(t, x0, y));
+        masks.assign(edges.size() * capacity, 0);
+    }
+    size_t Quads() const { return edges.size() * quadCount; }
+    // Covered pixels of the last pass: the same on every target (the kernels are exact).
+    uint64_t CoveredPixels() const {
+        uint64_t n = 0;
+        for (size_t r = 0; r < edges.size(); ++r)
+            for (size_t q = 0; q < quadCount; ++q) n += uint64_t(std::popcount(unsigned(masks[r * capacity + q])));
+        return n;
+    }
+};
+
+raster::TriangleSetup BenchTriangle(const std::array<raster::ScreenPosition, 3>& corners) {
+    raster::TriangleSetup t;
+    if (raster::SetupTriangle(corners, 1920, 1080, 0, &t) != raster::SetupResult::Accepted)
+        throw std::runtime_error("kernel benchmark: the triangle was not set up");
+    return t;
+}
+
+void PrintKernel(nlohmann::json j) {
+    std::printf("%s\n", j.dump().c_str());
+    std::fflush(stdout);
+}
+
+// The coverage kernel (QuadRowCoverage, int32 and int64 edges) over every quad row of a
+// triangle's bounds, texcoord interpolation (InterpolateTexcoords, perspective planes) of 4096
+// pixels inside a triangle, and trilinear sampling (SampleTrilinearFixed over DirectLevels, scalar
+// code: reported per target only to show that the dispatch does not change it) of 4096 coherent
+// samples along a row at LOD 0.5; once per target in hwy::SupportedAndGeneratedTargets().
+void BenchKernels() {
+    // Triangles with 300x200-pixel bounds (int64 edges: too large for int32) and 120x100 (fitsInt32).
+    const raster::TriangleSetup large = BenchTriangle({{{100.3f, 100.3f}, {400.1f, 180.4f}, {210.6f, 300.4f}}});
+    const raster::TriangleSetup small = BenchTriangle({{{100.3f, 100.3f}, {220.1f, 150.4f}, {160.6f, 200.4f}}});
+    if (large.fitsInt32 || !small.fitsInt32)
+        throw std::runtime_error("kernel benchmark: unexpected fitsInt32 of the benchmark triangles");
+    CoverageRows largeRows(large), smallRows(small);
+    std::vector<raster::QuadRowEdges<int32_t>> smallEdges32;
+    for (const raster::QuadRowEdges<int64_t>& e : smallRows.edges) smallEdges32.push_back(raster::NarrowQuadRowEdges(e));
+
+    // Interpolation: the first 4096 covered pixels of the large triangle (row by row), their edge
+    // values shifted as the mesh renderer does (EdgeShiftFor of their largest magnitude), and
+    // perspective planes: w = 1, 2, 3.5 with texcoord offsets of a few hundred texels (D4).
+    constexpr size_t kPixels = 4096;
+    std::array<std::vector<int64_t>, 3> edge64;
+    for (int y = large.bounds.y0; y < large.bounds.y1 && edge64[0].size() < kPixels; ++y)
+        for (int x = large.bounds.x0; x < large.bounds.x1 && edge64[0].size() < kPixels; ++x)
+            if (large.CoversPixel(x, y)) {
+                const std::array<int64_t, 3> e = large.EdgeValuesAt(x, y);
+                for (int i = 0; i < 3; ++i) edge64[size_t(i)].push_back(e[size_t(i)]);
+            }
+    if (edge64[0].size() != kPixels) throw std::runtime_error("kernel benchmark: triangle too small");
+    int64_t maxAbsEdge = 0;
+    for (const auto& column : edge64)
+        for (int64_t e : column) maxAbsEdge = std::max(maxAbsEdge, std::abs(e));
+    const int shift = raster::EdgeShiftFor(maxAbsEdge);
+    std::array<std::vector<int32_t>, 3> e32;
+    for (int i = 0; i < 3; ++i)
+        for (int64_t e : edge64[size_t(i)]) e32[size_t(i)].push_back(int32_t(e >> shift));
+    raster::AttributePlanes planes;
+    const std::array<float, 3> w{1.0f, 2.0f, 3.5f}, u{10.5f, 310.25f, 150.75f}, v{20.0f, 40.5f, 230.125f};
+    for (int i = 0; i < 3; ++i) {
+        planes.r[size_t(i)] = 1.0f / w[size_t(i)];
+        planes.pu[size_t(i)] = u[size_t(i)] * planes.r[size_t(i)];
+        planes.pv[size_t(i)] = v[size_t(i)] * planes.r[size_t(i)];
+    }
+    std::vector<int32_t> qu(kPixels), qv(kPixels);
+
+    // Sampling: a 2048x1024 float mip chain (12 levels) of a deterministic integer pattern, and
+    // 4096 samples along level-0 row 400 every 362/256 texels (about sqrt(2): LOD 0.5, i.e.
+    // lambda8 = 128, trilinear between levels 0 and 1 at weight 1/2), wrapping in u.
+    ImageRGBA level0(2048, 1024);
+    for (int y = 0; y < level0.Height(); ++y)
+        for (int x = 0; x < level0.Width(); ++x) {
+            float* p = level0.Pixel(x, y);
+            p[0] = float((x * 3 + y) & 255) / 255.0f;
+            p[1] = float((x ^ y) & 127) / 127.0f;
+            p[2] = float((x * y) & 63) / 63.0f;
+            p[3] = 1.0f;
+        }
+    const MipChain chain(std::move(level0));
+    const MipChainTexels chainTexels(chain);
+    const std::optional<raster::DirectLevels> direct = raster::DirectLevels::From(chainTexels);
+    if (!direct) throw std::runtime_error("kernel benchmark: DirectLevels::From failed");
+    const int32_t lambda8 = 128;
+    const raster::LevelSelection levels = raster::SelectLevels(lambda8, direct->LevelCount());
+    std::vector<raster::FixedTexcoord> coords(kPixels);
+    for (size_t k = 0; k < kPixels; ++k) coords[k] = {int64_t(256 * 3 + 41 + 362 * k), int64_t(256 * 400 + 77)};
+    std::vector<std::array<float, 4>> samples(kPixels);
+
+    struct ResetTargets {
+        ~ResetTargets() { hwy::SetSupportedTargetsForTest(0); }
+    } resetTargets;
+    for (int64_t target : hwy::SupportedAndGeneratedTargets()) {
+        hwy::SetSupportedTargetsForTest(target);
+        const std::string name = hwy::TargetName(target);
+
+        auto coverage = [&](const char* kernel, CoverageRows& rows, const auto& edges) {
+            const double ns = BestNsPerPass([&] {
+                for (size_t r = 0; r < edges.size(); ++r)
+                    raster::QuadRowCoverage(edges[r], rows.quadCount, rows.masks.data() + r * rows.capacity);
+            });
+            const double nsPerQuad = ns / double(rows.Quads());
+            PrintKernel({{"benchmark", "kernel"},
+                         {"kernel", kernel},
+                         {"target", name},
+                         {"triangle", rows.triangle},
+                         {"quad_rows", rows.edges.size()},
+                         {"quads_per_row", rows.quadCount},
+                         {"ns_per_quad", nsPerQuad},
+                         {"ns_per_pixel", nsPerQuad / 4},
+                         {"checksum", rows.CoveredPixels()}});
+        };
+        coverage("coverage_int32", smallRows, smallEdges32);
+        coverage("coverage_int64", smallRows, smallRows.edges);
+        coverage("coverage_int64", largeRows, largeRows.edges);
+
+        const double nsInterpolate = BestNsPerPass([&] {
+            raster::InterpolateTexcoords(planes, e32[0].data(), e32[1].data(), e32[2].data(), kPixels, qu.data(),
+                                         qv.data());
+        });
+        int64_t interpolateSum = 0;
+        for (size_t k = 0; k < kPixels; ++k) interpolateSum += int64_t(qu[k]) + int64_t(qv[k]);
+        PrintKernel({{"benchmark", "kernel"},
+                     {"kernel", "interpolate"},
+                     {"target", name},
+                     {"pixels", kPixels},
+                     {"perspective", true},
+                     {"ns_per_pixel", nsInterpolate / double(kPixels)},
+                     {"checksum", interpolateSum}});
+
+        const double nsSample = BestNsPerPass([&] {
+            for (size_t k = 0; k < kPixels; ++k)
+                samples[k] = raster::SampleTrilinearFixed(*direct, levels, coords[k], true);
+        });
+        double sampleSum = 0;
+        for (const std::array<float, 4>& c : samples) sampleSum += double(c[0]) + c[1] + c[2] + c[3];
+        PrintKernel({{"benchmark", "kernel"},
+                     {"kernel", "sample_trilinear"},
+                     {"target", name},
+                     {"texture", "2048x1024 mip chain"},
+                     {"samples", kPixels},
+                     {"lambda8", lambda8},
+                     {"ns_per_pixel", nsSample / double(kPixels)},
+                     {"checksum", sampleSum}});
+    }
+}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -278,6 +482,7 @@ int main(int argc, char** argv) {
         const Args args = Parse(argc, argv);
         if (args.Runs("pan")) BenchPan(args);  // first, so that its peak RSS is its own
         if (args.Runs("cache")) BenchCache(args);
+        if (args.Runs("kernels")) BenchKernels();
         if (!args.Runs("exact")) return 0;
         Scene scene = LoadScene(args.input, {});
         for (const char* viewText : {"lens=perspective,fov=90,yaw=30", "lens=auto,fov=100,yaw=-60",

@@ -8,9 +8,13 @@
 #include <cstring>
 #include <random>
 
+#include <xmmintrin.h>
+
 #include "core/image_compare.h"
 #include "core/image_io.h"
 #include "core/mip.h"
+#include "core/tile_cache.h"
+#include "core/tile_source.h"
 #include "raster/exact_renderer.h"
 #include "raster/mesh_renderer.h"
 #include "raster/proxy_mesh.h"
@@ -284,4 +288,75 @@ TEST_CASE("mesh renderer: golden hashes of a set of scenes (R9, D3: equal under 
         MESSAGE(line);
         CHECK(hash == g.hash);
     }
+}
+
+TEST_CASE("mesh renderer: through a tile pyramid (complete mode) it is bit-identical to the mip chain held whole") {
+    const MipChain whole(test::Panorama(333, 171));
+    const InputMapping mapping = InputMapping::Spherical(333, 171);
+    for (int tile : {16, 64, 7}) {
+        INFO("tile " << tile);
+        auto source = std::shared_ptr<const TileSource>(MakeMemoryPyramid(MipChain(test::Panorama(333, 171)), tile));
+        TileCache cache(source, {uint64_t{64} << 20, 2});
+        for (const char* text : {"lens=auto,fov=100,yaw=180,pitch=10", "lens=fisheye,fov=200,yaw=-170,pitch=-75",
+                                 "lens=spherical,fov=360"}) {
+            INFO(std::string(text));
+            const View view = MakeView(text, 96, 64);
+            size_t fallbacks = 99;
+            const ImageRGBA tiled = RenderRasterComplete(cache, mapping, view, {}, nullptr, &fallbacks);
+            CHECK(fallbacks == 0);
+            CHECK(Identical(tiled, RenderRaster(whole, mapping, view)));
+        }
+    }
+}
+
+TEST_CASE("mesh renderer: sub-texel precision near texel (1000000, 700000) of a 2^20 x 2^20 source (D4)") {
+    // Texel x of level l holds R = (x + 0.5) 2^l - X0, whose bilinear interpolation is exactly
+    // u - X0: the frame's R and G are the rasterizer's level-0 texel coordinates relative to
+    // (X0, Y0), which float32 coordinates would quantise to 1/16 texel.
+    constexpr int64_t kSize = int64_t{1} << 20;
+    constexpr double X0 = 1000000, Y0 = 700000;
+    auto source = std::shared_ptr<const TileSource>(
+        MakeProceduralPyramid(kSize, kSize, 256, [](int l, int64_t x, int64_t y, float* p) {
+            const double s = std::ldexp(1.0, l);
+            p[0] = float((double(x) + 0.5) * s - X0);
+            p[1] = float((double(y) + 0.5) * s - Y0);
+            p[2] = float(l);
+            p[3] = 1;
+        }));
+    TileCache cache(source, {uint64_t{64} << 20, 2});
+    const InputMapping mapping = InputMapping::Planar(int(kSize), int(kSize), 90 * kDegrees, NAN, NAN);
+    const double dx = (X0 + 0.3 - mapping.cx) / mapping.focal, dy = (mapping.cy - (Y0 + 0.7)) / mapping.focal;
+    ViewSpec spec;
+    spec.lens = LensChoice::Perspective;
+    spec.yaw = std::atan2(dx, 1.0) / kDegrees;
+    spec.pitch = std::atan2(dy, std::hypot(dx, 1.0)) / kDegrees;
+    spec.fov = 4e-4;  // about 0.1 texel per pixel: level 0, magnified
+    const View view = ResolveView(spec, 64, 48, Projection::Planar);
+    const ImageRGBA frame = RenderRasterComplete(cache, mapping, view);
+    double worst = 0;
+    for (int j = 0; j < 48; ++j) {
+        for (int i = 0; i < 64; ++i) {
+            Vec3 d;
+            REQUIRE(view.PixelToDirection(i + 0.5, j + 0.5, &d));
+            const TexelHit t = mapping.DirectionToTexel(d);
+            const float* p = frame.Pixel(i, j);
+            REQUIRE(p[3] == 1.0f);
+            worst = std::max({worst, std::fabs(p[0] - (t.u - X0)), std::fabs(p[1] - (t.v - Y0))});
+        }
+    }
+    MESSAGE("worst texel-coordinate error " << worst << " texels");
+    // 1/256-texel quantisation (D4) plus the mesh's interpolation error (0.05 px = 0.005 texel).
+    CHECK(worst < 1.0 / 64);
+}
+
+TEST_CASE("mesh renderer: the host's MXCSR (round-up, FTZ, DAZ) changes nothing (R23)") {
+    const InputMapping mapping = InputMapping::Spherical(256, 128);
+    const MipChain chain(test::Panorama(256, 128));
+    const View view = MakeView("lens=auto,fov=130,yaw=50,pitch=-20", 120, 80);
+    const ImageRGBA reference = RenderRaster(chain, mapping, view);
+    const unsigned saved = _mm_getcsr();
+    _mm_setcsr((saved & ~0x6000u) | 0x4000u | 0x8040u);  // round up, flush to zero, denormals are zero
+    const ImageRGBA hostile = RenderRaster(chain, mapping, view);
+    _mm_setcsr(saved);
+    CHECK(Identical(hostile, reference));
 }
