@@ -129,11 +129,54 @@ inline float Lerp(float a, float b, float t) {
     return a + td;
 }
 
+// The sampler's hot path, inlined into the filter: an out-of-line call per level per pixel was a
+// large share of a sample.
+inline __attribute__((always_inline)) TexelFootprint AddressLevelInline(FixedTexcoord t, int levelWidth,
+                                                                         int levelHeight, int width0, int height0,
+                                                                         bool wrapU) {
+    int64_t u = t.u;
+    if (wrapU) {
+        // Shifting u by one level-0 period 256 W0 shifts the level-l coordinate by exactly
+        // 256 W_l (an integer, so the rounding commutes), i.e. i0 and i1 by W_l: reducing u into
+        // [0, 256 W0) first is exact for every int64 u and bounds what follows.
+        const int64_t period = int64_t{256} * width0;
+        if (u < 0 || u >= period) {
+            u %= period;
+            if (u < 0) u += period;
+        }
+    } else {
+        u = std::clamp(u, -kClampCoordLimit, kClampCoordLimit);
+    }
+    const int64_t v = std::clamp(t.v, -kClampCoordLimit, kClampCoordLimit);
+
+    // R13: U = round(256 u_l) - 128 with u_l = u_0 W_l / W_0 (D5); i0 = floor(U / 256).
+    const int64_t U = ScaleToLevel(u, levelWidth, width0) - 128;
+    const int64_t V = ScaleToLevel(v, levelHeight, height0) - 128;
+    const int64_t i0 = U >> kSubtexelBits;  // arithmetic shift: floor, C++20
+    const int64_t j0 = V >> kSubtexelBits;
+
+    TexelFootprint f;
+    f.alpha = static_cast<int>(U & 255);
+    f.beta = static_cast<int>(V & 255);
+    if (wrapU) {
+        // With u in [0, 256 W0): U_l in [0, 256 W_l], so i0 in [-1, W_l - 1] and i1 in [0, W_l].
+        const int64_t i1 = i0 + 1;
+        f.i0 = static_cast<int>(i0 < 0 ? i0 + levelWidth : i0);
+        f.i1 = static_cast<int>(i1 >= levelWidth ? i1 - levelWidth : i1);
+    } else {
+        f.i0 = ClampIndex(i0, levelWidth);  // R15: each index on its own
+        f.i1 = ClampIndex(i0 + 1, levelWidth);
+    }
+    f.j0 = ClampIndex(j0, levelHeight);
+    f.j1 = ClampIndex(j0 + 1, levelHeight);
+    return f;
+}
+
 template <class Texels>
 std::array<float, 4> Bilinear(const Texels& texels, int level, FixedTexcoord t, bool wrapU, int width0,
                               int height0) {
     const TexelFootprint f =
-        AddressLevel(t, texels.Width(level), texels.Height(level), width0, height0, wrapU);
+        AddressLevelInline(t, texels.Width(level), texels.Height(level), width0, height0, wrapU);
     const float* p[4];
     texels.Footprint(level, f.i0, f.i1, f.j0, f.j1, p);
     constexpr float kStep = 1.0f / 256.0f;
@@ -190,42 +233,7 @@ LevelSelection SelectLevels(int32_t lambda8, int levelCount) {
 
 TexelFootprint AddressLevel(FixedTexcoord t, int levelWidth, int levelHeight, int width0, int height0,
                             bool wrapU) {
-    int64_t u = t.u;
-    if (wrapU) {
-        // Shifting u by one level-0 period 256 W0 shifts the level-l coordinate by exactly
-        // 256 W_l (an integer, so the rounding commutes), i.e. i0 and i1 by W_l: reducing u into
-        // [0, 256 W0) first is exact for every int64 u and bounds what follows.
-        const int64_t period = int64_t{256} * width0;
-        if (u < 0 || u >= period) {
-            u %= period;
-            if (u < 0) u += period;
-        }
-    } else {
-        u = std::clamp(u, -kClampCoordLimit, kClampCoordLimit);
-    }
-    const int64_t v = std::clamp(t.v, -kClampCoordLimit, kClampCoordLimit);
-
-    // R13: U = round(256 u_l) - 128 with u_l = u_0 W_l / W_0 (D5); i0 = floor(U / 256).
-    const int64_t U = ScaleToLevel(u, levelWidth, width0) - 128;
-    const int64_t V = ScaleToLevel(v, levelHeight, height0) - 128;
-    const int64_t i0 = U >> kSubtexelBits;  // arithmetic shift: floor, C++20
-    const int64_t j0 = V >> kSubtexelBits;
-
-    TexelFootprint f;
-    f.alpha = static_cast<int>(U & 255);
-    f.beta = static_cast<int>(V & 255);
-    if (wrapU) {
-        // With u in [0, 256 W0): U_l in [0, 256 W_l], so i0 in [-1, W_l - 1] and i1 in [0, W_l].
-        const int64_t i1 = i0 + 1;
-        f.i0 = static_cast<int>(i0 < 0 ? i0 + levelWidth : i0);
-        f.i1 = static_cast<int>(i1 >= levelWidth ? i1 - levelWidth : i1);
-    } else {
-        f.i0 = ClampIndex(i0, levelWidth);  // R15: each index on its own
-        f.i1 = ClampIndex(i0 + 1, levelWidth);
-    }
-    f.j0 = ClampIndex(j0, levelHeight);
-    f.j1 = ClampIndex(j0 + 1, levelHeight);
-    return f;
+    return AddressLevelInline(t, levelWidth, levelHeight, width0, height0, wrapU);
 }
 
 std::array<float, 4> SampleBilinearFixed(const LevelTexels& texels, int level, FixedTexcoord t, bool wrapU) {
