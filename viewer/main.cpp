@@ -2,6 +2,8 @@
 // failure to a message and an exit code (D20): 0 success or help, 2 a bad flag or value, 1 an I/O
 // or data error.
 #include <CLI/CLI.hpp>
+#include <malloc.h>
+
 #include <cstdio>
 #include <exception>
 
@@ -9,6 +11,11 @@
 #include "viewer/cli_common.h"
 
 int main(int argc, char** argv) {
+    // Frames allocate and free buffers of megabytes (mesh, bins, frame images). glibc serves those
+    // with fresh mmaps, which the kernel zero-fills page by page on every frame: measured, that
+    // tripled the mesh and setup time of a 1080p frame. Keep them on the heap instead.
+    mallopt(M_MMAP_THRESHOLD, 256 << 20);
+    mallopt(M_TRIM_THRESHOLD, 512 << 20);
     CLI::App app{
         "softcam: a software camera for gigapixel, high-dynamic-range, wide-angle imagery.\n"
         "It renders panoramas (planar, cylindrical, spherical) through perspective, cylindrical,\n"
