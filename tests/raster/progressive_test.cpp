@@ -14,6 +14,7 @@
 #include "core/tile_cache.h"
 #include "core/tile_source.h"
 #include "raster/exact_renderer.h"
+#include "raster/mesh_renderer.h"
 
 using namespace softcam;
 using namespace softcam::raster;
@@ -146,4 +147,30 @@ TEST_CASE("A progressive frame draws missing tiles from their resident ancestors
     // Every pixel is covered: the ancestors stand in, nothing is transparent.
     for (int y = 0; y < frame.image.Height(); ++y)
         for (int x = 0; x < frame.image.Width(); ++x) REQUIRE(frame.image.Pixel(x, y)[3] > 0.0f);
+}
+
+TEST_CASE("The rasterizer's progressive frames never wait and converge to its complete-mode frame bit for bit") {
+    const MipChain chain(Gradient(512, 256));
+    for (const std::string text : {"lens=perspective,fov=30,yaw=40", "lens=spherical,fov=360"}) {
+        CAPTURE(text);
+        const View view = MakeView(text);
+        const ImageRGBA reference = RenderRaster(chain, kMapping, view);
+
+        auto gated = std::make_shared<GatedSource>(MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32));
+        TileCache cache(gated, TileCache::Options{});
+        // Every read blocks until the gate opens; the frame must come back anyway.
+        ProgressiveFrame frame = RenderRasterProgressive(cache, kMapping, view);
+        CHECK_FALSE(frame.complete);
+        CHECK(frame.tilesMissing == frame.tilesTouched);
+        gated->Open();
+        int frames = 1;
+        while (!frame.complete && frames < 20) {
+            cache.WaitIdle();
+            frame = RenderRasterProgressive(cache, kMapping, view);
+            ++frames;
+        }
+        CHECK(frame.complete);
+        CHECK(frame.fallbacks == 0);
+        CHECK(Identical(frame.image, reference));
+    }
 }
