@@ -430,20 +430,11 @@ private:
         return true;
     }
 
+    // Every leaf, root cells row by row, each quadtree depth first (children in reading order).
     template <typename F>
     void CollectLeaves(const F& f) const {
-        std::vector<Cell> stack;
-        for (int64_t j = rootsV_ - 1; j >= 0; --j)
-            for (int64_t i = rootsU_ - 1; i >= 0; --i) stack.push_back({0, i, j});
-        while (!stack.empty()) {
-            const Cell c = stack.back();
-            stack.pop_back();
-            if (split_.count(Key(c))) {
-                for (int k = 3; k >= 0; --k) stack.push_back(Child(c, k));
-            } else {
-                f(c);
-            }
-        }
+        for (int64_t j = 0; j < rootsV_; ++j)
+            for (int64_t i = 0; i < rootsU_; ++i) CollectLeavesFrom({0, i, j}, f);
     }
 
     void Emit(const Cell& root) {
@@ -493,7 +484,7 @@ private:
     }
 
     template <typename F>
-    void CollectLeavesFrom(const Cell& root, const F& f) {
+    void CollectLeavesFrom(const Cell& root, const F& f) const {
         std::vector<Cell> stack{root};
         while (!stack.empty()) {
             const Cell c = stack.back();
