@@ -268,6 +268,12 @@ private:
             return e;
         }
         if (visible < 9) {
+            // Its visible points all far off screen on one side (near the cylinder lens's poles,
+            // beyond the cull threshold's margin): culled like a visible cell would be.
+            if (ValidPointsOffScreen(lattice)) {
+                e.culled = true;
+                return e;
+            }
             // Straddles the cull threshold or the lens's domain: refine to small cells, so that
             // culling (or clipping) whole triangles there leaves no hole on screen. The cull
             // threshold lies 4 degrees outside the view, so half a degree will do there; the
@@ -325,9 +331,11 @@ private:
             minY = std::min(minY, y), maxY = std::max(maxY, y);
         }
         if (std::isfinite(e.error)) {
-            // Off screen, even allowing for the curvature the error measures: culled. (Near the
-            // output seam a cell may show on the other side of the screen too.)
-            const double margin = 2 * e.error + 2;
+            // Off screen, even allowing for the curvature the error measures (but no more than
+            // half the cell's own extent: the eleven points sampled bound its image that well,
+            // and a cell far beyond the screen, near the cylinder's poles say, keeps a huge
+            // error): culled. (Near the output seam a cell may show on the other side too.)
+            const double margin = 2 + std::min(2 * e.error, 0.5 * std::max(maxX - minX, maxY - minY));
             const auto offScreen = [&](double shift) {
                 return maxX + shift < -margin || minX + shift > view_.width + margin ||
                        maxY < -margin || minY > view_.height + margin;
@@ -339,6 +347,27 @@ private:
         }
         e.split = canSplit && (e.error > options_.maxErrorPixels || OffsetsTooLarge(c00, c10, c01, c11));
         return e;
+    }
+
+    bool ValidPointsOffScreen(const CellLattice& lattice) const {
+        double minX = kInfinity, maxX = -kInfinity, minY = kInfinity, maxY = -kInfinity;
+        double reference = 0;
+        bool first = true;
+        for (uint32_t id : lattice) {
+            const MeshVertex& v = mesh_.vertices[id];
+            if (v.status != VertexStatus::Visible || !(v.w > 0)) continue;
+            const double y = v.y / v.w;
+            double x = v.x / v.w;
+            if (first) reference = x, first = false;
+            x = Unwrap(x, reference, period_);
+            minX = std::min(minX, x), maxX = std::max(maxX, x);
+            minY = std::min(minY, y), maxY = std::max(maxY, y);
+        }
+        if (first) return false;  // nothing to go by
+        const double margin = 2 + 0.5 * std::max(maxX - minX, maxY - minY);
+        // Across the output seam a cell may show at the other side: only rows decide there.
+        const bool offX = period_ == 0 && (maxX < -margin || minX > view_.width + margin);
+        return offX || maxY < -margin || minY > view_.height + margin;
     }
 
     // The squared chord between two vertices' unit camera directions (about the angle squared).
