@@ -10,6 +10,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include "core/error.h"
 #include "core/fp_env.h"
 #include "core/math.h"
 #include "raster/interpolation.h"
@@ -294,6 +295,16 @@ ImageRGBA RenderRaster(const LevelTexels& source, const InputMapping& mapping, c
 
 void RenderRasterInto(const LevelTexels& source, const InputMapping& mapping, const View& view,
                       const RasterRenderOptions& options, ImageRGBA& out, RasterFrameStats* statsOut) {
+    if (view.width < 1 || view.height < 1 || view.width > kMaxFramebufferSide || view.height > kMaxFramebufferSide) {
+        // 16.8 fixed point holds +-2^15 px (D3D11.3 §15.6.1, R3): a larger frame cannot be snapped.
+        throw UsageError("the rasterizer draws frames of 1 to " + std::to_string(kMaxFramebufferSide) +
+                         " pixels a side (16.8 fixed point), not " + std::to_string(view.width) + "x" +
+                         std::to_string(view.height) + "; use --renderer exact for larger frames");
+    }
+    if (options.tileSize < 2 || options.tileSize % 2 != 0) {
+        throw UsageError("the raster tile size must be even and at least 2 (2x2 quads, R8), not " +
+                         std::to_string(options.tileSize));
+    }
     ScopedFpEnvironment fp;
     RasterFrameStats stats;
     auto t0 = Clock::now();

@@ -64,6 +64,7 @@ TEST_CASE("Bad flags and values exit 2 and write nothing (D20)") {
              {"render", Forest()},
              {"render", Forest(), "-o", out, "--renderer", "gpu"},
              {"render", Forest(), "-o", out, "--tile-size", "7"},
+             {"render", Forest(), "-o", out, "--size", "40000x20"},
              {"render", Forest(), "-o", out, "--tile-size", "0"},
              {"render", Forest(), "-o", out, "--simd-target", "NEON"},
              {"render", Forest(), "-o", out, "--debug", "normals"},
