@@ -56,9 +56,14 @@ int ClipPolygon(const ClipPlane& plane, const ClipVertex* in, int n, ClipVertex*
         const double dp = plane.Distance(p), dq = plane.Distance(q);
         if (dp >= 0) out[m++] = p;
         if ((dp >= 0) != (dq >= 0)) {
-            const double t = dp / (dp - dq);
-            out[m++] = {p.x + t * (q.x - p.x), p.y + t * (q.y - p.y), p.w + t * (q.w - p.w),
-                        p.du + t * (q.du - p.du), p.dv + t * (q.dv - p.dv)};
+            // Always from the inside vertex towards the outside one: the neighbour that shares
+            // this edge walks it the other way round and must get the same bits (watertight).
+            const ClipVertex& a = dp >= 0 ? p : q;
+            const ClipVertex& b = dp >= 0 ? q : p;
+            const double da = dp >= 0 ? dp : dq, db = dp >= 0 ? dq : dp;
+            const double t = da / (da - db);
+            out[m++] = {a.x + t * (b.x - a.x), a.y + t * (b.y - a.y), a.w + t * (b.w - a.w),
+                        a.du + t * (b.du - a.du), a.dv + t * (b.dv - a.dv)};
         }
     }
     return m;
@@ -78,9 +83,10 @@ public:
                       RasterFrameStats& stats)
         : mesh_(mesh), view_(view), options_(options), stats_(stats) {
         const double g = options.guardBandPixels;
-        // The guard band, kept inside the 16.8 range (R3, D10): |x|, |y| < 2^15 after snapping.
-        const double lo = std::max(-g, -32000.0);
-        const double hiX = std::min(view.width + g, 32000.0), hiY = std::min(view.height + g, 32000.0);
+        // The guard band, kept inside the 16.8 range (R3, D10): |x|, |y| <= 2^15 after snapping
+        // (a vertex on the plane 2^15 is exact in float and snaps to 2^23, which is allowed).
+        const double lo = std::max(-g, -32768.0);
+        const double hiX = std::min(view.width + g, 32768.0), hiY = std::min(view.height + g, 32768.0);
         planes_[planeCount_++] = {1, 0, -lo, 0};
         planes_[planeCount_++] = {-1, 0, hiX, 0};
         planes_[planeCount_++] = {0, 1, -lo, 0};

@@ -5,7 +5,8 @@
 // (raster/interpolation.h), takes one LOD from its coarse derivatives and samples the pyramid
 // trilinearly (raster/texture_sampler.h). `softcam render --renderer raster`, the default.
 //
-// Deterministic (D1): the mesh, the clipping and the setup are serial and in submission order;
+// Deterministic (D1): the mesh is built from pure functions of lattice points (evaluated in
+// parallel, decided serially), the clipping and the setup are serial and in submission order;
 // everything after snapping is integer arithmetic or a fixed sequence of float operations per
 // pixel, so the frame is identical for any thread count, tile size and SIMD target.
 #pragma once

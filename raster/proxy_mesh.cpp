@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -60,15 +61,14 @@ public:
         cullZ_ = CullThreshold(view);
         period_ = mesh_.seamPeriodPixels;
         cosBoundary_ = dmath::Cos(options.boundaryCellDegrees * kDegrees);
+        cosRootCell_ = dmath::Cos(8.0 * kDegrees);
         cosRim_ = dmath::Cos(1.0 / view.focal);
         const double minAngle = 1.0 / (64.0 * view.focal);
         minChord2_ = minAngle * minAngle;
 
-        // Root grid: curved proxies in cells of at most rootCellDegrees; a plane in roughly
-        // square cells.
-        // Root grid: cells of at most rootCellDegrees in each direction, so that a cell whose
-        // nine lattice points are all invisible is invisible (the cull margin exceeds half a
-        // root cell's diagonal spacing of lattice points).
+        // Root grid: the angular extent in cells of at most rootCellDegrees on average. The
+        // lattice is uniform in texels, so a planar (or tall cylindrical) input's cells are wider
+        // in angle near its centre; EvaluateCell splits those before judging them invisible.
         const double cellRadians = options.rootCellDegrees * kDegrees;
         rootsU_ = std::max<int64_t>(1, int64_t(std::ceil(mapping.HorizontalExtent() / cellRadians - 1e-9)));
         rootsV_ = std::max<int64_t>(1, int64_t(std::ceil(mapping.VerticalExtent() / cellRadians - 1e-9)));
@@ -191,7 +191,9 @@ private:
         if (mesh_.outputSeam && camera.x * camera.x + camera.z * camera.z < 1e-20) {
             const double dv = double(mapping_.height) / double(spanJ_);
             const double hintV = J == spanJ_ ? LatticeV(J) - dv : LatticeV(J) + dv;
-            const Vec3 hint = worldToCamera_ * mapping_.TexelToDirection(LatticeU(I), hintV);
+            // The seam column's hint is column 0's too: a copy, never recomputed (D11).
+            const int64_t column = wrapU_ && I == spanI_ ? 0 : I;
+            const Vec3 hint = worldToCamera_ * mapping_.TexelToDirection(LatticeU(column), hintV);
             ProjectDirection(view_, cullZ_, camera, &hint, &v);
         } else {
             ProjectDirection(view_, cullZ_, camera, nullptr, &v);
@@ -257,20 +259,30 @@ private:
         // distance from it), but not below 1/64 pixel at the view centre's scale: at a
         // singular point itself (the spherical lens's pole, the fisheye's antipode) the error
         // does not shrink with the cell, and that is where refinement stops.
-        const bool canSplit = c.depth < kLatticeBits && Chord2(c00, c11) > minChord2_ && Chord2(c10, c01) > minChord2_;
+        // (Children one level short of the lattice's last still have midpoints to test.)
+        const bool canSplit = c.depth + 1 < kLatticeBits && Chord2(c00, c11) > minChord2_ && Chord2(c10, c01) > minChord2_;
         int visible = 0, invalid = 0;
         for (uint32_t id : lattice) {
             visible += mesh_.vertices[id].status == VertexStatus::Visible;
             invalid += mesh_.vertices[id].status == VertexStatus::Invalid;
         }
+        // Judging a cell by its nine points is only safe once its points are at most 4 degrees
+        // apart (the cull margin): root cells are 8 degrees of extent, but the lattice is uniform
+        // in texels, and a planar or tall cylindrical input's cells can be much wider in angle.
+        const bool smallEnough = AngularSize(c00, c10, c01, c11) >= cosRootCell_;
         if (visible == 0) {
-            e.culled = true;
+            if (smallEnough) {
+                e.culled = true;
+            } else {
+                e.error = kInfinity;
+                e.split = canSplit;
+            }
             return e;
         }
         if (visible < 9) {
             // Its visible points all far off screen on one side (near the cylinder lens's poles,
             // beyond the cull threshold's margin): culled like a visible cell would be.
-            if (ValidPointsOffScreen(lattice)) {
+            if (smallEnough && ValidPointsOffScreen(lattice)) {
                 e.culled = true;
                 return e;
             }
@@ -400,7 +412,8 @@ private:
             const double ax = a.x / a.w, bx = Unwrap(b.x / b.w, ax, period_);
             const double pixels = Distance(bx - ax, b.y / b.w - a.y / a.w);
             extent = std::max(extent, texels);
-            if (pixels > 0) ratio = std::min(ratio, texels / pixels);
+            // An edge's ratio can exceed the LOD's rho by up to sqrt 2 (rho is the longer axis).
+            if (pixels > 0) ratio = std::min(ratio, 0.70710678118654752 * texels / pixels);
         }
         // ilogb and ldexp are exact: no libm rounding feeds the mesh (D2).
         const double levelScale = ratio >= 2 && std::isfinite(ratio) ? std::ldexp(1.0, std::ilogb(ratio)) : 1.0;
@@ -534,6 +547,7 @@ private:
     double cullZ_ = -2;
     double period_ = 0;
     double cosBoundary_ = 1;
+    double cosRootCell_ = 1;
     double minChord2_ = 0;
     double cosRim_ = 1;
     int64_t rootsU_ = 1, rootsV_ = 1, spanI_ = 0, spanJ_ = 0;
@@ -653,6 +667,10 @@ bool WrapsFisheyeAntipode(const ProxyMesh& mesh, size_t triangle) {
 }
 
 ProxyMesh BuildProxyMesh(const InputMapping& mapping, const View& view, const MeshOptions& options) {
+    ScopedFpEnvironment fp;  // R23: the serial projections too, whatever the caller's MXCSR
+    if (!(options.rootCellDegrees >= 1 && options.rootCellDegrees <= 90)) {
+        throw std::invalid_argument("MeshOptions::rootCellDegrees must lie in [1, 90]");
+    }
     ProxyMesh mesh;
     MeshBuilder builder(mapping, view, options, &mesh);
     builder.Build();

@@ -36,7 +36,8 @@ struct MeshOptions {
     /// pole through the fisheye and spherical lenses measured 40.5-43 dB against the exact
     /// renderer, at 0.05 px 45.6 dB and up (docs/rasterizer.md).
     double maxErrorPixels = 0.05;
-    /// The most leaf cells the refinement may create (the triangle count is at most about 6x).
+    /// The most leaf cells the refinement may create (a leaf draws 2 to 8 triangles; the 2:1
+    /// balance may add a few leaves beyond it).
     size_t maxCells = size_t(1) << 17;
     /// Root cells of curved proxies span at most this many degrees in longitude and latitude.
     double rootCellDegrees = 8;
@@ -73,7 +74,7 @@ struct MeshStats {
     int maxDepth = 0;
     bool budgetReached = false; ///< refinement stopped at MeshOptions::maxCells
     /// Emitted leaves whose measured error still exceeds the bound: where refinement stopped at
-    /// a quarter pixel (at the lens's singular points: the spherical lens's poles, the fisheye's
+    /// 1/64 pixel of angle (at the lens's singular points: the spherical lens's poles, the fisheye's
     /// antipode) or at the budget.
     size_t cellsOverBound = 0;
     /// Emitted leaves with a vertex behind the cull threshold or outside the lens's domain (their
@@ -84,7 +85,7 @@ struct MeshStats {
 struct ProxyMesh {
     std::vector<MeshVertex> vertices;
     /// Triangles in a deterministic order (root cells row by row, each quadtree depth first),
-    /// counter-clockwise in texel space (u right, v down).
+    /// clockwise in texel space with v down (setup normalises the winding anyway).
     std::vector<std::array<uint32_t, 3>> triangles;
     /// Pure perspective (w = Z, clip against the near plane); else w = 1.
     bool perspective = false;

@@ -360,3 +360,19 @@ TEST_CASE("mesh renderer: the host's MXCSR (round-up, FTZ, DAZ) changes nothing 
     _mm_setcsr(saved);
     CHECK(Identical(hostile, reference));
 }
+
+TEST_CASE("mesh renderer: a narrow view into a wide planar input is covered (cells wide in angle are split, not culled)") {
+    // A 120-degree planar input's central root cells span 13 degrees: their nine points can all
+    // lie beyond a narrow view's cull margin although the view looks into the cell.
+    const InputMapping plane = InputMapping::Planar(2048, 2048, 120 * kDegrees, std::nan(""), std::nan(""));
+    const MipChain chain(test::Panorama(2048, 2048));
+    for (const char* text : {"lens=perspective,fov=0.5,yaw=3.3,pitch=3.3", "lens=auto,fov=2,yaw=-3.4,pitch=-3.2"}) {
+        INFO(std::string(text));
+        const View view = MakeView(text, 64, 48, Projection::Planar);
+        const ImageRGBA frame = RenderRaster(chain, plane, view);
+        int empty = 0;
+        for (int y = 0; y < 48; ++y)
+            for (int x = 0; x < 64; ++x) empty += frame.Pixel(x, y)[3] == 0.0f;
+        CHECK(empty == 0);
+    }
+}
