@@ -61,7 +61,7 @@ public:
         cullZ_ = CullThreshold(view);
         period_ = mesh_.seamPeriodPixels;
         cosBoundary_ = dmath::Cos(options.boundaryCellDegrees * kDegrees);
-        cosRootCell_ = dmath::Cos(8.0 * kDegrees);
+        cosRootCell_ = dmath::Cos(16.0 * kDegrees);
         cosRim_ = dmath::Cos(1.0 / view.focal);
         const double minAngle = 1.0 / (64.0 * view.focal);
         minChord2_ = minAngle * minAngle;
@@ -266,9 +266,10 @@ private:
             visible += mesh_.vertices[id].status == VertexStatus::Visible;
             invalid += mesh_.vertices[id].status == VertexStatus::Invalid;
         }
-        // Judging a cell by its nine points is only safe once its points are at most 4 degrees
-        // apart (the cull margin): root cells are 8 degrees of extent, but the lattice is uniform
-        // in texels, and a planar or tall cylindrical input's cells can be much wider in angle.
+        // Judging a cell by its nine points is only safe when every point of it lies within the
+        // cull margin (4 degrees) of one of them, i.e. its diagonals are at most 16 degrees: root
+        // cells are 8 degrees of extent on average, but the lattice is uniform in texels, and a
+        // planar or tall cylindrical input's central cells can be much wider in angle.
         const bool smallEnough = AngularSize(c00, c10, c01, c11) >= cosRootCell_;
         if (visible == 0) {
             if (smallEnough) {
