@@ -2,13 +2,13 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <climits>
 #include <cmath>
 
 #include "core/fp_env.h"
+#include "raster/arena.h"
 #include "core/math.h"
 
 namespace softcam::raster {
@@ -233,12 +233,7 @@ ImageRGBA RenderExact(const LevelTexels& source, const InputMapping& mapping, co
         });
     };
     ScopedFpEnvironment fp;
-    if (options.threads > 0) {
-        tbb::task_arena arena(options.threads);
-        arena.execute(run);
-    } else {
-        run();
-    }
+    RunWithThreads(options.threads, run);
     return out;
 }
 

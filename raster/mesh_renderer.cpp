@@ -8,10 +8,10 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include "core/error.h"
 #include "core/fp_env.h"
+#include "raster/arena.h"
 #include "core/math.h"
 #include "raster/interpolation.h"
 #include "raster/texture_sampler.h"
@@ -81,7 +81,7 @@ class TriangleAssembler {
 public:
     TriangleAssembler(const ProxyMesh& mesh, const View& view, const RasterRenderOptions& options,
                       RasterFrameStats& stats)
-        : mesh_(mesh), view_(view), options_(options), stats_(stats) {
+        : mesh_(mesh), view_(view), stats_(stats) {
         const double g = options.guardBandPixels;
         // The guard band, kept inside the 16.8 range (R3, D10): |x|, |y| <= 2^15 after snapping
         // (a vertex on the plane 2^15 is exact in float and snaps to 2^23, which is allowed).
@@ -211,11 +211,13 @@ private:
 
     const ProxyMesh& mesh_;
     const View& view_;
-    const RasterRenderOptions& options_;
     RasterFrameStats& stats_;
     ClipPlane planes_[4];
     int planeCount_ = 0;
 };
+
+void RenderFrame(const LevelTexels& source, const InputMapping& mapping, const View& view,
+                 const RasterRenderOptions& options, ImageRGBA& out, RasterFrameStats& stats);
 
 // Shades covered quads: interpolation (R6), one LOD per quad from coarse derivatives (R10-R12),
 // trilinear sampling (R13-R16), and the pixel write. Only the quads' own pixels are written, so
@@ -311,17 +313,20 @@ void RenderRasterInto(const LevelTexels& source, const InputMapping& mapping, co
         throw UsageError("the raster tile size must be even and at least 2 (2x2 quads, R8), not " +
                          std::to_string(options.tileSize));
     }
-    ScopedFpEnvironment fp;
     RasterFrameStats stats;
+    // One arena for the whole frame: the mesh (its cells evaluated in parallel, pure functions:
+    // the same mesh for any count), the background fill and the tiles.
+    RunWithThreads(options.threads, [&] { RenderFrame(source, mapping, view, options, out, stats); });
+    if (statsOut) *statsOut = stats;
+}
+
+namespace {
+
+void RenderFrame(const LevelTexels& source, const InputMapping& mapping, const View& view,
+                 const RasterRenderOptions& options, ImageRGBA& out, RasterFrameStats& stats) {
+    ScopedFpEnvironment fp;  // R23: on whichever thread the arena runs the frame's serial stages
     auto t0 = Clock::now();
-    ProxyMesh mesh;
-    // The mesh evaluates its cells in parallel (pure functions: the same mesh for any count).
-    if (options.threads > 0) {
-        tbb::task_arena arena(options.threads);
-        arena.execute([&] { mesh = BuildProxyMesh(mapping, view, options.mesh); });
-    } else {
-        mesh = BuildProxyMesh(mapping, view, options.mesh);
-    }
+    const ProxyMesh mesh = BuildProxyMesh(mapping, view, options.mesh);
     stats.mesh = mesh.stats;
     stats.meshTriangles = mesh.triangles.size();
     stats.meshMs = MsSince(t0);
@@ -335,23 +340,15 @@ void RenderRasterInto(const LevelTexels& source, const InputMapping& mapping, co
     t0 = Clock::now();
     if (out.Width() != view.width || out.Height() != view.height) out = ImageRGBA(view.width, view.height);
     // Background everywhere first (alpha 0: nothing seen); the rows in parallel.
-    const auto fill = [&] {
-        tbb::parallel_for(tbb::blocked_range<int>(0, view.height, 16), [&](const tbb::blocked_range<int>& rows) {
-            for (int y = rows.begin(); y < rows.end(); ++y) {
-                float* row = out.Row(y);
-                for (int x = 0; x < view.width; ++x) {
-                    row[4 * x] = options.background[0], row[4 * x + 1] = options.background[1];
-                    row[4 * x + 2] = options.background[2], row[4 * x + 3] = 0.0f;
-                }
+    tbb::parallel_for(tbb::blocked_range<int>(0, view.height, 16), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y < rows.end(); ++y) {
+            float* row = out.Row(y);
+            for (int x = 0; x < view.width; ++x) {
+                row[4 * x] = options.background[0], row[4 * x + 1] = options.background[1];
+                row[4 * x + 2] = options.background[2], row[4 * x + 3] = 0.0f;
             }
-        });
-    };
-    if (options.threads > 0) {
-        tbb::task_arena arena(options.threads);
-        arena.execute(fill);
-    } else {
-        fill();
-    }
+        }
+    });
     if (options.debug) {
         options.debug->coverage = ImageRGBA(view.width, view.height);
         options.debug->uv = ImageRGBA(view.width, view.height);
@@ -360,38 +357,43 @@ void RenderRasterInto(const LevelTexels& source, const InputMapping& mapping, co
     SamplingSink sink(source, assembler.shading, mapping.WrapU(), options.trilinear, out, options.debug);
     RasterOptions raster;
     raster.tileSize = options.tileSize;
-    raster.threads = options.threads;
+    raster.threads = 0;  // the frame's arena
     raster.forceInt64 = options.forceInt64;
     stats.raster = Rasterize(assembler.setups, view.width, view.height, raster, sink, &stats.binMs);
     stats.rasterMs = MsSince(t0) - stats.binMs;
-    if (statsOut) *statsOut = stats;
 }
+
+}  // namespace
 
 ImageRGBA RenderRaster(const MipChain& source, const InputMapping& mapping, const View& view,
                        const RasterRenderOptions& options, RasterFrameStats* stats) {
     return RenderRaster(MipChainTexels(source), mapping, view, options, stats);
 }
 
+namespace {
+
+// The frame renderer residency.h calls twice: its first pass, over a TileRecorder, only learns
+// which tiles the frame samples, so it fills neither the debug buffers nor the stats.
+TexelFrameRenderer TileFrameRenderer(const InputMapping& mapping, const View& view, const RasterRenderOptions& options,
+                                     RasterFrameStats* stats) {
+    return [&mapping, &view, options, stats](const LevelTexels& texels) {
+        if (dynamic_cast<const TileRecorder*>(&texels) == nullptr) return RenderRaster(texels, mapping, view, options, stats);
+        RasterRenderOptions recording = options;
+        recording.debug = nullptr;
+        return RenderRaster(texels, mapping, view, recording);
+    };
+}
+
+}  // namespace
+
 ImageRGBA RenderRasterComplete(TileCache& cache, const InputMapping& mapping, const View& view,
                                const RasterRenderOptions& options, RasterFrameStats* stats, size_t* fallbacks) {
-    RasterRenderOptions recording = options;
-    recording.debug = nullptr;
-    bool first = true;
-    return RenderCompleteFrame(
-        cache,
-        [&](const LevelTexels& texels) {
-            const bool recordingPass = first;
-            first = false;
-            return RenderRaster(texels, mapping, view, recordingPass ? recording : options,
-                                recordingPass ? nullptr : stats);
-        },
-        fallbacks);
+    return RenderCompleteFrame(cache, TileFrameRenderer(mapping, view, options, stats), fallbacks);
 }
 
 ProgressiveFrame RenderRasterProgressive(TileCache& cache, const InputMapping& mapping, const View& view,
                                          const RasterRenderOptions& options) {
-    return RenderProgressiveFrame(
-        cache, mapping, [&](const LevelTexels& texels) { return RenderRaster(texels, mapping, view, options); });
+    return RenderProgressiveFrame(cache, mapping, TileFrameRenderer(mapping, view, options, nullptr));
 }
 
 }  // namespace softcam::raster

@@ -4,13 +4,13 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <bit>
 
 #include "core/check.h"
 #include "core/fp_env.h"
+#include "raster/arena.h"
 #include "raster/quad_coverage.h"
 
 namespace softcam::raster {
@@ -141,12 +141,7 @@ RasterStats Rasterize(std::span<const TriangleSetup> triangles, int width, int h
             }
         });
     };
-    if (options.threads > 0) {
-        tbb::task_arena arena(options.threads);
-        arena.execute(run);
-    } else {
-        run();
-    }
+    RunWithThreads(options.threads, run);
 
     RasterStats stats;
     stats.triangles = triangles.size();
