@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include "core/error.h"
+#include "raster/simd.h"
 
 namespace softcam::cli {
 
@@ -55,6 +56,26 @@ void AddInputMappingOptions(CLI::App* command, InputMappingOptions* o) {
     command->add_option("--colorspace,--input-colorspace", o->colorspace,
                         "Input colour space: srgb (rec709), prophoto, p3, rec2020, acescg "
                         "(default: EXR chromaticities, else sRGB)")->group(group);
+}
+
+void AddRasterOptions(CLI::App* command, RasterFlags* flags) {
+    command->add_option("--tile-size", flags->tileSize, "Raster: screen tile side in pixels (even)")
+        ->capture_default_str();
+    command->add_option("--simd-target", flags->simdTarget,
+                        "Force one Highway target (e.g. AVX2, SSE4, SCALAR; `softcam version` lists them) or auto")
+        ->capture_default_str();
+}
+
+void ApplyRasterFlags(const RasterFlags& flags) {
+    if (flags.tileSize < 2 || flags.tileSize % 2 != 0 || flags.tileSize > 4096) {
+        throw UsageError("--tile-size must be an even number of pixels from 2 to 4096 (quads are 2x2, R8)");
+    }
+    if (!raster::SelectSimdTarget(flags.simdTarget)) {
+        std::string names;
+        for (const std::string& n : raster::SimdTargetNames()) names += " " + n;
+        throw UsageError("--simd-target " + flags.simdTarget + " is not available here; choose auto or one of:" +
+                         names);
+    }
 }
 
 void ParseSize(const std::string& text, const std::string& flag, int* width, int* height) {

@@ -45,6 +45,17 @@ private:
 /// Adds the one option group that describes the input mapping for every subcommand (D20).
 void AddInputMappingOptions(CLI::App* command, InputMappingOptions* options);
 
+/// The rasterizer's flags, shared by render and bench.
+struct RasterFlags {
+    int tileSize = 64;
+    std::string simdTarget = "auto";
+};
+/// Adds --tile-size and --simd-target.
+void AddRasterOptions(CLI::App* command, RasterFlags* flags);
+/// Checks --tile-size and selects the --simd-target for this process (raster/simd.h); throws
+/// UsageError naming the flag.
+void ApplyRasterFlags(const RasterFlags& flags);
+
 /// Parses "WxH" (each 1..65536); throws UsageError naming the flag.
 void ParseSize(const std::string& text, const std::string& flag, int* width, int* height);
 

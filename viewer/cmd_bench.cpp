@@ -30,9 +30,8 @@ struct BenchArgs {
     int frames = 20;
     int warmup = 2;
     int threads = 0;
-    int tileSize = 64;
+    RasterFlags raster;
     int cacheMb = 0;
-    std::string simdTarget = "auto";
     bool json = false;
 };
 
@@ -53,12 +52,7 @@ void RunBench(const BenchArgs& a) {
     if (a.yaw) spec.yaw = *a.yaw;
     if (a.pitch) spec.pitch = *a.pitch;
     if (a.frames < 1) throw UsageError("--frames must be at least 1");
-    if (a.tileSize < 2 || a.tileSize % 2 != 0 || a.tileSize > 4096) {
-        throw UsageError("--tile-size must be an even number of pixels from 2 to 4096");
-    }
-    if (!raster::SelectSimdTarget(a.simdTarget)) {
-        throw UsageError("--simd-target " + a.simdTarget + " is not available here (see softcam version)");
-    }
+    ApplyRasterFlags(a.raster);
 
     SceneOptions sceneOptions;
     sceneOptions.cacheBytes = uint64_t(a.cacheMb) << 20;
@@ -68,7 +62,7 @@ void RunBench(const BenchArgs& a) {
 
     raster::RasterRenderOptions rasterOptions;
     rasterOptions.threads = a.threads;
-    rasterOptions.tileSize = a.tileSize;
+    rasterOptions.tileSize = a.raster.tileSize;
     raster::ExactOptions exactOptions;
     exactOptions.threads = a.threads;
     tonemap::EncodeOptions encode;
@@ -116,7 +110,7 @@ void RunBench(const BenchArgs& a) {
         {"view", spec.ToString()},
         {"frames", a.frames},
         {"threads", a.threads},
-        {"tile_size", a.tileSize},
+        {"tile_size", a.raster.tileSize},
         {"simd_target", raster::ActiveSimdTarget()},
         {"ms_per_frame", msPerFrame},
         {"ms_min", *std::min_element(total.begin(), total.end())},
@@ -142,7 +136,7 @@ void RunBench(const BenchArgs& a) {
     }
     std::printf("softcam bench: %s, %dx%d, %s renderer, %s stage, %s, %d frames, threads %d, tile %d, SIMD %s\n",
                 a.input.c_str(), width, height, a.renderer.c_str(), a.stage.c_str(), spec.ToString().c_str(),
-                a.frames, a.threads, a.tileSize, raster::ActiveSimdTarget().c_str());
+                a.frames, a.threads, a.raster.tileSize, raster::ActiveSimdTarget().c_str());
     std::printf("  %.2f ms per frame (median), %.1f Mpx/s\n", msPerFrame, mpix);
     if (raster) {
         std::printf("  mesh %.2f ms, setup %.2f ms, binning %.2f ms, raster+sampling %.2f ms; %zu triangles\n",
@@ -174,8 +168,7 @@ void AddBenchCommand(CLI::App& app) {
     c->add_option("--frames", args->frames, "Timed frames")->check(CLI::Range(1, 100000))->capture_default_str();
     c->add_option("--warmup", args->warmup, "Untimed frames first")->check(CLI::Range(0, 1000))->capture_default_str();
     c->add_option("--threads", args->threads, "Worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
-    c->add_option("--tile-size", args->tileSize, "Raster: screen tile side in pixels (even)")->capture_default_str();
-    c->add_option("--simd-target", args->simdTarget, "Force one Highway target, or auto")->capture_default_str();
+    AddRasterOptions(c, &args->raster);
     c->add_option("--cache-mb", args->cacheMb, "Tile cache budget in MiB (0 = default)")->check(CLI::Range(0, 1 << 20));
     c->add_flag("--json", args->json, "Print one JSON line");
     c->callback([args] { RunBench(*args); });

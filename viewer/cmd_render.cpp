@@ -10,7 +10,6 @@
 #include "core/math.h"
 #include "raster/exact_renderer.h"
 #include "raster/mesh_renderer.h"
-#include "raster/simd.h"
 #include "tonemap/display.h"
 #include "viewer/cli_common.h"
 #include "viewer/pipeline.h"
@@ -28,8 +27,7 @@ struct RenderArgs {
     std::optional<std::string> lens, curved, fisheye;
     InputMappingOptions mapping;
     std::string renderer = "raster";
-    int tileSize = 64;
-    std::string simdTarget = "auto";
+    RasterFlags raster;
     std::vector<std::string> debug;
     std::string footprint = "gpu";
     bool bilinear = false;
@@ -58,14 +56,7 @@ void RunRender(const RenderArgs& a) {
     if (a.yaw) spec.yaw = *a.yaw;
     if (a.pitch) spec.pitch = *a.pitch;
     if (a.roll) spec.roll = *a.roll;
-    if (a.tileSize < 2 || a.tileSize % 2 != 0 || a.tileSize > 4096) {
-        throw UsageError("--tile-size must be an even number of pixels from 2 to 4096 (quads are 2x2, R8)");
-    }
-    if (!raster::SelectSimdTarget(a.simdTarget)) {
-        std::string names;
-        for (const std::string& n : raster::SimdTargetNames()) names += " " + n;
-        throw UsageError("--simd-target " + a.simdTarget + " is not available here; choose auto or one of:" + names);
-    }
+    ApplyRasterFlags(a.raster);
     if (!a.debug.empty() && a.renderer != "raster") throw UsageError("--debug needs --renderer raster");
     std::vector<std::string> debugPaths;
     if (a.tonemap != "fixed") {
@@ -112,7 +103,7 @@ void RunRender(const RenderArgs& a) {
     ImageRGBA frame;
     if (a.renderer == "raster") {
         raster::RasterRenderOptions r;
-        r.tileSize = a.tileSize;
+        r.tileSize = a.raster.tileSize;
         r.threads = a.threads;
         r.trilinear = options.trilinear;
         r.background = options.background;
@@ -200,10 +191,7 @@ void AddRenderCommand(CLI::App& app) {
                   "Renderer: raster (the GPU path: proxy mesh, tiled rasterizer, trilinear sampling) or exact "
                   "(the per-pixel reference)")
         ->check(CLI::IsMember({"exact", "raster"}))->capture_default_str();
-    c->add_option("--tile-size", args->tileSize, "Raster: screen tile side in pixels (even)")->capture_default_str();
-    c->add_option("--simd-target", args->simdTarget,
-                  "Force one Highway target (e.g. AVX2, SSE4, SCALAR; `softcam version` lists them) or auto")
-        ->capture_default_str();
+    AddRasterOptions(c, &args->raster);
     c->add_option("--debug", args->debug,
                   "Raster: also write per-pixel buffers as EXR beside the output (OUT.KIND.exr): coverage "
                   "(triangles per pixel), uv (level-0 texel coordinates), lod (lambda, level, delta)")
