@@ -172,4 +172,24 @@ ProcessResult RunSoftcam(const std::vector<std::string>& args, double timeoutSec
     return RunProcess(argv, timeoutSeconds);
 }
 
+CoordinateProbe MakeCoordinateProbe() {
+    CoordinateProbe probe;
+    constexpr double X0 = CoordinateProbe::X0, Y0 = CoordinateProbe::Y0;
+    constexpr int64_t kSize = CoordinateProbe::kSize;
+    probe.source = MakeProceduralPyramid(kSize, kSize, 256, [](int l, int64_t x, int64_t y, float* p) {
+        const double s = std::ldexp(1.0, l);
+        p[0] = float((double(x) + 0.5) * s - X0);
+        p[1] = float((double(y) + 0.5) * s - Y0);
+        p[2] = float(l);
+        p[3] = 1;
+    });
+    probe.mapping = InputMapping::Planar(int(kSize), int(kSize), 90 * kDegrees, NAN, NAN);
+    const InputMapping& m = probe.mapping;
+    const double dx = (X0 + 0.3 - m.cx) / m.focal, dy = (m.cy - (Y0 + 0.7)) / m.focal;
+    probe.spec.lens = LensChoice::Perspective;
+    probe.spec.yaw = std::atan2(dx, 1.0) / kDegrees;
+    probe.spec.pitch = std::atan2(dy, std::hypot(dx, 1.0)) / kDegrees;
+    return probe;
+}
+
 }  // namespace softcam::test

@@ -1,11 +1,16 @@
 // Shared helpers for softcam's tests.
 #pragma once
 
+#include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "core/image.h"
+#include "core/input_mapping.h"
+#include "core/tile_source.h"
+#include "core/view.h"
 
 namespace softcam::test {
 
@@ -21,6 +26,22 @@ std::vector<std::string> FilesIn(const std::string& dir);
 std::string FileBytes(const std::string& path);
 /// A smooth, colourful, seamless test panorama: every texel distinct, periodic in u, alpha 1.
 ImageRGBA Panorama(int w, int h);
+
+/// D4's precision probe: a 2^20 x 2^20 procedural planar pyramid (hfov 90, tiles of 256) whose
+/// texels hold R = (x + 0.5) 2^l - X0 and G = (y + 0.5) 2^l - Y0 at level l, B = l, alpha 1. R
+/// and G are linear in the level-0 coordinates, so any bilinear or trilinear filter returns
+/// exactly u - X0 and v - Y0: a frame's R and G are its renderer's texel coordinates relative to
+/// (X0, Y0) = (10^6, 7 10^5), which float32 global coordinates would quantise to 1/16 texel.
+/// `spec` is a perspective view looking at (X0 + 0.3, Y0 + 0.7), about 44 degrees off axis;
+/// set its fov.
+struct CoordinateProbe {
+    static constexpr int64_t kSize = int64_t{1} << 20;
+    static constexpr double X0 = 1000000, Y0 = 700000;
+    std::shared_ptr<const TileSource> source;
+    InputMapping mapping;
+    ViewSpec spec;
+};
+CoordinateProbe MakeCoordinateProbe();
 
 /// Runs f once per Highway target that is both compiled in and supported here, restricting
 /// dispatch to that target (RASTER_RULES R22). Returns the names of the targets that ran.

@@ -37,6 +37,13 @@ uint64_t Fnv1a(const ImageRGBA& image) {
     return h;
 }
 
+// The default raster frame, with its per-pixel debug buffers.
+ImageRGBA RenderWithDebug(const MipChain& chain, const InputMapping& mapping, const View& view, RasterDebug* debug) {
+    RasterRenderOptions options;
+    options.debug = debug;
+    return RenderRaster(chain, mapping, view, options);
+}
+
 View MakeView(const std::string& text, int w, int h, Projection p = Projection::Spherical) {
     return ResolveView(ViewSpec::Parse(text), w, h, p);
 }
@@ -135,9 +142,7 @@ TEST_CASE("mesh renderer: watertight for every lens: no pixel covered twice, no 
         INFO(std::string(text));
         const View view = MakeView(text, 320, 200);
         RasterDebug debug;
-        RasterRenderOptions options;
-        options.debug = &debug;
-        RenderRaster(chain, mapping, view, options);
+        RenderWithDebug(chain, mapping, view, &debug);
         int twice = 0, holes = 0;
         for (int y = 0; y < view.height; ++y) {
             for (int x = 0; x < view.width; ++x) {
@@ -215,9 +220,7 @@ TEST_CASE("mesh renderer: accurate against the exact renderer (gpu footprint, D1
             INFO(std::string(text));
             const View view = MakeView(text, 320, 200);
             RasterDebug debug;
-            RasterRenderOptions options;
-            options.debug = &debug;
-            const ImageRGBA raster = RenderRaster(chain, mapping, view, options);
+            const ImageRGBA raster = RenderWithDebug(chain, mapping, view, &debug);
             const ImageRGBA exact = RenderExact(chain, mapping, view);
             // D13: PSNR on the linear values at exposure 0, clamped, over pixels both cover.
             const ImageComparison c = CompareImages(raster, exact);
@@ -310,26 +313,13 @@ TEST_CASE("mesh renderer: through a tile pyramid (complete mode) it is bit-ident
 }
 
 TEST_CASE("mesh renderer: sub-texel precision near texel (1000000, 700000) of a 2^20 x 2^20 source (D4)") {
-    // Texel x of level l holds R = (x + 0.5) 2^l - X0, whose bilinear interpolation is exactly
-    // u - X0: the frame's R and G are the rasterizer's level-0 texel coordinates relative to
-    // (X0, Y0), which float32 coordinates would quantise to 1/16 texel.
-    constexpr int64_t kSize = int64_t{1} << 20;
-    constexpr double X0 = 1000000, Y0 = 700000;
-    auto source = std::shared_ptr<const TileSource>(
-        MakeProceduralPyramid(kSize, kSize, 256, [](int l, int64_t x, int64_t y, float* p) {
-            const double s = std::ldexp(1.0, l);
-            p[0] = float((double(x) + 0.5) * s - X0);
-            p[1] = float((double(y) + 0.5) * s - Y0);
-            p[2] = float(l);
-            p[3] = 1;
-        }));
-    TileCache cache(source, {uint64_t{64} << 20, 2});
-    const InputMapping mapping = InputMapping::Planar(int(kSize), int(kSize), 90 * kDegrees, NAN, NAN);
-    const double dx = (X0 + 0.3 - mapping.cx) / mapping.focal, dy = (mapping.cy - (Y0 + 0.7)) / mapping.focal;
-    ViewSpec spec;
-    spec.lens = LensChoice::Perspective;
-    spec.yaw = std::atan2(dx, 1.0) / kDegrees;
-    spec.pitch = std::atan2(dy, std::hypot(dx, 1.0)) / kDegrees;
+    // test::CoordinateProbe: the frame's R and G are the rasterizer's level-0 texel coordinates
+    // relative to (X0, Y0).
+    test::CoordinateProbe probe = test::MakeCoordinateProbe();
+    constexpr double X0 = test::CoordinateProbe::X0, Y0 = test::CoordinateProbe::Y0;
+    TileCache cache(probe.source, {uint64_t{64} << 20, 2});
+    const InputMapping& mapping = probe.mapping;
+    ViewSpec spec = probe.spec;
     spec.fov = 4e-4;  // about 0.1 texel per pixel: level 0, magnified
     const View view = ResolveView(spec, 64, 48, Projection::Planar);
     const ImageRGBA frame = RenderRasterComplete(cache, mapping, view);

@@ -112,30 +112,14 @@ TEST_CASE("Rendering through a tile pyramid is bit-identical to rendering the mi
 }
 
 TEST_CASE("Sub-texel precision holds near texel (1000000, 700000) of a 2^20 x 2^20 source (D4)") {
-    // Texel x of level l has its centre at level-0 u = (x + 0.5) 2^l, so R = (x + 0.5) 2^l - X0 is
-    // a linear function of u whose bilinear (and trilinear) interpolation is exactly u - X0: the
-    // rendered R and G are the renderer's level-0 texel coordinates relative to (X0, Y0). With
-    // float32 global coordinates they would be quantised to 1/16 texel (ulp(10^6) = 0.0625).
-    constexpr int64_t kSize = int64_t{1} << 20;
-    constexpr double X0 = 1000000, Y0 = 700000;
-    auto source = std::shared_ptr<const TileSource>(
-        MakeProceduralPyramid(kSize, kSize, 256, [](int l, int64_t x, int64_t y, float* p) {
-            const double s = std::ldexp(1.0, l);
-            p[0] = float((double(x) + 0.5) * s - X0);
-            p[1] = float((double(y) + 0.5) * s - Y0);
-            p[2] = float(l);
-            p[3] = 1;
-        }));
-    REQUIRE(source->Info().Width(0) == kSize);
-    TileCache cache(source, {uint64_t{64} << 20, 2});
-    const InputMapping mapping = InputMapping::Planar(int(kSize), int(kSize), 90 * kDegrees, NAN, NAN);
-
-    // Look at (X0 + 0.3, Y0 + 0.7), off-axis by about 44 degrees.
-    const double dx = (X0 + 0.3 - mapping.cx) / mapping.focal, dy = (mapping.cy - (Y0 + 0.7)) / mapping.focal;
-    ViewSpec spec;
-    spec.lens = LensChoice::Perspective;
-    spec.yaw = std::atan2(dx, 1.0) / kDegrees;
-    spec.pitch = std::atan2(dy, std::hypot(dx, 1.0)) / kDegrees;
+    // test::CoordinateProbe: the frame's R and G are the renderer's level-0 texel coordinates
+    // relative to (X0, Y0); ulp(10^6) in float32 is 0.0625.
+    test::CoordinateProbe probe = test::MakeCoordinateProbe();
+    constexpr double X0 = test::CoordinateProbe::X0, Y0 = test::CoordinateProbe::Y0;
+    REQUIRE(probe.source->Info().Width(0) == test::CoordinateProbe::kSize);
+    TileCache cache(probe.source, {uint64_t{64} << 20, 2});
+    const InputMapping& mapping = probe.mapping;
+    ViewSpec spec = probe.spec;
 
     struct Case {
         double fov;       // degrees
