@@ -9,6 +9,7 @@ softcam_add_library(raster
     residency.cpp
     setup.cpp
     simd.cpp
+    texel_addressing.cpp
     texture_sampler.cpp
   PUBLIC_DEPS softcam::core
   PRIVATE_DEPS TBB::tbb hwy::hwy)

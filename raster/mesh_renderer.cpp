@@ -226,68 +226,69 @@ class SamplingSink final : public QuadSink {
 public:
     SamplingSink(const LevelTexels& texels, const std::vector<TriangleShading>& shading, bool wrapU, bool trilinear,
                  ImageRGBA& out, RasterDebug* debug)
-        : texels_(texels), shading_(shading), wrapU_(wrapU), trilinear_(trilinear), out_(out), debug_(debug) {}
+        : sampler_(texels, wrapU, trilinear), shading_(shading), out_(out), debug_(debug) {}
 
     void Shade(const TriangleSetup& triangle, std::span<const QuadFragment> quads, const PixelRect& /*tile*/) override {
         const TriangleShading& s = shading_[triangle.id];
         thread_local std::vector<int32_t> buffer;
+        thread_local std::vector<uint8_t> masks;
+        thread_local std::vector<float*> pixels;
+        thread_local std::vector<FrameSampler::QuadLod> lods;
         const size_t n = 4 * quads.size();
-        buffer.resize(5 * n);
-        int32_t* e[3] = {buffer.data(), buffer.data() + n, buffer.data() + 2 * n};
-        int32_t* qu = buffer.data() + 3 * n;
-        int32_t* qv = buffer.data() + 4 * n;
+        // qu and qv are followed by the kAddressBlock elements SampleQuads may read.
+        const size_t stride = n + kAddressBlock;
+        buffer.resize(5 * stride);
+        int32_t* e[3] = {buffer.data(), buffer.data() + stride, buffer.data() + 2 * stride};
+        int32_t* qu = buffer.data() + 3 * stride;
+        int32_t* qv = buffer.data() + 4 * stride;
+        std::fill(qu + n, qu + stride, 0);
+        std::fill(qv + n, qv + stride, 0);
+        masks.resize(quads.size());
+        pixels.resize(n);
         for (size_t q = 0; q < quads.size(); ++q) {
             for (int i = 0; i < 3; ++i)
                 for (int p = 0; p < 4; ++p) e[i][4 * q + p] = int32_t(quads[q].edge[i][p] >> s.shift);
+            masks[q] = quads[q].mask;
+            for (int p = 0; p < 4; ++p) pixels[4 * q + size_t(p)] = out_.Pixel(quads[q].x + (p & 1), quads[q].y + (p >> 1));
         }
         InterpolateTexcoords(s.planes, e[0], e[1], e[2], n, qu, qv);
 
-        const float derivativeScale = float(std::ldexp(1.0, s.offsetLevel - kSubtexelBits));
-        const int levelCount = texels_.LevelCount();
+        FrameSampler::QuadBatch batch;
+        batch.originU = s.originU;
+        batch.originV = s.originV;
+        batch.offsetLevel = s.offsetLevel;
+        batch.qu = qu;
+        batch.qv = qv;
+        batch.masks = masks.data();
+        batch.out = pixels.data();
+        batch.quads = quads.size();
+        if (debug_) lods.resize(quads.size());
+        sampler_.SampleQuads(batch, debug_ ? lods.data() : nullptr);
+        if (!debug_) return;
         for (size_t q = 0; q < quads.size(); ++q) {
             const QuadFragment& quad = quads[q];
+            const FrameSampler::QuadLod& lod = lods[q];
             const int32_t* u = qu + 4 * q;
             const int32_t* v = qv + 4 * q;
-            // R10: coarse derivatives from P0: d/dx = P1 - P0, d/dy = P2 - P0, one LOD per quad.
-            // The differences are exact integers; scaling by a power of two is exact.
-            const float dudx = float(int64_t(u[1]) - u[0]) * derivativeScale;
-            const float dvdx = float(int64_t(v[1]) - v[0]) * derivativeScale;
-            const float dudy = float(int64_t(u[2]) - u[0]) * derivativeScale;
-            const float dvdy = float(int64_t(v[2]) - v[0]) * derivativeScale;
-            const int32_t lambda8 = LodFromDerivatives(dudx, dvdx, dudy, dvdy);
-            const LevelSelection levels = SelectLevels(lambda8, levelCount);
+            FixedTexcoord t[4];
+            for (int p = 0; p < 4; ++p)
+                t[p] = {s.originU + (int64_t(u[p]) << s.offsetLevel), s.originV + (int64_t(v[p]) << s.offsetLevel)};
             for (int p = 0; p < 4; ++p) {
                 if (!(quad.mask & (1 << p))) continue;
                 const int x = quad.x + (p & 1), y = quad.y + (p >> 1);
-                const FixedTexcoord t{s.originU + (int64_t(u[p]) << s.offsetLevel),
-                                      s.originV + (int64_t(v[p]) << s.offsetLevel)};
-                const std::array<float, 4> c = direct_ ? Sample(*direct_, levels, t) : Sample(texels_, levels, t);
-                float* out = out_.Pixel(x, y);
-                out[0] = c[0], out[1] = c[1], out[2] = c[2], out[3] = c[3];
-                if (debug_) {
-                    debug_->coverage.Pixel(x, y)[0] += 1.0f;
-                    float* uv = debug_->uv.Pixel(x, y);
-                    uv[0] = float(double(t.u) / 256.0), uv[1] = float(double(t.v) / 256.0), uv[3] = 1.0f;
-                    float* lod = debug_->lod.Pixel(x, y);
-                    lod[0] = float(lambda8) / 256.0f, lod[1] = float(levels.fine);
-                    lod[2] = float(levels.delta) / 256.0f, lod[3] = 1.0f;
-                }
+                debug_->coverage.Pixel(x, y)[0] += 1.0f;
+                float* uv = debug_->uv.Pixel(x, y);
+                uv[0] = float(double(t[p].u) / 256.0), uv[1] = float(double(t[p].v) / 256.0), uv[3] = 1.0f;
+                float* lodPixel = debug_->lod.Pixel(x, y);
+                lodPixel[0] = float(lod.lambda8) / 256.0f, lodPixel[1] = float(lod.levels.fine);
+                lodPixel[2] = float(lod.levels.delta) / 256.0f, lodPixel[3] = 1.0f;
             }
         }
     }
 
 private:
-    template <class Texels>
-    std::array<float, 4> Sample(const Texels& texels, const LevelSelection& levels, FixedTexcoord t) const {
-        return trilinear_ ? SampleTrilinearFixed(texels, levels, t, wrapU_)
-                          : SampleBilinearFixed(texels, levels.nearest, t, wrapU_);
-    }
-
-    const LevelTexels& texels_;
-    // In-memory levels without a virtual call per fetch (the same filter template, the same bits).
-    const std::optional<DirectLevels> direct_ = DirectLevels::From(texels_);
+    const FrameSampler sampler_;
     const std::vector<TriangleShading>& shading_;
-    bool wrapU_, trilinear_;
     ImageRGBA& out_;
     RasterDebug* debug_;
 };

@@ -9,6 +9,8 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
+#include <cstring>
 
 namespace softcam::raster {
 namespace {
@@ -99,16 +101,23 @@ static_assert(AtMostTwoPerBucket(), "the LOD lookup's two correction steps must 
 // texel, can differ). It keeps u * levelWidth + width0 / 2 < 2^62 + 2^23 inside int64.
 constexpr int64_t kClampCoordLimit = int64_t{1} << 38;
 
-// round_half_up(c * sizeL / size0) for any int64 c with |c| * sizeL < 2^62:
+// The s with size0 = sizeL 2^s, or -1 when there is none (a level of a chain whose sizes were
+// not all even).
+inline int PowerOfTwoShift(int sizeL, int size0) {
+    const int s = std::bit_width(static_cast<unsigned>(size0)) - std::bit_width(static_cast<unsigned>(sizeL));
+    return s >= 0 && (int64_t{sizeL} << s) == size0 ? s : -1;
+}
+
+// round_half_up(c * sizeL / size0) for any int64 c with |c| * sizeL < 2^62, given
+// shift = PowerOfTwoShift(sizeL, size0):
 // floor((2 c sizeL + size0) / (2 size0)) = floor((c sizeL + floor(size0 / 2)) / size0), which
 // holds for odd size0 too (the fraction of (c sizeL + (size0 - 1)/2) / size0 is at most
 // (size0 - 1)/size0, so the missing 1/(2 size0) never carries).
-inline int64_t ScaleToLevel(int64_t c, int sizeL, int size0) {
-    if (sizeL == size0) return c;  // level 0, and levels of a pyramid that does not shrink an axis
+inline int64_t ScaleToLevel(int64_t c, int sizeL, int size0, int shift) {
+    if (shift == 0) return c;  // level 0, and levels of a pyramid that does not shrink an axis
     // size0 = sizeL 2^s (every level of a power-of-two chain): the same floor as below, without
     // the division, since floor((c sizeL + sizeL 2^(s-1)) / (sizeL 2^s)) = (c + 2^(s-1)) >> s.
-    const int s = std::bit_width(static_cast<unsigned>(size0)) - std::bit_width(static_cast<unsigned>(sizeL));
-    if (s > 0 && (int64_t{sizeL} << s) == size0) return (c + (int64_t{1} << (s - 1))) >> s;
+    if (shift > 0) return (c + (int64_t{1} << (shift - 1))) >> shift;
     const int64_t n = c * sizeL + (size0 >> 1);
     int64_t q = n / size0;  // truncates towards zero; step down to the floor for negative n
     if (n % size0 < 0) --q;
@@ -133,7 +142,7 @@ inline float Lerp(float a, float b, float t) {
 // large share of a sample.
 inline __attribute__((always_inline)) TexelFootprint AddressLevelInline(FixedTexcoord t, int levelWidth,
                                                                          int levelHeight, int width0, int height0,
-                                                                         bool wrapU) {
+                                                                         bool wrapU, int shiftU, int shiftV) {
     int64_t u = t.u;
     if (wrapU) {
         // Shifting u by one level-0 period 256 W0 shifts the level-l coordinate by exactly
@@ -150,8 +159,8 @@ inline __attribute__((always_inline)) TexelFootprint AddressLevelInline(FixedTex
     const int64_t v = std::clamp(t.v, -kClampCoordLimit, kClampCoordLimit);
 
     // R13: U = round(256 u_l) - 128 with u_l = u_0 W_l / W_0 (D5); i0 = floor(U / 256).
-    const int64_t U = ScaleToLevel(u, levelWidth, width0) - 128;
-    const int64_t V = ScaleToLevel(v, levelHeight, height0) - 128;
+    const int64_t U = ScaleToLevel(u, levelWidth, width0, shiftU) - 128;
+    const int64_t V = ScaleToLevel(v, levelHeight, height0, shiftV) - 128;
     const int64_t i0 = U >> kSubtexelBits;  // arithmetic shift: floor, C++20
     const int64_t j0 = V >> kSubtexelBits;
 
@@ -172,22 +181,57 @@ inline __attribute__((always_inline)) TexelFootprint AddressLevelInline(FixedTex
     return f;
 }
 
+// Four floats, one texel's RGBA, as one SSE register: GCC's vector extension compiles each
+// operation below to one lane-wise IEEE Sub, Mul or Add (no contraction: -ffp-contract=off), the
+// same operations in the same order as the scalar Lerp per channel, so the same bits; written out
+// because the compiler does not vectorise the four-channel loop by itself.
+typedef float Rgba __attribute__((vector_size(16)));
+
+inline Rgba LoadRgba(const float* p) {
+    Rgba v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
+inline void StoreRgba(float* p, Rgba v) { std::memcpy(p, &v, sizeof v); }
+
+inline Rgba Lerp(Rgba a, Rgba b, float t) {
+    const Rgba d = b - a;
+    const Rgba td = t * d;
+    return a + td;
+}
+
+// R16's bilinear filter of one level; `texels` is anything with Footprint.
 template <class Texels>
-std::array<float, 4> Bilinear(const Texels& texels, int level, FixedTexcoord t, bool wrapU, int width0,
-                              int height0) {
-    const TexelFootprint f =
-        AddressLevelInline(t, texels.Width(level), texels.Height(level), width0, height0, wrapU);
+inline __attribute__((always_inline)) Rgba BilinearRgba(const Texels& texels, int level, const TexelFootprint& f) {
     const float* p[4];
     texels.Footprint(level, f.i0, f.i1, f.j0, f.j1, p);
     constexpr float kStep = 1.0f / 256.0f;
     const float a = static_cast<float>(f.alpha) * kStep;  // exact: alpha < 2^8
     const float b = static_cast<float>(f.beta) * kStep;
+    const Rgba row0 = Lerp(LoadRgba(p[0]), LoadRgba(p[1]), a);
+    const Rgba row1 = Lerp(LoadRgba(p[2]), LoadRgba(p[3]), a);
+    return Lerp(row0, row1, b);
+}
+
+template <class Texels>
+inline __attribute__((always_inline)) void BilinearInto(const Texels& texels, int level, const TexelFootprint& f,
+                                                         float* dst) {
+    StoreRgba(dst, BilinearRgba(texels, level, f));
+}
+
+// R16's last step: dst = L(fine, coarse, delta / 256).
+inline void LerpLevelsInto(const float* fine, const float* coarse, int delta, float* dst) {
+    StoreRgba(dst, Lerp(LoadRgba(fine), LoadRgba(coarse), static_cast<float>(delta) * (1.0f / 256.0f)));
+}
+
+template <class Texels>
+std::array<float, 4> Bilinear(const Texels& texels, int level, FixedTexcoord t, bool wrapU, int width0,
+                              int height0) {
+    const int w = texels.Width(level), h = texels.Height(level);
+    const TexelFootprint f =
+        AddressLevelInline(t, w, h, width0, height0, wrapU, PowerOfTwoShift(w, width0), PowerOfTwoShift(h, height0));
     std::array<float, 4> c;
-    for (int k = 0; k < 4; ++k) {
-        const float row0 = Lerp(p[0][k], p[1][k], a);
-        const float row1 = Lerp(p[2][k], p[3][k], a);
-        c[k] = Lerp(row0, row1, b);
-    }
+    BilinearInto(texels, level, f, c.data());
     return c;
 }
 
@@ -233,7 +277,8 @@ LevelSelection SelectLevels(int32_t lambda8, int levelCount) {
 
 TexelFootprint AddressLevel(FixedTexcoord t, int levelWidth, int levelHeight, int width0, int height0,
                             bool wrapU) {
-    return AddressLevelInline(t, levelWidth, levelHeight, width0, height0, wrapU);
+    return AddressLevelInline(t, levelWidth, levelHeight, width0, height0, wrapU, PowerOfTwoShift(levelWidth, width0),
+                              PowerOfTwoShift(levelHeight, height0));
 }
 
 std::array<float, 4> SampleBilinearFixed(const LevelTexels& texels, int level, FixedTexcoord t, bool wrapU) {
@@ -248,9 +293,8 @@ std::array<float, 4> Trilinear(const Texels& texels, const LevelSelection& level
     const std::array<float, 4> fine = Bilinear(texels, levels.fine, t, wrapU, width0, height0);
     if (levels.delta == 0) return fine;  // every magnified pixel and every exact level: one fetch
     const std::array<float, 4> coarse = Bilinear(texels, levels.coarse, t, wrapU, width0, height0);
-    const float w = static_cast<float>(levels.delta) * (1.0f / 256.0f);
     std::array<float, 4> c;
-    for (int k = 0; k < 4; ++k) c[k] = Lerp(fine[k], coarse[k], w);
+    LerpLevelsInto(fine.data(), coarse.data(), levels.delta, c.data());
     return c;
 }
 
@@ -280,6 +324,170 @@ std::array<float, 4> SampleBilinearFixed(const DirectLevels& texels, int level, 
 std::array<float, 4> SampleTrilinearFixed(const DirectLevels& texels, const LevelSelection& levels,
                                           FixedTexcoord t, bool wrapU) {
     return Trilinear(texels, levels, t, wrapU);
+}
+
+FrameSampler::FrameSampler(const LevelTexels& texels, bool wrapU, bool trilinear)
+    : texels_(texels), count_(texels.LevelCount()), wrapU_(wrapU), trilinear_(trilinear) {
+    const std::optional<DirectLevels> direct = DirectLevels::From(texels);
+    levels_.resize(size_t(std::max(count_, 0)));
+    const int width0 = count_ > 0 ? texels.Width(0) : 0, height0 = count_ > 0 ? texels.Height(0) : 0;
+    for (int l = 0; l < count_; ++l) {
+        Level& level = levels_[size_t(l)];
+        level.width = texels.Width(l);
+        level.height = texels.Height(l);
+        level.shiftU = PowerOfTwoShift(level.width, width0);
+        level.shiftV = PowerOfTwoShift(level.height, height0);
+        if (direct) level.data = direct->Data(l);
+    }
+}
+
+namespace {
+
+// Footprint over FrameSampler's levels: the in-memory arrays, else the LevelTexels.
+struct SamplerTexels {
+    const LevelTexels& texels;
+    const FrameSampler::Level* levels;
+    void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
+        const FrameSampler::Level& l = levels[level];
+        if (!l.data) return texels.Footprint(level, x0, x1, y0, y1, out);
+        const size_t row0 = size_t(y0) * size_t(l.width), row1 = size_t(y1) * size_t(l.width);
+        out[0] = l.data + 4 * (row0 + size_t(x0));
+        out[1] = l.data + 4 * (row0 + size_t(x1));
+        out[2] = l.data + 4 * (row1 + size_t(x0));
+        out[3] = l.data + 4 * (row1 + size_t(x1));
+    }
+};
+
+}  // namespace
+
+FrameSampler::QuadLod FrameSampler::SampleQuad(const float derivatives[4], const FixedTexcoord t[4], unsigned mask,
+                                               float* const out[4]) const {
+    QuadLod lod;
+    lod.lambda8 = LodFromDerivatives(derivatives[0], derivatives[1], derivatives[2], derivatives[3]);
+    lod.levels = SelectLevels(lod.lambda8, count_);
+    if (count_ <= 0) return lod;
+    const LevelSelection& selection = lod.levels;
+    const SamplerTexels texels{texels_, levels_.data()};
+    const Level& zero = levels_[0];
+    const auto address = [&](int l, FixedTexcoord c) {
+        const Level& level = levels_[size_t(l)];
+        return AddressLevelInline(c, level.width, level.height, zero.width, zero.height, wrapU_, level.shiftU,
+                                  level.shiftV);
+    };
+    if (!trilinear_ || selection.delta == 0) {
+        // Bilinear, or trilinear with the coarse level weighted 0 (every magnified pixel).
+        const int l = trilinear_ ? selection.fine : selection.nearest;
+        for (int p = 0; p < 4; ++p)
+            if (mask & (1u << p)) BilinearInto(texels, l, address(l, t[p]), out[p]);
+        return lod;
+    }
+    for (int p = 0; p < 4; ++p) {
+        if (!(mask & (1u << p))) continue;
+        float fine[4], coarse[4];
+        BilinearInto(texels, selection.fine, address(selection.fine, t[p]), fine);
+        BilinearInto(texels, selection.coarse, address(selection.coarse, t[p]), coarse);
+        LerpLevelsInto(fine, coarse, selection.delta, out[p]);
+    }
+    return lod;
+}
+
+namespace {
+
+// Per-thread scratch for SampleQuads: the kernel's outputs for one level and, for trilinear runs,
+// the coarse level's.
+struct AddressScratch {
+    std::vector<int32_t> data;
+    TexelAddresses level[2];
+    void Reserve(size_t n) {
+        if (data.size() < 12 * n) data.resize(12 * n);
+        int32_t* p = data.data();
+        for (TexelAddresses& a : level) {
+            a = {p, p + n, p + 2 * n, p + 3 * n, p + 4 * n, p + 5 * n};
+            p += 6 * n;
+        }
+    }
+};
+
+inline TexelFootprint FootprintAt(const TexelAddresses& a, size_t k) {
+    return {a.i0[k], a.i1[k], a.j0[k], a.j1[k], a.alpha[k], a.beta[k]};
+}
+
+}  // namespace
+
+void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
+    if (count_ <= 0 || batch.quads == 0) return;
+    const SamplerTexels texels{texels_, levels_.data()};
+    const Level& zero = levels_[0];
+    const float derivativeScale = std::ldexp(1.0f, batch.offsetLevel - kSubtexelBits);
+    thread_local std::vector<LevelSelection> selections;
+    thread_local AddressScratch scratch;
+    selections.resize(batch.quads);
+    scratch.Reserve(4 * batch.quads + kAddressBlock);
+
+    // R10-R12 per quad: derivatives from P0 (exact integer differences, scaled by a power of two).
+    for (size_t q = 0; q < batch.quads; ++q) {
+        const int32_t* u = batch.qu + 4 * q;
+        const int32_t* v = batch.qv + 4 * q;
+        const float dudx = float(int64_t(u[1]) - u[0]) * derivativeScale;
+        const float dvdx = float(int64_t(v[1]) - v[0]) * derivativeScale;
+        const float dudy = float(int64_t(u[2]) - u[0]) * derivativeScale;
+        const float dvdy = float(int64_t(v[2]) - v[0]) * derivativeScale;
+        const int32_t lambda8 = LodFromDerivatives(dudx, dvdx, dudy, dvdy);
+        selections[q] = SelectLevels(lambda8, count_);
+        if (lods) lods[q] = {lambda8, selections[q]};
+    }
+
+    const auto primaryLevel = [&](size_t q) { return trilinear_ ? selections[q].fine : selections[q].nearest; };
+    const auto blended = [&](size_t q) { return trilinear_ && selections[q].delta != 0; };
+    const auto coordinate = [&](size_t k) {
+        return FixedTexcoord{batch.originU + (int64_t(batch.qu[k]) << batch.offsetLevel),
+                             batch.originV + (int64_t(batch.qv[k]) << batch.offsetLevel)};
+    };
+    const auto scalarAddress = [&](int l, size_t k) {
+        const Level& level = levels_[size_t(l)];
+        return AddressLevelInline(coordinate(k), level.width, level.height, zero.width, zero.height, wrapU_,
+                                  level.shiftU, level.shiftV);
+    };
+    // The kernel over n pixels from k0 at level l into `out`; false where it does not apply.
+    const auto kernelAddress = [&](int l, size_t k0, size_t n, const TexelAddresses& out) {
+        const Level& level = levels_[size_t(l)];
+        LevelAddressing addressing;
+        return MakeLevelAddressing(batch.originU, batch.originV, batch.offsetLevel, level.width, level.height,
+                                   zero.width, zero.height, wrapU_, &addressing) &&
+               AddressTexels(addressing, batch.qu + k0, batch.qv + k0, n, out);
+    };
+
+    for (size_t q0 = 0; q0 < batch.quads;) {
+        // A run of quads that share their (first) level.
+        const int l = primaryLevel(q0);
+        size_t q1 = q0 + 1;
+        bool anyBlended = blended(q0);
+        for (; q1 < batch.quads && primaryLevel(q1) == l; ++q1) anyBlended = anyBlended || blended(q1);
+        const size_t k0 = 4 * q0, n = 4 * (q1 - q0);
+        // The kernel reads and writes n rounded up to kAddressBlock: past the run, later quads'
+        // offsets or the batch's padding, whose results are not used.
+        // The fine level's coarse partner is l + 1 for every blended quad (delta != 0 means
+        // fine < levelCount - 1).
+        const bool fast = kernelAddress(l, k0, n, scratch.level[0]) &&
+                          (!anyBlended || kernelAddress(l + 1, k0, n, scratch.level[1]));
+        for (size_t q = q0; q < q1; ++q) {
+            const unsigned mask = batch.masks[q];
+            float* const* out = batch.out + 4 * q;
+            for (int p = 0; p < 4; ++p) {
+                if (!(mask & (1u << p))) continue;
+                const size_t k = 4 * q + size_t(p);
+                const TexelFootprint fine = fast ? FootprintAt(scratch.level[0], k - k0) : scalarAddress(l, k);
+                if (!blended(q)) {
+                    BilinearInto(texels, l, fine, out[p]);
+                    continue;
+                }
+                const TexelFootprint coarse = fast ? FootprintAt(scratch.level[1], k - k0) : scalarAddress(l + 1, k);
+                const Rgba f = BilinearRgba(texels, l, fine), c = BilinearRgba(texels, l + 1, coarse);
+                StoreRgba(out[p], Lerp(f, c, static_cast<float>(selections[q].delta) * (1.0f / 256.0f)));
+            }
+        }
+        q0 = q1;
+    }
 }
 
 }  // namespace softcam::raster

@@ -12,8 +12,10 @@
 #include <array>
 #include <cstdint>
 #include <optional>
+#include <vector>
 
 #include "core/level_texels.h"
+#include "raster/texel_addressing.h"
 
 namespace softcam::raster {
 
@@ -93,6 +95,8 @@ public:
     int LevelCount() const { return count_; }
     int Width(int level) const { return levels_[size_t(level)].width; }
     int Height(int level) const { return levels_[size_t(level)].height; }
+    /// The level's RGBA texels, rows of Width(level) texels.
+    const float* Data(int level) const { return levels_[size_t(level)].data; }
     void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
         const Level& l = levels_[size_t(level)];
         const size_t row0 = size_t(y0) * size_t(l.width), row1 = size_t(y1) * size_t(l.width);
@@ -113,5 +117,61 @@ private:
 std::array<float, 4> SampleBilinearFixed(const DirectLevels& texels, int level, FixedTexcoord t, bool wrapU);
 std::array<float, 4> SampleTrilinearFixed(const DirectLevels& texels, const LevelSelection& levels,
                                           FixedTexcoord t, bool wrapU);
+
+
+/// The rasterizer's per-quad sampler for one frame: exactly SampleTrilinearFixed's and
+/// SampleBilinearFixed's arithmetic (the same inline code, so the same bits; tested), with what
+/// the per-pixel path would otherwise redo worked out once per frame: each level's size and
+/// whether it is level 0 scaled by a power of two (then R13's rounded division is a shift), and,
+/// for an in-memory chain, the texel arrays themselves (no virtual call per fetch). Results are
+/// written straight to the destination pixels (four floats returned by value cost a
+/// store-forwarding stall per pixel on x86-64). Holds a reference: `texels` must outlive it.
+class FrameSampler {
+public:
+    FrameSampler(const LevelTexels& texels, bool wrapU, bool trilinear);
+    int LevelCount() const { return count_; }
+
+    struct QuadLod {
+        int32_t lambda8 = 0;
+        LevelSelection levels;
+    };
+    /// One quad (R10-R16): its LOD from the coarse derivatives {du/dx, dv/dx, du/dy, dv/dy} (in
+    /// level-0 texels per pixel, as LodFromDerivatives takes them), its one level selection, and
+    /// the pixels p with bit p of `mask` set, at coordinates t[p]: trilinear from the selection's
+    /// fine and coarse levels, or bilinear from its nearest level; premultiplied RGBA to
+    /// out[p][0..3]. Returns the LOD and the selection. The reference for SampleQuads.
+    QuadLod SampleQuad(const float derivatives[4], const FixedTexcoord t[4], unsigned mask, float* const out[4]) const;
+
+    /// The quads of one triangle (in one tile), as the rasterizer shades them.
+    struct QuadBatch {
+        int64_t originU = 0, originV = 0;  ///< the triangle's origin (D4), 1/256 level-0 texels
+        int offsetLevel = 0;               ///< offsets are in units of 2^offsetLevel / 256 texels
+        /// Per quad, pixels P0..P3: the offsets from InterpolateTexcoords, 4 * quads of them,
+        /// followed by kAddressBlock more readable elements, best zeros (texel_addressing.h).
+        const int32_t* qu = nullptr;
+        const int32_t* qv = nullptr;
+        const uint8_t* masks = nullptr;  ///< per quad: bit p set when Pp is covered
+        float* const* out = nullptr;     ///< per quad, 4 pixel pointers (RGBA), used where covered
+        size_t quads = 0;
+    };
+    /// Every quad of the batch as SampleQuad would sample it with t[p] = origin + (offset[p] <<
+    /// offsetLevel) and the derivatives of R10 (offset differences P1 - P0, P2 - P0, scaled to
+    /// texels): the same bits (tested), with the texel addressing of runs of quads that share a
+    /// level done by the SIMD kernel (texel_addressing.h) where it applies. lods, if not null,
+    /// receives each quad's LOD and selection.
+    void SampleQuads(const QuadBatch& batch, QuadLod* lods = nullptr) const;
+
+    struct Level {
+        const float* data = nullptr;  ///< RGBA rows of `width` texels; null: through LevelTexels
+        int width = 0, height = 0;
+        int shiftU = -1, shiftV = -1;  ///< size0 = size << shift, or -1 when no shift gives it
+    };
+
+private:
+    const LevelTexels& texels_;
+    std::vector<Level> levels_;
+    int count_ = 0;
+    bool wrapU_, trilinear_;
+};
 
 }  // namespace softcam::raster

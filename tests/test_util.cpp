@@ -79,6 +79,12 @@ std::string TempDir() {
     return holder.path.string();
 }
 
+std::string Join(const std::vector<std::string>& names) {
+    std::string list;
+    for (const std::string& t : names) list += (list.empty() ? "" : " ") + t;
+    return list;
+}
+
 std::vector<std::string> ForEachSimdTarget(const std::function<void(const std::string&)>& f) {
     std::vector<std::string> ran;
     for (int64_t target : hwy::SupportedAndGeneratedTargets()) {

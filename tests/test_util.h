@@ -46,6 +46,8 @@ CoordinateProbe MakeCoordinateProbe();
 /// Runs f once per Highway target that is both compiled in and supported here, restricting
 /// dispatch to that target (RASTER_RULES R22). Returns the names of the targets that ran.
 std::vector<std::string> ForEachSimdTarget(const std::function<void(const std::string& target)>& f);
+/// The names, space-separated (for messages).
+std::string Join(const std::vector<std::string>& names);
 
 /// Result of running a child process.
 struct ProcessResult {

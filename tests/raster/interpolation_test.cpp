@@ -246,12 +246,6 @@ std::vector<Batch> AdversarialBatches() {
     return batches;
 }
 
-std::string Join(const std::vector<std::string>& names) {
-    std::string list;
-    for (const std::string& t : names) list += (list.empty() ? "" : " ") + t;
-    return list;
-}
-
 int32_t NearestEven(double x) { return int32_t(std::nearbyint(x)); }  // RNE: the default mode
 
 }  // namespace
@@ -322,7 +316,7 @@ TEST_CASE("interpolation: the kernel equals the scalar reference on every compil
         CHECK(overwrites == 0);
         CHECK(guardedMismatches == 0);
     });
-    MESSAGE("interpolation kernel ran on: " << Join(ran));
+    MESSAGE("interpolation kernel ran on: " << softcam::test::Join(ran));
     CHECK(ran.size() > 1);
     CHECK(checked > 10000);
 }

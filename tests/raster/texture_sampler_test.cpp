@@ -855,3 +855,179 @@ TEST_CASE("texture sampler: Sampler fetches the coarse level only when delta is 
         CHECK(c[1] == 5.0f);
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// The SIMD texel-addressing kernel (texel_addressing.h) and FrameSampler::SampleQuads
+
+namespace {
+
+struct AddressingCase {
+    int width0, height0;
+};
+
+// Offsets of one batch: mostly near a random centre (as a triangle's pixels are), some anywhere
+// in +-range.
+std::vector<int32_t> RandomOffsets(std::mt19937_64& rng, size_t n, int64_t range) {
+    std::vector<int32_t> x(n + kAddressBlock, 0);
+    const int64_t centre = static_cast<int64_t>(rng() % uint64_t(2 * range + 1)) - range;
+    for (size_t k = 0; k < n; ++k) {
+        const int64_t spread = rng() % 4 == 0 ? range : std::min<int64_t>(range, 4096);
+        const int64_t value = rng() % 4 == 0 ? static_cast<int64_t>(rng() % uint64_t(2 * range + 1)) - range
+                                             : centre + static_cast<int64_t>(rng() % uint64_t(2 * spread + 1)) - spread;
+        x[k] = static_cast<int32_t>(std::clamp<int64_t>(value, -(int64_t{1} << 30), int64_t{1} << 30));
+    }
+    return x;
+}
+
+}  // namespace
+
+TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherever it applies, on every target") {
+    const std::vector<AddressingCase> cases = {{2048, 1024}, {1000, 600}, {1 << 24, 1 << 23}, {3, 50}, {1, 1}, {64, 16}};
+    size_t fast = 0, checked = 0, declined = 0, rejectedWide = 0;
+    const std::vector<std::string> ran = test::ForEachSimdTarget([&](const std::string& target) {
+        std::mt19937_64 rng(4242);  // the same cases on every target
+        size_t mismatches = 0;
+        for (const AddressingCase& c : cases) {
+            const std::vector<std::array<int, 2>> chain = FloorChain(c.width0, c.height0);
+            for (int trial = 0; trial < 1500; ++trial) {
+                const int level = static_cast<int>(rng() % chain.size());
+                const int w = chain[size_t(level)][0], h = chain[size_t(level)][1];
+                const bool wrapU = rng() & 1;
+                const int offsetLevel = static_cast<int>(rng() % 9);
+                const int64_t period = int64_t{256} * c.width0;
+                int64_t originU = static_cast<int64_t>(rng() % uint64_t(3 * period)) - period;
+                int64_t originV = static_cast<int64_t>(rng() % uint64_t(3 * 256 * int64_t{c.height0})) - 256 * int64_t{c.height0};
+                if (trial % 50 == 0) originU += (rng() & 1 ? 1 : -1) * (int64_t{1} << 37);  // near saturation
+                if (trial % 70 == 0) originV = (rng() & 1 ? 1 : -1) * (int64_t{1} << 39);
+                // Offsets mostly within D4's range, sometimes up to the interpolation clamp.
+                const int64_t range = trial % 10 == 0 ? (int64_t{1} << 30) : trial % 3 == 0 ? (int64_t{1} << 24)
+                                                                                              : (int64_t{1} << 20);
+                const size_t n = 1 + rng() % 70;
+                const std::vector<int32_t> qu = RandomOffsets(rng, n, range), qv = RandomOffsets(rng, n, range);
+                LevelAddressing addressing;
+                if (!MakeLevelAddressing(originU, originV, offsetLevel, w, h, c.width0, c.height0, wrapU, &addressing)) {
+                    ++declined;
+                    continue;
+                }
+                std::vector<int32_t> buffer(6 * (n + kAddressBlock), -7);
+                const size_t s = n + kAddressBlock;
+                const TexelAddresses out{buffer.data(),         buffer.data() + s,     buffer.data() + 2 * s,
+                                         buffer.data() + 3 * s, buffer.data() + 4 * s, buffer.data() + 5 * s};
+                const bool accepted = AddressTexels(addressing, qu.data(), qv.data(), n, out);
+                bool wide = false;
+                for (size_t k = 0; k < n; ++k)
+                    wide = wide || std::abs(qu[k]) > kAddressOffsetLimit || std::abs(qv[k]) > kAddressOffsetLimit;
+                if (wide) {
+                    rejectedWide += !accepted;
+                    CHECK_FALSE(accepted);  // the kernel must notice offsets beyond its bound
+                    continue;
+                }
+                if (!accepted) continue;
+                ++fast;
+                for (size_t k = 0; k < n; ++k) {
+                    const FixedTexcoord t{originU + (int64_t{qu[k]} << offsetLevel), originV + (int64_t{qv[k]} << offsetLevel)};
+                    const TexelFootprint want = AddressLevel(t, w, h, c.width0, c.height0, wrapU);
+                    const TexelFootprint got{out.i0[k], out.i1[k], out.j0[k], out.j1[k], out.alpha[k], out.beta[k]};
+                    ++checked;
+                    const bool same = got.i0 == want.i0 && got.i1 == want.i1 && got.j0 == want.j0 && got.j1 == want.j1 &&
+                                      got.alpha == want.alpha && got.beta == want.beta;
+                    if (!same && ++mismatches <= 5) {
+                        MESSAGE(target << " " << c.width0 << "x" << c.height0 << " level " << level << " wrap " << wrapU
+                                       << " offsetLevel " << offsetLevel << " t = (" << t.u << ", " << t.v << "): got ("
+                                       << got.i0 << "," << got.i1 << "," << got.j0 << "," << got.j1 << "," << got.alpha
+                                       << "," << got.beta << ") want (" << want.i0 << "," << want.i1 << "," << want.j0
+                                       << "," << want.j1 << "," << want.alpha << "," << want.beta << ")");
+                    }
+                }
+            }
+        }
+        CAPTURE(target);
+        CHECK(mismatches == 0);
+    });
+    MESSAGE("texel addressing ran on " << test::Join(ran) << ": " << checked << " pixels checked in " << fast
+                                       << " fast batches, " << declined << " declined, " << rejectedWide
+                                       << " rejected for wide offsets");
+    CHECK(ran.size() > 1);
+    CHECK(checked > 100000);
+    CHECK(declined > 0);       // non-power-of-two levels and saturating origins
+    CHECK(rejectedWide > 0);
+}
+
+TEST_CASE("texture sampler: SampleQuads equals SampleTrilinearFixed and SampleBilinearFixed per pixel, on every target") {
+    std::mt19937_64 imageRng(61);
+    const MipChain pot(RandomImage(256, 128, imageRng));
+    const MipChain odd(RandomImage(61, 37, imageRng));
+    const MipChainTexels potTexels(pot), oddTexels(odd);
+    const ProceduralTexels procedural(FloorChain(1 << 20, 1 << 19));
+    const std::vector<const LevelTexels*> sources = {&potTexels, &oddTexels, &procedural};
+    size_t pixels = 0;
+    const std::vector<std::string> ran = test::ForEachSimdTarget([&](const std::string& target) {
+        std::mt19937_64 rng(67);
+        size_t mismatches = 0, lodMismatches = 0;
+        for (const LevelTexels* texels : sources) {
+            const int w0 = texels->Width(0), h0 = texels->Height(0);
+            for (int trial = 0; trial < 400; ++trial) {
+                const bool wrapU = trial & 1, trilinear = trial % 3 != 0;
+                const FrameSampler sampler(*texels, wrapU, trilinear);
+                FrameSampler::QuadBatch batch;
+                batch.offsetLevel = static_cast<int>(rng() % 4);
+                batch.originU = static_cast<int64_t>(rng() % uint64_t(256 * int64_t{w0}));
+                batch.originV = static_cast<int64_t>(rng() % uint64_t(256 * int64_t{h0}));
+                batch.quads = 1 + rng() % 24;
+                // Quads along a row with a footprint scale that changes every few quads, so that
+                // runs of one level alternate with level changes.
+                std::vector<int32_t> qu(4 * batch.quads + kAddressBlock, 0), qv(qu.size(), 0);
+                std::vector<uint8_t> masks(batch.quads);
+                std::vector<std::array<float, 4>> out(4 * batch.quads, {-1, -1, -1, -1});
+                std::vector<float*> pointers(4 * batch.quads);
+                double scale = std::ldexp(1.0, static_cast<int>(rng() % 12) - 3);
+                for (size_t q = 0; q < batch.quads; ++q) {
+                    if (rng() % 4 == 0) scale = std::ldexp(1.0, static_cast<int>(rng() % 12) - 3) * (1 + (rng() % 256) / 256.0);
+                    const double x0 = double(rng() % 20000) - 10000, y0 = double(rng() % 20000) - 10000;
+                    for (int p = 0; p < 4; ++p) {
+                        const double dx = (p & 1) * scale * 256, dy = (p >> 1) * scale * 256;
+                        qu[4 * q + size_t(p)] = static_cast<int32_t>(x0 + dx + double(rng() % 64));
+                        qv[4 * q + size_t(p)] = static_cast<int32_t>(y0 + dy + double(rng() % 64));
+                        pointers[4 * q + size_t(p)] = out[4 * q + size_t(p)].data();
+                    }
+                    masks[q] = static_cast<uint8_t>(1 + rng() % 15);
+                }
+                batch.qu = qu.data();
+                batch.qv = qv.data();
+                batch.masks = masks.data();
+                batch.out = pointers.data();
+                std::vector<FrameSampler::QuadLod> lods(batch.quads);
+                sampler.SampleQuads(batch, lods.data());
+                const float scaleToTexels = std::ldexp(1.0f, batch.offsetLevel - 8);
+                for (size_t q = 0; q < batch.quads; ++q) {
+                    const int32_t* u = qu.data() + 4 * q;
+                    const int32_t* v = qv.data() + 4 * q;
+                    const int32_t lambda8 = LodFromDerivatives(
+                        float(u[1] - u[0]) * scaleToTexels, float(v[1] - v[0]) * scaleToTexels,
+                        float(u[2] - u[0]) * scaleToTexels, float(v[2] - v[0]) * scaleToTexels);
+                    const LevelSelection s = SelectLevels(lambda8, texels->LevelCount());
+                    lodMismatches += lods[q].lambda8 != lambda8 || lods[q].levels.fine != s.fine ||
+                                     lods[q].levels.delta != s.delta || lods[q].levels.nearest != s.nearest;
+                    for (int p = 0; p < 4; ++p) {
+                        const std::array<float, 4>& got = out[4 * q + size_t(p)];
+                        if (!(masks[q] & (1 << p))) {
+                            mismatches += !SameBits(got, {-1, -1, -1, -1});  // helpers are not written
+                            continue;
+                        }
+                        const FixedTexcoord t{batch.originU + (int64_t{u[p]} << batch.offsetLevel),
+                                              batch.originV + (int64_t{v[p]} << batch.offsetLevel)};
+                        const std::array<float, 4> want = trilinear ? SampleTrilinearFixed(*texels, s, t, wrapU)
+                                                                    : SampleBilinearFixed(*texels, s.nearest, t, wrapU);
+                        mismatches += !SameBits(got, want);
+                        ++pixels;
+                    }
+                }
+            }
+        }
+        CAPTURE(target);
+        CHECK(mismatches == 0);
+        CHECK(lodMismatches == 0);
+    });
+    MESSAGE("SampleQuads ran on " << test::Join(ran) << ", " << pixels << " pixels");
+    CHECK(ran.size() > 1);
+}

@@ -1,0 +1,160 @@
+// The texel-addressing kernel (texel_addressing.h), compiled once per Highway target (D25)
+// through the foreach_target re-inclusion pattern (STYLE C2). Lanes are pixels; every operation
+// is int32 Add, Sub, And, shifts by a per-call count, Min, Max and compares: exact on every
+// target, so the lane count cannot change a result (R9), and nothing R21 bans.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "raster/texel_addressing.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "raster/texel_addressing.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace softcam::raster {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+template <class D>
+struct AxisVectors {
+    hn::Vec<D> c, fraction, base, size, last, byteMask, zero, one;
+    int shiftLeft, shiftRight;
+    bool wrap;
+};
+
+template <class D>
+HWY_INLINE AxisVectors<D> Broadcast(D d, const AxisAddressing& a) {
+    return {hn::Set(d, a.c),        hn::Set(d, a.fraction), hn::Set(d, a.base), hn::Set(d, a.size),
+            hn::Set(d, a.size - 1), hn::Set(d, 255),        hn::Zero(d),        hn::Set(d, 1),
+            a.shiftLeft,            a.shiftRight,           a.wrap};
+}
+
+// One axis of one vector of pixels: the texel indices i0, i1 and the weight (header). `outside`
+// collects the lanes the fast path cannot take.
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE void AddressAxis(D d, const AxisVectors<D>& a, V x, V* i0, V* i1, V* weight, hn::Mask<D>* outside) {
+    const V limit = hn::Set(d, kAddressOffsetLimit);
+    *outside = hn::Or(*outside, hn::Or(hn::Gt(x, limit), hn::Lt(x, hn::Neg(limit))));
+    const V r = hn::ShiftRightSame(hn::ShiftLeftSame(hn::Add(a.c, x), a.shiftLeft), a.shiftRight);
+    const V w = hn::Add(a.fraction, r);
+    *weight = hn::And(w, a.byteMask);
+    const V i = hn::Add(a.base, hn::ShiftRight<8>(w));
+    if (a.wrap) {
+        // One period either way is reduced exactly; further is left to the scalar path.
+        *outside = hn::Or(*outside, hn::Or(hn::Lt(i, hn::Neg(a.size)), hn::Gt(i, hn::Add(a.last, a.size))));
+        const V up = hn::IfThenElse(hn::Lt(i, a.zero), hn::Add(i, a.size), i);
+        const V reduced = hn::IfThenElse(hn::Gt(up, a.last), hn::Sub(up, a.size), up);
+        const V next = hn::Add(reduced, a.one);
+        *i0 = reduced;
+        *i1 = hn::IfThenElse(hn::Gt(next, a.last), a.zero, next);
+    } else {
+        *i0 = hn::Min(hn::Max(i, a.zero), a.last);  // R15: each index on its own
+        *i1 = hn::Min(hn::Max(hn::Add(i, a.one), a.zero), a.last);
+    }
+}
+
+bool AddressTexelsKernel(const LevelAddressing& level, const int32_t* qu, const int32_t* qv, size_t n,
+                         const TexelAddresses& out) {
+    using D = hn::ScalableTag<int32_t>;
+    const D d;
+    const size_t lanes = hn::Lanes(d);
+    const AxisVectors<D> u = Broadcast(d, level.u), v = Broadcast(d, level.v);
+    auto outside = hn::FirstN(d, 0);
+    for (size_t i = 0; i < n; i += lanes) {
+        hn::Vec<D> i0, i1, j0, j1, alpha, beta;
+        AddressAxis(d, u, hn::LoadU(d, qu + i), &i0, &i1, &alpha, &outside);
+        AddressAxis(d, v, hn::LoadU(d, qv + i), &j0, &j1, &beta, &outside);
+        hn::StoreU(i0, d, out.i0 + i);
+        hn::StoreU(i1, d, out.i1 + i);
+        hn::StoreU(j0, d, out.j0 + i);
+        hn::StoreU(j1, d, out.j1 + i);
+        hn::StoreU(alpha, d, out.alpha + i);
+        hn::StoreU(beta, d, out.beta + i);
+    }
+    return hn::AllFalse(d, outside);
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace softcam::raster
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+#include <algorithm>
+#include <bit>
+
+namespace softcam::raster {
+
+HWY_EXPORT(AddressTexelsKernel);
+
+static_assert(HWY_MAX_BYTES / sizeof(int32_t) <= kAddressBlock, "kAddressBlock must cover the widest vector");
+
+bool AddressTexels(const LevelAddressing& level, const int32_t* qu, const int32_t* qv, size_t n,
+                   const TexelAddresses& out) {
+    if (n == 0) return true;
+    return HWY_DYNAMIC_DISPATCH(AddressTexelsKernel)(level, qu, qv, (n + kAddressBlock - 1) / kAddressBlock *
+                                                                         kAddressBlock, out);
+}
+
+namespace {
+
+// The header's derivation for one axis. origin: 1/256 level-0 texels (already reduced modulo the
+// period for a wrapped axis); s: S_0 = S_l << s.
+bool MakeAxis(int64_t origin, int offsetLevel, int s, int size, bool wrap, AxisAddressing* a) {
+    const int64_t h = s > 0 ? int64_t{1} << (s - 1) : 0;
+    const int64_t shifted = origin + h;
+    const int64_t A = shifted >> s;
+    if (offsetLevel >= s) {
+        a->c = 0;
+        a->shiftLeft = offsetLevel - s;
+        a->shiftRight = 0;
+        // |x| <= 2^24, so |r| <= 2^(24 + L) < 2^30.
+        if (a->shiftLeft > 5) return false;
+    } else {
+        a->shiftLeft = 0;
+        a->shiftRight = s - offsetLevel;
+        a->c = int32_t((shifted & ((int64_t{1} << s) - 1)) >> offsetLevel);  // < 2^(s - o) <= 2^24
+    }
+    const int64_t G = A - 128;
+    const int64_t E = G >> 8;
+    if (E < -(int64_t{1} << 28) || E > (int64_t{1} << 28)) return false;
+    a->base = int32_t(E);
+    a->fraction = int32_t(G & 255);
+    a->size = size;
+    a->wrap = wrap;
+    return true;
+}
+
+// s with size0 = size << s, or -1.
+int ScaleShift(int size, int size0) {
+    const int s = std::bit_width(unsigned(size0)) - std::bit_width(unsigned(size));
+    return s >= 0 && (int64_t{size} << s) == size0 ? s : -1;
+}
+
+}  // namespace
+
+bool MakeLevelAddressing(int64_t originU, int64_t originV, int offsetLevel, int levelWidth, int levelHeight,
+                         int width0, int height0, bool wrapU, LevelAddressing* out) {
+    if (levelWidth < 1 || levelHeight < 1 || width0 < 1 || height0 < 1) return false;
+    if (offsetLevel < 0 || offsetLevel > 40) return false;
+    const int su = ScaleShift(levelWidth, width0), sv = ScaleShift(levelHeight, height0);
+    if (su < 0 || sv < 0) return false;
+    // AddressLevel saturates a clamped coordinate at +-2^38 first: the fast path takes only
+    // triangles whose coordinates cannot reach it, |origin| + 2^24 2^offsetLevel <= 2^38.
+    const int64_t saturation = int64_t{1} << 38;
+    const int64_t reach = offsetLevel <= 14 ? kAddressOffsetLimit * (int64_t{1} << offsetLevel) : saturation;
+    const auto unsaturated = [&](int64_t o) { return o >= -(saturation - reach) && o <= saturation - reach; };
+    if (!unsaturated(originV)) return false;
+    int64_t u = originU;
+    if (wrapU) {
+        // One level-0 period moves every level's index by whole periods (texture_sampler.cpp).
+        const int64_t period = int64_t{256} * width0;
+        u %= period;
+        if (u < 0) u += period;
+    } else if (!unsaturated(u)) {
+        return false;
+    }
+    return MakeAxis(u, offsetLevel, su, levelWidth, wrapU, &out->u) &&
+           MakeAxis(originV, offsetLevel, sv, levelHeight, false, &out->v);
+}
+
+}  // namespace softcam::raster
+#endif  // HWY_ONCE
