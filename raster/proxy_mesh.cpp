@@ -4,14 +4,13 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
-#include <unordered_map>
-#include <unordered_set>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include "core/fp_env.h"
 #include "core/math.h"
+#include "raster/flat_hash.h"
 
 namespace softcam::raster {
 
@@ -84,8 +83,6 @@ public:
         // Typical frames make tens of thousands of vertices and cells: growing the containers
         // from empty costs more than the projections.
         mesh_.vertices.reserve(size_t(1) << 15);
-        vertexIndex_.reserve(size_t(1) << 15);
-        evaluated_.reserve(size_t(1) << 15);
         std::vector<Cell> frontier;
         for (int64_t j = 0; j < rootsV_; ++j)
             for (int64_t i = 0; i < rootsU_; ++i) frontier.push_back({0, i, j});
@@ -111,8 +108,8 @@ public:
             for (size_t k = 0; k < frontier.size(); ++k) {
                 const Cell& c = frontier[k];
                 const Evaluation& e = evaluations[k];
-                evaluated_.emplace(Key(c), e);
-                if (e.culled) culled_.insert(Key(c));
+                evaluated_.TryEmplace(Key(c), e);
+                if (e.culled) culled_.Insert(Key(c));
                 if (e.split) splitting.push_back(c);
             }
             if (splitting.empty()) break;
@@ -124,7 +121,7 @@ public:
             std::vector<Cell> next;
             next.reserve(4 * splitting.size());
             for (const Cell& c : splitting) {
-                split_.insert(Key(c));
+                split_.Insert(Key(c));
                 for (int k = 0; k < 4; ++k) next.push_back(Child(c, k));
             }
             frontier = std::move(next);
@@ -159,15 +156,16 @@ private:
     // The vertex of lattice point (I, J), created on first use. While `deferring_`, new vertices
     // are only allocated and queued, and ProjectPending() projects them in parallel.
     uint32_t Vertex(int64_t I, int64_t J) {
-        const auto [it, inserted] = vertexIndex_.try_emplace(VertexKey(I, J), uint32_t(mesh_.vertices.size()));
-        if (!inserted) return it->second;
+        const auto [index, inserted] = vertexIndex_.TryEmplace(VertexKey(I, J), uint32_t(mesh_.vertices.size()));
+        const uint32_t id = *index;  // before anything else may grow the table
+        if (!inserted) return id;
         if (deferring_) {
             mesh_.vertices.emplace_back();
-            pending_.push_back({it->second, I, J});
-            return it->second;
+            pending_.push_back({id, I, J});
+            return id;
         }
         mesh_.vertices.push_back(ProjectLattice(I, J));
-        return it->second;
+        return id;
     }
 
     void ProjectPending() {
@@ -230,10 +228,9 @@ private:
 
     // Evaluations are remembered: the emission pass needs each leaf's error again.
     Evaluation Evaluate(const Cell& c) {
-        const auto found = evaluated_.find(Key(c));
-        if (found != evaluated_.end()) return found->second;
+        if (const Evaluation* found = evaluated_.Find(Key(c))) return *found;
         const Evaluation e = EvaluateCell(c);
-        evaluated_.emplace(Key(c), e);
+        evaluated_.TryEmplace(Key(c), e);
         return e;
     }
 
@@ -427,10 +424,10 @@ private:
         for (;;) {
             std::vector<Cell> marked;
             CollectLeaves([&](const Cell& leaf) {
-                if (culled_.count(Key(leaf)) || leaf.depth + 2 > kLatticeBits) return;
+                if (culled_.Contains(Key(leaf)) || leaf.depth + 2 > kLatticeBits) return;
                 for (int side = 0; side < 4; ++side) {
                     Cell n;
-                    if (!Neighbour(leaf, side, &n) || !split_.count(Key(n))) continue;
+                    if (!Neighbour(leaf, side, &n) || !split_.Contains(Key(n))) continue;
                     // The neighbour's two children along the shared edge.
                     const int facing = side ^ 1;  // 0 left, 1 right, 2 top, 3 bottom
                     Cell a = Child(n, 0), b = Child(n, 0);
@@ -438,7 +435,7 @@ private:
                     if (facing == 1) a = Child(n, 1), b = Child(n, 3);
                     if (facing == 2) a = Child(n, 0), b = Child(n, 1);
                     if (facing == 3) a = Child(n, 2), b = Child(n, 3);
-                    if (split_.count(Key(a)) || split_.count(Key(b))) {
+                    if (split_.Contains(Key(a)) || split_.Contains(Key(b))) {
                         marked.push_back(leaf);
                         return;
                     }
@@ -446,11 +443,11 @@ private:
             });
             if (marked.empty()) return;
             for (const Cell& c : marked) {
-                split_.insert(Key(c));
+                split_.Insert(Key(c));
                 ++mesh_.stats.balanceSplits;
                 for (int k = 0; k < 4; ++k) {
                     const Cell child = Child(c, k);
-                    if (Evaluate(child).culled) culled_.insert(Key(child));
+                    if (Evaluate(child).culled) culled_.Insert(Key(child));
                 }
             }
         }
@@ -484,7 +481,7 @@ private:
         CollectLeavesFrom(root, [&](const Cell& c) {
             ++mesh_.stats.leafCells;
             mesh_.stats.maxDepth = std::max(mesh_.stats.maxDepth, c.depth);
-            if (culled_.count(Key(c))) {
+            if (culled_.Contains(Key(c))) {
                 ++mesh_.stats.culledCells;
                 return;
             }
@@ -495,7 +492,7 @@ private:
             bool any = false;
             for (int k = 0; k < 4; ++k) {
                 Cell n;
-                finer[k] = Neighbour(c, sides[k], &n) && split_.count(Key(n)) > 0;
+                finer[k] = Neighbour(c, sides[k], &n) && split_.Contains(Key(n));
                 any = any || finer[k];
             }
             const Evaluation e = Evaluate(c);
@@ -532,7 +529,7 @@ private:
         while (!stack.empty()) {
             const Cell c = stack.back();
             stack.pop_back();
-            if (split_.count(Key(c))) {
+            if (split_.Contains(Key(c))) {
                 for (int k = 3; k >= 0; --k) stack.push_back(Child(c, k));
             } else {
                 f(c);
@@ -553,10 +550,12 @@ private:
     double cosRim_ = 1;
     int64_t rootsU_ = 1, rootsV_ = 1, spanI_ = 0, spanJ_ = 0;
     bool wrapU_ = false, topPole_ = false, bottomPole_ = false;
-    std::unordered_map<uint64_t, uint32_t> vertexIndex_;
-    std::unordered_set<uint64_t> split_;
-    std::unordered_set<uint64_t> culled_;
-    std::unordered_map<uint64_t, Evaluation> evaluated_;
+    // Sized for typical frames (tens of thousands of vertices and cells): growing from empty
+    // costs more than the projections.
+    FlatHashMap<uint32_t> vertexIndex_{size_t(1) << 15};
+    FlatHashSet split_{size_t(1) << 12};
+    FlatHashSet culled_{size_t(1) << 12};
+    FlatHashMap<Evaluation> evaluated_{size_t(1) << 15};
     struct Pending {
         uint32_t index;
         int64_t I, J;

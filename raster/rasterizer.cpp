@@ -79,15 +79,15 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
             if (x + 1 >= tile.x1) mask &= 0b0101;
             if (!lastRowInside) mask &= 0b0011;
             if (mask == 0) continue;
-            QuadFragment& quad = worker.quads.emplace_back();
-            quad.x = x;
-            quad.y = y;
-            quad.mask = mask;
-            for (int e = 0; e < 3; ++e) {
+            // Every member given, so the fragment is not first zeroed (a rep stos per quad).
+            const auto edgeAt = [&](int e) {
                 const int64_t atP0 = row.start[e] + int64_t(2 * q) * row.stepX[e];
-                quad.edge[e] = {atP0, atP0 + row.stepX[e], atP0 + row.stepY[e], atP0 + row.stepX[e] + row.stepY[e]};
-            }
-            worker.stats.coveredPixels += size_t(std::popcount(mask));
+                return std::array<int64_t, 4>{atP0, atP0 + row.stepX[e], atP0 + row.stepY[e],
+                                              atP0 + row.stepX[e] + row.stepY[e]};
+            };
+            worker.quads.push_back(QuadFragment{x, y, mask, {edgeAt(0), edgeAt(1), edgeAt(2)}});
+            // The baseline x86-64 build has no POPCNT: std::popcount would be a libgcc call.
+            worker.stats.coveredPixels += size_t((mask & 1) + ((mask >> 1) & 1) + ((mask >> 2) & 1) + (mask >> 3));
         }
     }
     if (worker.quads.empty()) return;

@@ -200,17 +200,23 @@ inline Rgba Lerp(Rgba a, Rgba b, float t) {
     return a + td;
 }
 
+// R16's bilinear filter of the texels (x0,y0), (x1,y0), (x0,y1), (x1,y1) with weights in 1/256.
+inline __attribute__((always_inline)) Rgba BilinearTexels(const float* c00, const float* c10, const float* c01,
+                                                          const float* c11, int alpha, int beta) {
+    constexpr float kStep = 1.0f / 256.0f;
+    const float a = static_cast<float>(alpha) * kStep;  // exact: alpha < 2^8
+    const float b = static_cast<float>(beta) * kStep;
+    const Rgba row0 = Lerp(LoadRgba(c00), LoadRgba(c10), a);
+    const Rgba row1 = Lerp(LoadRgba(c01), LoadRgba(c11), a);
+    return Lerp(row0, row1, b);
+}
+
 // R16's bilinear filter of one level; `texels` is anything with Footprint.
 template <class Texels>
 inline __attribute__((always_inline)) Rgba BilinearRgba(const Texels& texels, int level, const TexelFootprint& f) {
     const float* p[4];
     texels.Footprint(level, f.i0, f.i1, f.j0, f.j1, p);
-    constexpr float kStep = 1.0f / 256.0f;
-    const float a = static_cast<float>(f.alpha) * kStep;  // exact: alpha < 2^8
-    const float b = static_cast<float>(f.beta) * kStep;
-    const Rgba row0 = Lerp(LoadRgba(p[0]), LoadRgba(p[1]), a);
-    const Rgba row1 = Lerp(LoadRgba(p[2]), LoadRgba(p[3]), a);
-    return Lerp(row0, row1, b);
+    return BilinearTexels(p[0], p[1], p[2], p[3], f.alpha, f.beta);
 }
 
 template <class Texels>
@@ -470,6 +476,27 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // fine < levelCount - 1).
         const bool fast = kernelAddress(l, k0, n, scratch.level[0]) &&
                           (!anyBlended || kernelAddress(l + 1, k0, n, scratch.level[1]));
+        if (fast && !anyBlended && levels_[size_t(l)].data) {
+            // The common case (every magnified pixel, and bilinear sampling) as a tight loop:
+            // the same filter as BilinearInto over the level's array.
+            const float* data = levels_[size_t(l)].data;
+            const size_t width = size_t(levels_[size_t(l)].width);
+            const TexelAddresses& a = scratch.level[0];
+            for (size_t q = q0; q < q1; ++q) {
+                const unsigned mask = batch.masks[q];
+                for (int p = 0; p < 4; ++p) {
+                    if (!(mask & (1u << p))) continue;
+                    const size_t k = 4 * (q - q0) + size_t(p);
+                    const float* row0 = data + 4 * (size_t(a.j0[k]) * width);
+                    const float* row1 = data + 4 * (size_t(a.j1[k]) * width);
+                    const size_t c0 = 4 * size_t(a.i0[k]), c1 = 4 * size_t(a.i1[k]);
+                    StoreRgba(batch.out[4 * q + size_t(p)],
+                              BilinearTexels(row0 + c0, row0 + c1, row1 + c0, row1 + c1, a.alpha[k], a.beta[k]));
+                }
+            }
+            q0 = q1;
+            continue;
+        }
         for (size_t q = q0; q < q1; ++q) {
             const unsigned mask = batch.masks[q];
             float* const* out = batch.out + 4 * q;

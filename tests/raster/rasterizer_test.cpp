@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "core/fp_env.h"
+#include "raster/flat_hash.h"
 #include "raster/quad_coverage.h"
 #include "raster/rasterizer.h"
 #include "raster/setup.h"
@@ -674,4 +675,32 @@ TEST_CASE("The rasterizer gives identical output on every compiled SIMD target (
             CHECK(r.pixels == reference);
         }
     });
+}
+
+TEST_CASE("FlatHashMap keeps every key through growth and answers absent keys") {
+    softcam::raster::FlatHashMap<uint32_t> map(4);
+    std::mt19937_64 rng(5);
+    std::vector<uint64_t> keys;
+    for (uint32_t k = 0; k < 50000; ++k) {
+        // Structured keys like the mesh's (lattice coordinates packed in bits) and random ones.
+        const uint64_t key = k % 2 ? (uint64_t(k) << 32) | (k * 7u) : rng() >> 1;
+        const auto [value, inserted] = map.TryEmplace(key, k);
+        if (!inserted) continue;
+        CHECK(*value == k);
+        keys.push_back(key);
+    }
+    CHECK(map.Size() == keys.size());
+    size_t wrong = 0;
+    for (size_t k = 0; k < keys.size(); ++k) {
+        const uint32_t* v = map.Find(keys[k]);
+        wrong += v == nullptr;
+        // A second insert of a present key keeps the first value.
+        wrong += !v || map.TryEmplace(keys[k], 12345u).second;
+    }
+    CHECK(wrong == 0);
+    CHECK(map.Find(uint64_t(1) << 63) == nullptr);  // random keys are below 2^63
+    softcam::raster::FlatHashSet set;
+    set.Insert(42);
+    CHECK(set.Contains(42));
+    CHECK_FALSE(set.Contains(43));
 }
