@@ -93,8 +93,9 @@ public:
         planes_[planeCount_++] = {0, -1, hiY, 0};
     }
 
-    void Run() {
-        for (const std::array<uint32_t, 3>& tri : mesh_.triangles) Assemble(tri);
+    /// Assembles mesh triangles [begin, end) in order.
+    void Run(size_t begin, size_t end) {
+        for (size_t k = begin; k < end; ++k) Assemble(mesh_.triangles[k]);
     }
 
     std::vector<TriangleSetup> setups;
@@ -216,6 +217,46 @@ private:
     int planeCount_ = 0;
 };
 
+struct AssembledTriangles {
+    std::vector<TriangleSetup> setups;
+    std::vector<TriangleShading> shading;
+};
+
+// Clipping and setup of the whole mesh, in parallel over chunks of triangles that are then
+// joined in mesh order with their ids renumbered: the same triangles in the same order (R7) for
+// any thread count.
+AssembledTriangles AssembleTriangles(const ProxyMesh& mesh, const View& view, const RasterRenderOptions& options,
+                                     RasterFrameStats& stats) {
+    constexpr size_t kChunk = 1024;
+    const size_t chunks = (mesh.triangles.size() + kChunk - 1) / kChunk;
+    std::vector<RasterFrameStats> chunkStats(chunks);
+    std::vector<std::optional<TriangleAssembler>> assemblers(chunks);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), [&](const tbb::blocked_range<size_t>& r) {
+        ScopedFpEnvironment fp;  // R23 on every worker
+        for (size_t c = r.begin(); c < r.end(); ++c) {
+            assemblers[c].emplace(mesh, view, options, chunkStats[c]);
+            assemblers[c]->Run(c * kChunk, std::min(mesh.triangles.size(), (c + 1) * kChunk));
+        }
+    });
+    AssembledTriangles all;
+    size_t total = 0;
+    for (const std::optional<TriangleAssembler>& a : assemblers) total += a->setups.size();
+    all.setups.reserve(total);
+    all.shading.reserve(total);
+    for (size_t c = 0; c < chunks; ++c) {
+        TriangleAssembler& a = *assemblers[c];
+        for (TriangleSetup& t : a.setups) {
+            t.id = uint32_t(all.setups.size());
+            all.setups.push_back(t);
+        }
+        all.shading.insert(all.shading.end(), a.shading.begin(), a.shading.end());
+        stats.culledTriangles += chunkStats[c].culledTriangles;
+        stats.clippedTriangles += chunkStats[c].clippedTriangles;
+        stats.seamCopies += chunkStats[c].seamCopies;
+    }
+    return all;
+}
+
 void RenderFrame(const LevelTexels& source, const InputMapping& mapping, const View& view,
                  const RasterRenderOptions& options, ImageRGBA& out, RasterFrameStats& stats);
 
@@ -333,9 +374,8 @@ void RenderFrame(const LevelTexels& source, const InputMapping& mapping, const V
     stats.meshMs = MsSince(t0);
 
     t0 = Clock::now();
-    TriangleAssembler assembler(mesh, view, options, stats);
-    assembler.Run();
-    stats.setupTriangles = assembler.setups.size();
+    const AssembledTriangles assembled = AssembleTriangles(mesh, view, options, stats);
+    stats.setupTriangles = assembled.setups.size();
     stats.setupMs = MsSince(t0);
 
     t0 = Clock::now();
@@ -355,12 +395,12 @@ void RenderFrame(const LevelTexels& source, const InputMapping& mapping, const V
         options.debug->uv = ImageRGBA(view.width, view.height);
         options.debug->lod = ImageRGBA(view.width, view.height);
     }
-    SamplingSink sink(source, assembler.shading, mapping.WrapU(), options.trilinear, out, options.debug);
+    SamplingSink sink(source, assembled.shading, mapping.WrapU(), options.trilinear, out, options.debug);
     RasterOptions raster;
     raster.tileSize = options.tileSize;
     raster.threads = 0;  // the frame's arena
     raster.forceInt64 = options.forceInt64;
-    stats.raster = Rasterize(assembler.setups, view.width, view.height, raster, sink, &stats.binMs);
+    stats.raster = Rasterize(assembled.setups, view.width, view.height, raster, sink, &stats.binMs);
     stats.rasterMs = MsSince(t0) - stats.binMs;
 }
 
