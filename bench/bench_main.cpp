@@ -42,6 +42,7 @@
 #include "raster/interpolation.h"
 #include "raster/quad_coverage.h"
 #include "raster/setup.h"
+#include "raster/texel_addressing.h"
 #include "raster/texture_sampler.h"
 #include "viewer/pipeline.h"
 
@@ -418,6 +419,39 @@ void BenchKernels() {
     for (size_t k = 0; k < kPixels; ++k) coords[k] = {int64_t(256 * 3 + 41 + 362 * k), int64_t(256 * 400 + 77)};
     std::vector<std::array<float, 4>> samples(kPixels);
 
+    // The rasterizer's batch path: 1024 quads along a row (offsets from an origin at texel
+    // (3, 400), D4), step 362/256 texels per pixel (LOD 0.5, trilinear) or 64/256 (magnified:
+    // bilinear from level 0), all pixels covered; first the addressing kernel alone on them.
+    constexpr size_t kQuads = kPixels / 4;
+    const raster::FrameSampler sampler(chainTexels, true, true);
+    struct QuadRow {
+        int step;
+        std::vector<int32_t> qu, qv;
+    };
+    std::vector<QuadRow> quadRows;
+    for (int step : {362, 64}) {
+        QuadRow row{step, std::vector<int32_t>(kPixels + raster::kAddressBlock, 0),
+                    std::vector<int32_t>(kPixels + raster::kAddressBlock, 0)};
+        for (size_t q = 0; q < kQuads; ++q)
+            for (int p = 0; p < 4; ++p) {
+                row.qu[4 * q + size_t(p)] = int32_t((2 * int64_t(q) + (p & 1)) * step);
+                row.qv[4 * q + size_t(p)] = int32_t((p >> 1) * step);
+            }
+        quadRows.push_back(std::move(row));
+    }
+    const int64_t originU = 256 * 3 + 41, originV = 256 * 400 + 77;
+    raster::LevelAddressing addressing;
+    if (!raster::MakeLevelAddressing(originU, originV, 0, 2048, 1024, 2048, 1024, true, &addressing))
+        throw std::runtime_error("kernel benchmark: MakeLevelAddressing declined level 0");
+    std::vector<int32_t> addressBuffer(6 * (kPixels + raster::kAddressBlock));
+    const size_t stride = kPixels + raster::kAddressBlock;
+    const raster::TexelAddresses addresses{addressBuffer.data(),          addressBuffer.data() + stride,
+                                           addressBuffer.data() + 2 * stride, addressBuffer.data() + 3 * stride,
+                                           addressBuffer.data() + 4 * stride, addressBuffer.data() + 5 * stride};
+    std::vector<uint8_t> quadMasks(kQuads, 0xF);
+    std::vector<float*> quadPixels(kPixels);
+    for (size_t k = 0; k < kPixels; ++k) quadPixels[k] = samples[k].data();
+
     struct ResetTargets {
         ~ResetTargets() { hwy::SetSupportedTargetsForTest(0); }
     } resetTargets;
@@ -473,6 +507,41 @@ void BenchKernels() {
                      {"lambda8", lambda8},
                      {"ns_per_pixel", nsSample / double(kPixels)},
                      {"checksum", sampleSum}});
+
+        bool accepted = true;
+        const double nsAddress = BestNsPerPass([&] {
+            accepted = raster::AddressTexels(addressing, quadRows[0].qu.data(), quadRows[0].qv.data(), kPixels, addresses);
+        });
+        if (!accepted) throw std::runtime_error("kernel benchmark: AddressTexels declined its input");
+        int64_t addressSum = 0;
+        for (size_t k = 0; k < kPixels; ++k) addressSum += addresses.i0[k] + addresses.j1[k] + addresses.alpha[k];
+        PrintKernel({{"benchmark", "kernel"},
+                     {"kernel", "texel_address"},
+                     {"target", name},
+                     {"pixels", kPixels},
+                     {"ns_per_pixel", nsAddress / double(kPixels)},
+                     {"checksum", addressSum}});
+
+        for (const QuadRow& row : quadRows) {
+            raster::FrameSampler::QuadBatch batch;
+            batch.originU = originU;
+            batch.originV = originV;
+            batch.qu = row.qu.data();
+            batch.qv = row.qv.data();
+            batch.masks = quadMasks.data();
+            batch.out = quadPixels.data();
+            batch.quads = kQuads;
+            const double ns = BestNsPerPass([&] { sampler.SampleQuads(batch); });
+            double sum = 0;
+            for (const std::array<float, 4>& c : samples) sum += double(c[0]) + c[1] + c[2] + c[3];
+            PrintKernel({{"benchmark", "kernel"},
+                         {"kernel", row.step == 362 ? "sample_quads_trilinear" : "sample_quads_magnified"},
+                         {"target", name},
+                         {"texture", "2048x1024 mip chain"},
+                         {"pixels", kPixels},
+                         {"ns_per_pixel", ns / double(kPixels)},
+                         {"checksum", sum}});
+        }
     }
 }
 }  // namespace
