@@ -290,7 +290,10 @@ public:
             for (int i = 0; i < 3; ++i)
                 for (int p = 0; p < 4; ++p) e[i][4 * q + p] = int32_t(quads[q].edge[i][p] >> s.shift);
             masks[q] = quads[q].mask;
-            for (int p = 0; p < 4; ++p) pixels[4 * q + size_t(p)] = out_.Pixel(quads[q].x + (p & 1), quads[q].y + (p >> 1));
+            // Helpers may lie beyond an odd frame edge: no pointer is formed for them.
+            for (int p = 0; p < 4; ++p)
+                pixels[4 * q + size_t(p)] =
+                    quads[q].mask & (1 << p) ? out_.Pixel(quads[q].x + (p & 1), quads[q].y + (p >> 1)) : nullptr;
         }
         InterpolateTexcoords(s.planes, e[0], e[1], e[2], n, qu, qv);
 

@@ -111,7 +111,8 @@ bool MakeAxis(int64_t origin, int offsetLevel, int s, int size, bool wrap, AxisA
     } else {
         a->shiftLeft = 0;
         a->shiftRight = s - offsetLevel;
-        a->c = int32_t((shifted & ((int64_t{1} << s) - 1)) >> offsetLevel);  // < 2^(s - o) <= 2^24
+        // < 2^(s - o) <= 2^30 (sizes are int, so s <= 30): C + x fits int32 for |x| <= 2^24.
+        a->c = int32_t((shifted & ((int64_t{1} << s) - 1)) >> offsetLevel);
     }
     const int64_t G = A - 128;
     const int64_t E = G >> 8;
@@ -134,13 +135,16 @@ int ScaleShift(int size, int size0) {
 bool MakeLevelAddressing(int64_t originU, int64_t originV, int offsetLevel, int levelWidth, int levelHeight,
                          int width0, int height0, bool wrapU, LevelAddressing* out) {
     if (levelWidth < 1 || levelHeight < 1 || width0 < 1 || height0 < 1) return false;
-    if (offsetLevel < 0 || offsetLevel > 40) return false;
+    // Beyond 14, |x| 2^offsetLevel could pass AddressLevel's +-2^38 saturation with any origin.
+    if (offsetLevel < 0 || offsetLevel > 14) return false;
+    // Sizes up to 2^28 keep i + S and i - S (the wrap's reduction) inside int32.
+    if (levelWidth > (1 << 28) || levelHeight > (1 << 28)) return false;
     const int su = ScaleShift(levelWidth, width0), sv = ScaleShift(levelHeight, height0);
     if (su < 0 || sv < 0) return false;
     // AddressLevel saturates a clamped coordinate at +-2^38 first: the fast path takes only
     // triangles whose coordinates cannot reach it, |origin| + 2^24 2^offsetLevel <= 2^38.
     const int64_t saturation = int64_t{1} << 38;
-    const int64_t reach = offsetLevel <= 14 ? kAddressOffsetLimit * (int64_t{1} << offsetLevel) : saturation;
+    const int64_t reach = int64_t{kAddressOffsetLimit} << offsetLevel;  // <= 2^38
     const auto unsaturated = [&](int64_t o) { return o >= -(saturation - reach) && o <= saturation - reach; };
     if (!unsaturated(originV)) return false;
     int64_t u = originU;

@@ -53,8 +53,9 @@ struct LevelAddressing {
 /// The constants for a triangle with origin (originU, originV) (1/256 level-0 texels) and offset
 /// level `offsetLevel`, sampled at a level of size levelWidth x levelHeight of a chain whose level
 /// 0 is width0 x height0, u wrapping when wrapU. False when the kernel cannot take it exactly (a
-/// level that is not level 0 scaled by a power of two, an origin far outside the texture where
-/// AddressLevel's saturation could act, offsets too coarse for int32, or more than 2^31 texels).
+/// level that is not level 0 scaled by a power of two or is wider or taller than 2^28, an origin
+/// far outside the texture where AddressLevel's saturation could act, or an offset level above
+/// 14, or more than 5 above the level's scale shift).
 bool MakeLevelAddressing(int64_t originU, int64_t originV, int offsetLevel, int levelWidth, int levelHeight,
                          int width0, int height0, bool wrapU, LevelAddressing* out);
 

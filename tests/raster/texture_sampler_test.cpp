@@ -893,12 +893,17 @@ TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherev
                 const int level = static_cast<int>(rng() % chain.size());
                 const int w = chain[size_t(level)][0], h = chain[size_t(level)][1];
                 const bool wrapU = rng() & 1;
-                const int offsetLevel = static_cast<int>(rng() % 9);
+                // Mostly the offset levels triangles get, sometimes up to where the kernel declines.
+                const int offsetLevel = static_cast<int>(trial % 8 == 0 ? rng() % 21 : rng() % 9);
                 const int64_t period = int64_t{256} * c.width0;
                 int64_t originU = static_cast<int64_t>(rng() % uint64_t(3 * period)) - period;
                 int64_t originV = static_cast<int64_t>(rng() % uint64_t(3 * 256 * int64_t{c.height0})) - 256 * int64_t{c.height0};
                 if (trial % 50 == 0) originU += (rng() & 1 ? 1 : -1) * (int64_t{1} << 37);  // near saturation
                 if (trial % 70 == 0) originV = (rng() & 1 ? 1 : -1) * (int64_t{1} << 39);
+                // Exactly at the saturation boundary of MakeLevelAddressing's precondition.
+                if (trial % 90 == 0 && offsetLevel <= 14)
+                    originV = (int64_t{1} << 38) - (int64_t{kAddressOffsetLimit} << offsetLevel);
+                if (trial % 110 == 0) originU = originV = 0;
                 // Offsets mostly within D4's range, sometimes up to the interpolation clamp.
                 const int64_t range = trial % 10 == 0 ? (int64_t{1} << 30) : trial % 3 == 0 ? (int64_t{1} << 24)
                                                                                               : (int64_t{1} << 20);
@@ -941,6 +946,41 @@ TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherev
                 }
             }
         }
+        // AddressLevel's +-2^38 saturation of clamped coordinates: offsets at the kernel's
+        // bound, with offset levels up to where it must decline, from origins at 0 and at the
+        // precondition's boundary.
+        for (int offsetLevel = 8; offsetLevel <= 20; ++offsetLevel) {
+            const int64_t reach = int64_t{kAddressOffsetLimit} << std::min(offsetLevel, 14);
+            for (const int64_t origin : {int64_t{0}, (int64_t{1} << 38) - reach, -(int64_t{1} << 38) + reach}) {
+                for (const std::array<int, 2> size : {std::array<int, 2>{1, 1}, std::array<int, 2>{32, 16}}) {
+                    LevelAddressing addressing;
+                    if (!MakeLevelAddressing(origin, origin, offsetLevel, size[0], size[1], 1 << 20, 1 << 19, false,
+                                             &addressing))
+                        continue;
+                    std::vector<int32_t> x(kAddressBlock + 8, 0);
+                    const int32_t edge[8] = {kAddressOffsetLimit,      kAddressOffsetLimit - 1, kAddressOffsetLimit - 77,
+                                             -kAddressOffsetLimit,     -kAddressOffsetLimit + 1, -kAddressOffsetLimit + 91,
+                                             kAddressOffsetLimit / 2 + 5, -kAddressOffsetLimit / 3};
+                    std::copy(edge, edge + 8, x.begin());
+                    std::vector<int32_t> buffer(6 * x.size());
+                    const size_t s = x.size();
+                    const TexelAddresses out{buffer.data(),         buffer.data() + s,     buffer.data() + 2 * s,
+                                             buffer.data() + 3 * s, buffer.data() + 4 * s, buffer.data() + 5 * s};
+                    if (!AddressTexels(addressing, x.data(), x.data(), 8, out)) continue;
+                    for (size_t k = 0; k < 8; ++k) {
+                        const FixedTexcoord t{origin + (int64_t{x[k]} << offsetLevel), origin + (int64_t{x[k]} << offsetLevel)};
+                        const TexelFootprint want = AddressLevel(t, size[0], size[1], 1 << 20, 1 << 19, false);
+                        ++checked;
+                        if (out.i0[k] != want.i0 || out.i1[k] != want.i1 || out.j0[k] != want.j0 || out.j1[k] != want.j1 ||
+                            out.alpha[k] != want.alpha || out.beta[k] != want.beta) {
+                            if (++mismatches <= 5)
+                                MESSAGE(target << " saturation edge: offsetLevel " << offsetLevel << " origin " << origin
+                                               << " x " << x[k] << ": alpha " << out.alpha[k] << " want " << want.alpha);
+                        }
+                    }
+                }
+            }
+        }
         CAPTURE(target);
         CHECK(mismatches == 0);
     });
@@ -970,9 +1010,12 @@ TEST_CASE("texture sampler: SampleQuads equals SampleTrilinearFixed and SampleBi
                 const bool wrapU = trial & 1, trilinear = trial % 3 != 0;
                 const FrameSampler sampler(*texels, wrapU, trilinear);
                 FrameSampler::QuadBatch batch;
-                batch.offsetLevel = static_cast<int>(rng() % 4);
-                batch.originU = static_cast<int64_t>(rng() % uint64_t(256 * int64_t{w0}));
-                batch.originV = static_cast<int64_t>(rng() % uint64_t(256 * int64_t{h0}));
+                batch.offsetLevel = static_cast<int>(trial % 10 == 0 ? rng() % 16 : rng() % 4);
+                // Origins inside the texture, and sometimes up to a texture's size outside it.
+                const int64_t spanU = 256 * int64_t{w0}, spanV = 256 * int64_t{h0};
+                const bool outside = trial % 5 == 0;
+                batch.originU = static_cast<int64_t>(rng() % uint64_t(outside ? 3 * spanU : spanU)) - (outside ? spanU : 0);
+                batch.originV = static_cast<int64_t>(rng() % uint64_t(outside ? 3 * spanV : spanV)) - (outside ? spanV : 0);
                 batch.quads = 1 + rng() % 24;
                 // Quads along a row with a footprint scale that changes every few quads, so that
                 // runs of one level alternate with level changes.
