@@ -15,22 +15,29 @@ constexpr float kBlack[4] = {0, 0, 0, 0};
 /// last tile it looked up can never be mistaken for another object's (addresses are reused).
 std::atomic<uint64_t> nextMemoOwner{1};
 
-/// A thread's last lookup: neighbouring fetches nearly always hit the same tile, and this skips
-/// the hash lookup for them. Only a cache: the result is the same with or without it.
+/// A thread's last lookup per level: neighbouring fetches nearly always hit the same tile, and
+/// this skips the hash lookup for them. One per level, because trilinear sampling alternates
+/// between two levels pixel by pixel (a single memo missed every time). Only a cache: the result
+/// is the same with or without it.
 struct LastTile {
     uint64_t owner = 0;
     TileKey key;
     const void* value = nullptr;
 };
-thread_local LastTile lastFound;
-thread_local LastTile lastRecorded;
+constexpr int kMemoLevels = 32;  // levels beyond share the last slot (pyramids have at most 31)
+struct LastTiles {
+    LastTile level[kMemoLevels];
+    LastTile& For(int l) { return level[l >= 0 && l < kMemoLevels ? l : kMemoLevels - 1]; }
+};
+thread_local LastTiles lastFound;
+thread_local LastTiles lastRecorded;
 }  // namespace
 
 TileSetTexels::TileSetTexels(const PyramidInfo& info, TileMap tiles)
     : info_(info), tiles_(std::move(tiles)), memoOwner_(nextMemoOwner.fetch_add(1)) {}
 
 const ImageRGBA* TileSetTexels::Find(const TileKey& key) const {
-    LastTile& memo = lastFound;
+    LastTile& memo = lastFound.For(key.level);
     if (memo.owner == memoOwner_ && memo.key == key) return static_cast<const ImageRGBA*>(memo.value);
     const auto it = tiles_.find(key);
     const ImageRGBA* tile = it == tiles_.end() || !it->second ? nullptr : it->second.get();
@@ -91,7 +98,7 @@ TileRecorder::TileRecorder(const PyramidInfo& info)
     : info_(info), perThread_(std::make_unique<PerThread>()), memoOwner_(nextMemoOwner.fetch_add(1)) {}
 
 void TileRecorder::Record(const TileKey& key) const {
-    LastTile& memo = lastRecorded;
+    LastTile& memo = lastRecorded.For(key.level);
     if (memo.owner == memoOwner_ && memo.key == key) return;  // already in this thread's set
     perThread_->sets.local().insert(key);
     memo = {memoOwner_, key, nullptr};
