@@ -366,37 +366,6 @@ struct SamplerTexels {
 
 }  // namespace
 
-FrameSampler::QuadLod FrameSampler::SampleQuad(const float derivatives[4], const FixedTexcoord t[4], unsigned mask,
-                                               float* const out[4]) const {
-    QuadLod lod;
-    lod.lambda8 = LodFromDerivatives(derivatives[0], derivatives[1], derivatives[2], derivatives[3]);
-    lod.levels = SelectLevels(lod.lambda8, count_);
-    if (count_ <= 0) return lod;
-    const LevelSelection& selection = lod.levels;
-    const SamplerTexels texels{texels_, levels_.data()};
-    const Level& zero = levels_[0];
-    const auto address = [&](int l, FixedTexcoord c) {
-        const Level& level = levels_[size_t(l)];
-        return AddressLevelInline(c, level.width, level.height, zero.width, zero.height, wrapU_, level.shiftU,
-                                  level.shiftV);
-    };
-    if (!trilinear_ || selection.delta == 0) {
-        // Bilinear, or trilinear with the coarse level weighted 0 (every magnified pixel).
-        const int l = trilinear_ ? selection.fine : selection.nearest;
-        for (int p = 0; p < 4; ++p)
-            if (mask & (1u << p)) BilinearInto(texels, l, address(l, t[p]), out[p]);
-        return lod;
-    }
-    for (int p = 0; p < 4; ++p) {
-        if (!(mask & (1u << p))) continue;
-        float fine[4], coarse[4];
-        BilinearInto(texels, selection.fine, address(selection.fine, t[p]), fine);
-        BilinearInto(texels, selection.coarse, address(selection.coarse, t[p]), coarse);
-        LerpLevelsInto(fine, coarse, selection.delta, out[p]);
-    }
-    return lod;
-}
-
 namespace {
 
 // Per-thread scratch for SampleQuads: the kernel's outputs for one level and, for trilinear runs,

@@ -135,13 +135,6 @@ public:
         int32_t lambda8 = 0;
         LevelSelection levels;
     };
-    /// One quad (R10-R16): its LOD from the coarse derivatives {du/dx, dv/dx, du/dy, dv/dy} (in
-    /// level-0 texels per pixel, as LodFromDerivatives takes them), its one level selection, and
-    /// the pixels p with bit p of `mask` set, at coordinates t[p]: trilinear from the selection's
-    /// fine and coarse levels, or bilinear from its nearest level; premultiplied RGBA to
-    /// out[p][0..3]. Returns the LOD and the selection. The reference for SampleQuads.
-    QuadLod SampleQuad(const float derivatives[4], const FixedTexcoord t[4], unsigned mask, float* const out[4]) const;
-
     /// The quads of one triangle (in one tile), as the rasterizer shades them.
     struct QuadBatch {
         int64_t originU = 0, originV = 0;  ///< the triangle's origin (D4), 1/256 level-0 texels
@@ -154,10 +147,13 @@ public:
         float* const* out = nullptr;     ///< per quad, 4 pixel pointers (RGBA), used where covered
         size_t quads = 0;
     };
-    /// Every quad of the batch as SampleQuad would sample it with t[p] = origin + (offset[p] <<
-    /// offsetLevel) and the derivatives of R10 (offset differences P1 - P0, P2 - P0, scaled to
-    /// texels): the same bits (tested), with the texel addressing of runs of quads that share a
-    /// level done by the SIMD kernel (texel_addressing.h) where it applies. lods, if not null,
+    /// Every quad of the batch (R10-R16): its LOD from R10's coarse derivatives (the offset
+    /// differences P1 - P0 and P2 - P0, scaled to level-0 texels), its one level selection, and
+    /// each covered pixel p sampled at t[p] = origin + (offset[p] << offsetLevel): trilinear from
+    /// the selection's fine and coarse levels, or bilinear from its nearest level, exactly as
+    /// SampleTrilinearFixed / SampleBilinearFixed (the same bits; tested), premultiplied RGBA to
+    /// its pixel pointer. Runs of quads that share a level are addressed by the SIMD kernel
+    /// (texel_addressing.h) where it applies, the rest by AddressLevel's code. lods, if not null,
     /// receives each quad's LOD and selection.
     void SampleQuads(const QuadBatch& batch, QuadLod* lods = nullptr) const;
 
