@@ -124,13 +124,12 @@ bool MakeAxis(int64_t origin, int offsetLevel, int s, int size, bool wrap, AxisA
     return true;
 }
 
-// s with size0 = size << s, or -1.
-int ScaleShift(int size, int size0) {
+}  // namespace
+
+int PowerOfTwoShift(int size, int size0) {
     const int s = std::bit_width(unsigned(size0)) - std::bit_width(unsigned(size));
     return s >= 0 && (int64_t{size} << s) == size0 ? s : -1;
 }
-
-}  // namespace
 
 bool MakeLevelAddressing(int64_t originU, int64_t originV, int offsetLevel, int levelWidth, int levelHeight,
                          int width0, int height0, bool wrapU, LevelAddressing* out) {
@@ -139,7 +138,7 @@ bool MakeLevelAddressing(int64_t originU, int64_t originV, int offsetLevel, int 
     if (offsetLevel < 0 || offsetLevel > 14) return false;
     // Sizes up to 2^28 keep i + S and i - S (the wrap's reduction) inside int32.
     if (levelWidth > (1 << 28) || levelHeight > (1 << 28)) return false;
-    const int su = ScaleShift(levelWidth, width0), sv = ScaleShift(levelHeight, height0);
+    const int su = PowerOfTwoShift(levelWidth, width0), sv = PowerOfTwoShift(levelHeight, height0);
     if (su < 0 || sv < 0) return false;
     // AddressLevel saturates a clamped coordinate at +-2^38 first: the fast path takes only
     // triangles whose coordinates cannot reach it, |origin| + 2^24 2^offsetLevel <= 2^38.

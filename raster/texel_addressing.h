@@ -35,6 +35,11 @@ inline constexpr size_t kAddressBlock = 16;
 /// The fast path's bound on |x| (offsets in units of 2^offsetLevel / 256 level-0 texels).
 inline constexpr int32_t kAddressOffsetLimit = int32_t{1} << 24;
 
+/// The s with size0 = size << s (a level that is level 0 scaled by a power of two, where R13's
+/// rounded division is a shift), or -1 when there is none (a level of a chain whose sizes were not
+/// all even).
+int PowerOfTwoShift(int size, int size0);
+
 /// One axis of one level for one triangle.
 struct AxisAddressing {
     int32_t c = 0;           ///< C

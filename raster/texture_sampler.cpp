@@ -101,13 +101,6 @@ static_assert(AtMostTwoPerBucket(), "the LOD lookup's two correction steps must 
 // texel, can differ). It keeps u * levelWidth + width0 / 2 < 2^62 + 2^23 inside int64.
 constexpr int64_t kClampCoordLimit = int64_t{1} << 38;
 
-// The s with size0 = sizeL 2^s, or -1 when there is none (a level of a chain whose sizes were
-// not all even).
-inline int PowerOfTwoShift(int sizeL, int size0) {
-    const int s = std::bit_width(static_cast<unsigned>(size0)) - std::bit_width(static_cast<unsigned>(sizeL));
-    return s >= 0 && (int64_t{sizeL} << s) == size0 ? s : -1;
-}
-
 // round_half_up(c * sizeL / size0) for any int64 c with |c| * sizeL < 2^62, given
 // shift = PowerOfTwoShift(sizeL, size0):
 // floor((2 c sizeL + size0) / (2 size0)) = floor((c sizeL + floor(size0 / 2)) / size0), which
@@ -333,8 +326,8 @@ std::array<float, 4> SampleTrilinearFixed(const DirectLevels& texels, const Leve
 }
 
 FrameSampler::FrameSampler(const LevelTexels& texels, bool wrapU, bool trilinear)
-    : texels_(texels), count_(texels.LevelCount()), wrapU_(wrapU), trilinear_(trilinear) {
-    const std::optional<DirectLevels> direct = DirectLevels::From(texels);
+    : texels_(texels), direct_(DirectLevels::From(texels)), count_(texels.LevelCount()), wrapU_(wrapU),
+      trilinear_(trilinear) {
     levels_.resize(size_t(std::max(count_, 0)));
     const int width0 = count_ > 0 ? texels.Width(0) : 0, height0 = count_ > 0 ? texels.Height(0) : 0;
     for (int l = 0; l < count_; ++l) {
@@ -343,24 +336,18 @@ FrameSampler::FrameSampler(const LevelTexels& texels, bool wrapU, bool trilinear
         level.height = texels.Height(l);
         level.shiftU = PowerOfTwoShift(level.width, width0);
         level.shiftV = PowerOfTwoShift(level.height, height0);
-        if (direct) level.data = direct->Data(l);
     }
 }
 
 namespace {
 
-// Footprint over FrameSampler's levels: the in-memory arrays, else the LevelTexels.
+// Footprint over the in-memory arrays when there are any, else through the LevelTexels.
 struct SamplerTexels {
     const LevelTexels& texels;
-    const FrameSampler::Level* levels;
+    const std::optional<DirectLevels>& direct;
     void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
-        const FrameSampler::Level& l = levels[level];
-        if (!l.data) return texels.Footprint(level, x0, x1, y0, y1, out);
-        const size_t row0 = size_t(y0) * size_t(l.width), row1 = size_t(y1) * size_t(l.width);
-        out[0] = l.data + 4 * (row0 + size_t(x0));
-        out[1] = l.data + 4 * (row0 + size_t(x1));
-        out[2] = l.data + 4 * (row1 + size_t(x0));
-        out[3] = l.data + 4 * (row1 + size_t(x1));
+        if (direct) return direct->Footprint(level, x0, x1, y0, y1, out);
+        texels.Footprint(level, x0, x1, y0, y1, out);
     }
 };
 
@@ -391,7 +378,7 @@ inline TexelFootprint FootprintAt(const TexelAddresses& a, size_t k) {
 
 void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
     if (count_ <= 0 || batch.quads == 0) return;
-    const SamplerTexels texels{texels_, levels_.data()};
+    const SamplerTexels texels{texels_, direct_};
     const Level& zero = levels_[0];
     const float derivativeScale = std::ldexp(1.0f, batch.offsetLevel - kSubtexelBits);
     thread_local std::vector<LevelSelection> selections;
@@ -445,22 +432,18 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // fine < levelCount - 1).
         const bool fast = kernelAddress(l, k0, n, scratch.level[0]) &&
                           (!anyBlended || kernelAddress(l + 1, k0, n, scratch.level[1]));
-        if (fast && !anyBlended && levels_[size_t(l)].data) {
+        if (fast && !anyBlended && direct_) {
             // The common case (every magnified pixel, and bilinear sampling) as a tight loop:
             // the same filter as BilinearInto over the level's array.
-            const float* data = levels_[size_t(l)].data;
-            const size_t width = size_t(levels_[size_t(l)].width);
             const TexelAddresses& a = scratch.level[0];
             for (size_t q = q0; q < q1; ++q) {
                 const unsigned mask = batch.masks[q];
                 for (int p = 0; p < 4; ++p) {
                     if (!(mask & (1u << p))) continue;
                     const size_t k = 4 * (q - q0) + size_t(p);
-                    const float* row0 = data + 4 * (size_t(a.j0[k]) * width);
-                    const float* row1 = data + 4 * (size_t(a.j1[k]) * width);
-                    const size_t c0 = 4 * size_t(a.i0[k]), c1 = 4 * size_t(a.i1[k]);
-                    StoreRgba(batch.out[4 * q + size_t(p)],
-                              BilinearTexels(row0 + c0, row0 + c1, row1 + c0, row1 + c1, a.alpha[k], a.beta[k]));
+                    const float* c[4];
+                    direct_->Footprint(l, a.i0[k], a.i1[k], a.j0[k], a.j1[k], c);
+                    StoreRgba(batch.out[4 * q + size_t(p)], BilinearTexels(c[0], c[1], c[2], c[3], a.alpha[k], a.beta[k]));
                 }
             }
             q0 = q1;

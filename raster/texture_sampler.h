@@ -129,7 +129,6 @@ std::array<float, 4> SampleTrilinearFixed(const DirectLevels& texels, const Leve
 class FrameSampler {
 public:
     FrameSampler(const LevelTexels& texels, bool wrapU, bool trilinear);
-    int LevelCount() const { return count_; }
 
     struct QuadLod {
         int32_t lambda8 = 0;
@@ -157,14 +156,13 @@ public:
     /// receives each quad's LOD and selection.
     void SampleQuads(const QuadBatch& batch, QuadLod* lods = nullptr) const;
 
-    struct Level {
-        const float* data = nullptr;  ///< RGBA rows of `width` texels; null: through LevelTexels
-        int width = 0, height = 0;
-        int shiftU = -1, shiftV = -1;  ///< size0 = size << shift, or -1 when no shift gives it
-    };
-
 private:
+    struct Level {
+        int width = 0, height = 0;
+        int shiftU = -1, shiftV = -1;  ///< PowerOfTwoShift of each axis against level 0
+    };
     const LevelTexels& texels_;
+    const std::optional<DirectLevels> direct_;  ///< the arrays of an in-memory chain
     std::vector<Level> levels_;
     int count_ = 0;
     bool wrapU_, trilinear_;

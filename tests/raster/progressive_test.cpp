@@ -7,6 +7,7 @@
 #include <condition_variable>
 #include <cstring>
 #include <mutex>
+#include <utility>
 #include <vector>
 
 #include "core/math.h"
@@ -73,6 +74,20 @@ const InputMapping kMapping = InputMapping::Spherical(512, 256);
 
 View MakeView(const std::string& text) { return ResolveView(ViewSpec::Parse(text), 160, 120, Projection::Spherical); }
 
+// Renders frames with `render` after `first` until one is complete (at most 20 frames in all),
+// letting the cache finish its loads between them; *frames counts them, the first included.
+template <class Render>
+ProgressiveFrame RenderUntilComplete(TileCache& cache, ProgressiveFrame first, const Render& render, int* frames) {
+    ProgressiveFrame frame = std::move(first);
+    *frames = 1;
+    while (!frame.complete && *frames < 20) {
+        cache.WaitIdle();
+        frame = render();
+        ++*frames;
+    }
+    return frame;
+}
+
 }  // namespace
 
 TEST_CASE("A progressive frame never waits for a tile, and asks for the coarsest missing tiles first") {
@@ -119,13 +134,9 @@ TEST_CASE("Progressive frames converge to the complete-mode frame bit for bit") 
         CHECK(Identical(reference, RenderExact(chain, kMapping, view)));
 
         TileCache cache(MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32));
-        ProgressiveFrame frame = RenderExactProgressive(cache, kMapping, view);
-        int frames = 1;
-        while (!frame.complete && frames < 20) {
-            cache.WaitIdle();
-            frame = RenderExactProgressive(cache, kMapping, view);
-            ++frames;
-        }
+        const auto render = [&] { return RenderExactProgressive(cache, kMapping, view); };
+        int frames = 0;
+        const ProgressiveFrame frame = RenderUntilComplete(cache, render(), render, &frames);
         CHECK(frame.complete);
         CHECK(frame.tilesMissing == 0);
         CHECK(frame.fallbacks == 0);
@@ -163,12 +174,9 @@ TEST_CASE("The rasterizer's progressive frames never wait and converge to its co
         CHECK_FALSE(frame.complete);
         CHECK(frame.tilesMissing == frame.tilesTouched);
         gated->Open();
-        int frames = 1;
-        while (!frame.complete && frames < 20) {
-            cache.WaitIdle();
-            frame = RenderRasterProgressive(cache, kMapping, view);
-            ++frames;
-        }
+        int frames = 0;
+        frame = RenderUntilComplete(
+            cache, std::move(frame), [&] { return RenderRasterProgressive(cache, kMapping, view); }, &frames);
         CHECK(frame.complete);
         CHECK(frame.fallbacks == 0);
         CHECK(Identical(frame.image, reference));
