@@ -45,7 +45,7 @@ softcam_add_test_executable(softcam_raster_tests
   DEPS softcam::raster)
 
 softcam_add_test_executable(softcam_tonemap_tests
-  SOURCES tonemap/display_test.cpp
+  SOURCES tonemap/display_test.cpp tonemap/exposure_test.cpp
   DEPS softcam::tonemap)
 
 softcam_add_test_executable(softcam_cli_tests
