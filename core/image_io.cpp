@@ -36,6 +36,8 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -838,10 +840,72 @@ std::unique_ptr<RowReader> OpenRowReader(const std::string& path) {
     }
 }
 
+namespace {
+
+/// The tag of a display colour space (D21): the sRGB chunk for "srgb" (through OpenImageIO's
+/// oiio:ColorSpace), an ICC profile for the others, nothing for "".
+void TagColorSpace(const std::string& path, const std::string& colorSpace, const std::vector<uint8_t>& iccProfile,
+                   bool srgbChunk, OIIO::ImageSpec* spec) {
+    std::string cs = colorSpace;
+    std::transform(cs.begin(), cs.end(), cs.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    std::vector<uint8_t> icc = iccProfile;
+    if (!icc.empty()) {
+        // The caller's profile (a monitor's) replaces the tag.
+    } else if (cs == "srgb" || cs == "rec709") {
+        if (srgbChunk) {
+            spec->attribute("oiio:ColorSpace", "sRGB");  // PNG sRGB chunk (with gAMA and cHRM)
+        } else {
+            icc = MakeIccProfile(color::Rec709(), true, 0.0, "sRGB (softcam)");
+        }
+    } else if (cs == "p3" || cs == "display-p3") {
+        icc = MakeIccProfile(color::DisplayP3(), true, 0.0, "Display P3 (softcam)");
+    } else if (cs == "rec2020") {
+        icc = MakeIccProfile(color::Rec2020(), false, 2.4, "Rec. 2020, gamma 2.4 (softcam)");
+    } else if (!cs.empty()) {
+        throw UsageError(path + ": unknown display colour space '" + colorSpace + "'");
+    }
+    if (!icc.empty()) {
+        spec->attribute("ICCProfile", OIIO::TypeDesc(OIIO::TypeDesc::UINT8, static_cast<int>(icc.size())),
+                        icc.data());
+    }
+}
+
+uint32_t Crc32(const uint8_t* data, size_t n) {
+    uint32_t crc = 0xFFFFFFFFu;
+    for (size_t i = 0; i < n; ++i) {
+        crc ^= data[i];
+        for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+    }
+    return ~crc;
+}
+
+/// Inserts an sBIT chunk (significant bits per channel) after a PNG's IHDR chunk: OpenImageIO
+/// does not write one.
+void InsertPngSbit(const std::string& path, const std::string& file, int channels, int bits) {
+    std::ifstream in(file, std::ios::binary);
+    std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    in.close();
+    // Signature (8) + IHDR: length (4) + type (4) + 13 data bytes + CRC (4).
+    const size_t afterIhdr = 8 + 4 + 4 + 13 + 4;
+    if (bytes.size() < afterIhdr || std::memcmp(bytes.data() + 12, "IHDR", 4) != 0)
+        throw IoError(path + ": cannot add the sBIT chunk (unexpected PNG layout)");
+    std::vector<uint8_t> chunk = {0, 0, 0, uint8_t(channels), 's', 'B', 'I', 'T'};
+    for (int c = 0; c < channels; ++c) chunk.push_back(uint8_t(bits));
+    const uint32_t crc = Crc32(chunk.data() + 4, chunk.size() - 4);
+    for (int shift = 24; shift >= 0; shift -= 8) chunk.push_back(uint8_t(crc >> shift));
+    bytes.insert(bytes.begin() + static_cast<std::ptrdiff_t>(afterIhdr), chunk.begin(), chunk.end());
+    std::ofstream out(file, std::ios::binary | std::ios::trunc);
+    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    if (!out) throw IoError(path + ": cannot write PNG");
+}
+
+}  // namespace
+
 void WritePng(const std::string& path, const PngImage& image) {
     if (image.width <= 0 || image.height <= 0) throw UsageError(path + ": cannot write an empty image");
     if (image.channels != 3 && image.channels != 4) throw UsageError(path + ": PNG output needs 3 or 4 channels");
-    if (image.bits != 8 && image.bits != 16) throw UsageError(path + ": PNG output is 8 or 16 bit");
+    if (image.bits != 8 && image.bits != 10 && image.bits != 16) throw UsageError(path + ": PNG output is 8, 10 or 16 bit");
     const size_t count = static_cast<size_t>(image.width) * static_cast<size_t>(image.height) *
                          static_cast<size_t>(image.channels);
     if (image.pixels.size() != count) throw UsageError(path + ": pixel buffer size does not match the image");
@@ -850,23 +914,7 @@ void WritePng(const std::string& path, const PngImage& image) {
                          image.bits == 8 ? OIIO::TypeDesc::UINT8 : OIIO::TypeDesc::UINT16);
     spec.alpha_channel = image.channels == 4 ? 3 : -1;
     spec.attribute("oiio:UnassociatedAlpha", 1);  // the pixels carry straight alpha already
-    std::string cs = image.colorSpace;
-    std::transform(cs.begin(), cs.end(), cs.begin(),
-                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-    std::vector<uint8_t> icc;
-    if (cs == "srgb" || cs == "rec709") {
-        spec.attribute("oiio:ColorSpace", "sRGB");  // PNG sRGB chunk (with gAMA and cHRM)
-    } else if (cs == "p3" || cs == "display-p3") {
-        icc = MakeIccProfile(color::DisplayP3(), true, 0.0, "Display P3 (softcam)");
-    } else if (cs == "rec2020") {
-        icc = MakeIccProfile(color::Rec2020(), false, 2.4, "Rec. 2020, gamma 2.4 (softcam)");
-    } else {
-        throw UsageError(path + ": unknown PNG colour space '" + image.colorSpace + "'");
-    }
-    if (!icc.empty()) {
-        spec.attribute("ICCProfile", OIIO::TypeDesc(OIIO::TypeDesc::UINT8, static_cast<int>(icc.size())),
-                       icc.data());
-    }
+    TagColorSpace(path, image.colorSpace, image.iccProfile, true, &spec);
 
     AtomicFile file(path);
     auto out = OIIO::ImageOutput::create(file.TempPath());
@@ -877,6 +925,13 @@ void WritePng(const std::string& path, const PngImage& image) {
             std::vector<uint8_t> bytes(count);
             for (size_t i = 0; i < count; ++i) bytes[i] = static_cast<uint8_t>(std::min<uint16_t>(image.pixels[i], 255));
             ok = out->write_image(OIIO::TypeDesc::UINT8, bytes.data());
+        } else if (image.bits == 10) {
+            std::vector<uint16_t> wide(count);
+            for (size_t i = 0; i < count; ++i) {
+                const uint16_t v = std::min<uint16_t>(image.pixels[i], 1023);
+                wide[i] = static_cast<uint16_t>((v << 6) | (v >> 4));
+            }
+            ok = out->write_image(OIIO::TypeDesc::UINT16, wide.data());
         } else {
             ok = out->write_image(OIIO::TypeDesc::UINT16, image.pixels.data());
         }
@@ -888,6 +943,29 @@ void WritePng(const std::string& path, const PngImage& image) {
     }
     out.reset();
     if (!ok) throw IoError(path + ": cannot write PNG: " + (err.empty() ? "unknown error" : err));
+    if (image.bits == 10) InsertPngSbit(path, file.TempPath(), image.channels, 10);
+    file.Commit();
+}
+
+void WriteDisplayFloatTiff(const std::string& path, const ImageRGBA& image, const std::string& colorSpace,
+                           const std::vector<uint8_t>& iccProfile) {
+    if (image.Empty()) throw UsageError(path + ": cannot write an empty image");
+    OIIO::ImageSpec spec(image.Width(), image.Height(), 4, OIIO::TypeDesc::FLOAT);
+    spec.alpha_channel = 3;
+    spec.attribute("oiio:UnassociatedAlpha", 1);
+    spec.attribute("compression", "zip");
+    TagColorSpace(path, colorSpace, iccProfile, false, &spec);
+    AtomicFile file(path);
+    auto out = OIIO::ImageOutput::create("tiff");
+    if (!out) throw IoError(path + ": cannot write TIFF: " + OIIO::geterror());
+    bool ok = out->open(file.TempPath(), spec) && out->write_image(OIIO::TypeDesc::FLOAT, image.Row(0));
+    std::string err = ok ? "" : out->geterror();
+    if (!out->close() && ok) {
+        ok = false;
+        err = out->geterror();
+    }
+    out.reset();
+    if (!ok) throw IoError(path + ": cannot write TIFF: " + (err.empty() ? "unknown error" : err));
     file.Commit();
 }
 

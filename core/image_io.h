@@ -12,9 +12,10 @@
 //    size and compression could hold, and broken chunk tables are refused with a FormatError
 //    naming the file and the cause. Whole images are decoded only under a memory cap.
 //
-// Writing: PNG (8 or 16 bit, display-referred, tagged with its colour space) and OpenEXR (half or
-// float, scene-referred, `chromaticities` set). Files are written atomically (a temporary name in
-// the same folder, then rename) and a write never replaces one of the program's inputs.
+// Writing: PNG (8, 10 or 16 bit, display-referred, tagged with its colour space), float TIFF
+// (display-referred) and OpenEXR (half or float, scene-referred, `chromaticities` set). Files are
+// written atomically (a temporary name in the same folder, then rename) and a write never replaces
+// one of the program's inputs.
 #pragma once
 
 #include <cstdint>
@@ -91,17 +92,30 @@ public:
 std::unique_ptr<RowReader> OpenRowReader(const std::string& path);
 
 /// Display-referred PNG output. `pixels` holds width*height*channels values, row-major, top row
-/// first, straight (not premultiplied) alpha, already encoded for the display. bits is 8 or 16
-/// (16-bit values in native endianness). channels is 3 or 4.
+/// first, straight (not premultiplied) alpha, already encoded for the display. bits is 8, 10 or
+/// 16 (16-bit values in native endianness). channels is 3 or 4.
+/// 10 bits (docs/colour.md): written as a 16-bit PNG, each code v as (v << 6) | (v >> 4) (bit
+/// replication: 0 -> 0, 1023 -> 65535, and v = stored >> 6 recovers the code) with an sBIT
+/// chunk of 10 that tells readers the significant bits.
 struct PngImage {
     int width = 0;
     int height = 0;
     int channels = 4;
     int bits = 8;
-    std::vector<uint16_t> pixels;  ///< one value per channel, 0..255 or 0..65535
-    std::string colorSpace = "srgb";  ///< tagged in the file (sRGB chunk / iCCP / cICP, D21)
+    std::vector<uint16_t> pixels;  ///< one value per channel, 0..2^bits - 1
+    /// Tagged in the file (D21): "srgb" (sRGB chunk), "p3", "rec2020" (iCCP), "" (untagged).
+    std::string colorSpace = "srgb";
+    /// When not empty: an ICC profile (a monitor's, --display-icc) embedded as the iCCP chunk in
+    /// place of colorSpace's tag.
+    std::vector<uint8_t> iccProfile;
 };
 void WritePng(const std::string& path, const PngImage& image);
+
+/// Display-referred float output: a 32-bit float TIFF (RGBA, straight alpha, values as encoded
+/// for the display), tagged with colorSpace's ICC profile or `iccProfile` as WritePng does.
+/// image holds display-encoded values (tonemap::ColorPipeline::EncodeFloat).
+void WriteDisplayFloatTiff(const std::string& path, const ImageRGBA& image, const std::string& colorSpace,
+                           const std::vector<uint8_t>& iccProfile = {});
 
 struct ExrWriteOptions {
     bool halfFloat = true;

@@ -46,7 +46,8 @@ softcam_add_test_executable(softcam_raster_tests
 
 softcam_add_test_executable(softcam_tonemap_tests
   SOURCES tonemap/display_test.cpp tonemap/exposure_test.cpp
-  DEPS softcam::tonemap)
+    tonemap/color_pipeline_test.cpp
+  DEPS softcam::tonemap OpenColorIO::OpenColorIO OpenImageIO::OpenImageIO PkgConfig::LCMS2 TBB::tbb)
 
 softcam_add_test_executable(softcam_cli_tests
   SOURCES cli/cli_test.cpp cli/pyramid_cli_test.cpp

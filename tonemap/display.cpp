@@ -5,8 +5,9 @@
 #include <algorithm>
 #include <cmath>
 
-#include "core/fp_env.h"
+#include "core/error.h"
 #include "core/math.h"
+#include "tonemap/display_kernel.h"
 
 namespace softcam::tonemap {
 
@@ -43,6 +44,8 @@ double DitherNoise(uint32_t x, uint32_t y, uint32_t channel) {
 }
 
 PngImage EncodeForDisplay(const ImageRGBA& scene, const EncodeOptions& options) {
+    if (options.bits != 8 && options.bits != 10 && options.bits != 16)
+        throw UsageError("display encode: bits must be 8, 10 or 16, not " + std::to_string(options.bits));
     PngImage png;
     png.width = scene.Width();
     png.height = scene.Height();
@@ -50,36 +53,15 @@ PngImage EncodeForDisplay(const ImageRGBA& scene, const EncodeOptions& options) 
     png.bits = options.bits;
     png.colorSpace = options.display.name;
     png.pixels.resize(scene.PixelCount() * 4);
+    // The exposure scale is folded into the matrix: M (s c / a) = (s M)(c / a).
     const color::Mat3 m = color::ConversionMatrix(options.inputPrimaries, options.display.primaries);
-    const double maxCode = options.bits == 16 ? 65535.0 : 255.0;
-    const bool dither = options.dither && options.bits == 8;
-    tbb::parallel_for(0, scene.Height(), [&](int y) {
-        ScopedFpEnvironment fp;
-        const float* in = scene.Row(y);
-        uint16_t* out = png.pixels.data() + static_cast<size_t>(y) * scene.Width() * 4;
-        for (int x = 0; x < scene.Width(); ++x) {
-            const float* p = in + 4 * x;
-            const double alpha = std::clamp(double(p[3]), 0.0, 1.0);
-            // Un-premultiply: PNG stores straight alpha. Where alpha is 0 (background, nothing
-            // seen) the stored colour is the background's, kept as a straight colour so that a
-            // --background shows in viewers that ignore alpha.
-            color::Vec3 rgb;
-            for (int c = 0; c < 3; ++c) {
-                rgb[c] = options.exposureScale * (alpha > 0 ? double(p[c]) / alpha : double(p[c]));
-            }
-            rgb = color::Apply(m, rgb);
-            for (int c = 0; c < 3; ++c) {
-                const double clipped = std::clamp(rgb[c], 0.0, 1.0);  // NaN-free: inputs are sanitised
-                const double v = Encode(options.display.curve, clipped);
-                double q = maxCode * v + 0.5;
-                if (dither && alpha > 0 && clipped != 0.0 && clipped != 1.0) {
-                    q += DitherNoise(uint32_t(x), uint32_t(y), uint32_t(c));
-                }
-                out[4 * x + c] = static_cast<uint16_t>(std::clamp(std::floor(q), 0.0, maxCode));
-            }
-            out[4 * x + 3] = static_cast<uint16_t>(std::floor(alpha * maxCode + 0.5));
-        }
-    });
+    DisplayKernel kernel;
+    for (size_t i = 0; i < 3; ++i)
+        for (size_t j = 0; j < 3; ++j) kernel.matrix[3 * i + j] = float(options.exposureScale * m[i][j]);
+    kernel.tables = &TablesFor(options.display.curve);
+    kernel.maxCode = (1 << options.bits) - 1;
+    kernel.dither = options.dither && options.bits == 8;
+    EncodeImageCodes(kernel, scene, png.pixels.data());
     return png;
 }
 

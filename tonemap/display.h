@@ -1,7 +1,8 @@
 // The display end of the pipeline (ALGORITHMS §7): exposure scale, the input -> display colour
 // matrix, per-channel clip, the display's encoding curve, deterministic TPDF dither and
-// quantisation (DECISIONS D15). Issue 5 adds the automatic tone modes and OpenColorIO; this is the
-// fixed-exposure path they end in.
+// quantisation (DECISIONS D15). The colour-managed form (OpenColorIO, ICC, the ProPhoto working
+// space) is tonemap/color_pipeline.h; EncodeForDisplay is the fixed-exposure shortcut on the same
+// SIMD kernel (display_kernel.h).
 #pragma once
 
 #include <cstdint>
@@ -27,7 +28,8 @@ struct DisplayTarget {
 /// "srgb", "p3" (alias "display-p3"), "rec2020"; nullopt otherwise.
 std::optional<DisplayTarget> DisplayByName(const std::string& name);
 
-/// The encoding curve, in double with the project's math (D2): linear [0, 1] -> code value [0, 1].
+/// The encoding curve, in double with the project's math (D2): linear [0, 1] -> code value [0, 1]
+/// (the IEC 61966-2-1 form for sRGB; the kernel uses OCIO's moncurve, within 1.5e-5 of it at the toe).
 double Encode(EncodingCurve curve, double linear);
 
 /// The dither noise for one channel of one pixel: TPDF in (-1, 1) LSB, n = r1 + r2 - 1 with r1, r2
@@ -39,14 +41,16 @@ struct EncodeOptions {
     double exposureScale = 1.0;                        ///< radiance multiplier (2^EV)
     color::Chromaticities inputPrimaries = color::Rec709();
     DisplayTarget display{"srgb", color::Rec709(), EncodingCurve::Srgb};
-    int bits = 8;                                      ///< 8 (dithered) or 16 (not dithered)
+    int bits = 8;                                      ///< 8 (dithered), 10 or 16 (not dithered)
     bool dither = true;
 };
 
-/// Scene-referred premultiplied RGBA -> display-encoded PNG pixels with straight alpha.
-/// 8-bit: q = clamp(floor(255 V + 0.5 + n), 0, 255), no noise where V is exactly 0 or 1 or alpha
-/// is 0 (D15), so constant input gives constant output. 16-bit: round(65535 V).
-/// Multithreaded, deterministic.
+/// Scene-referred premultiplied RGBA -> display-encoded PNG pixels with straight alpha, through
+/// the display kernel (display_kernel.h; the curve is OCIO's sRGB moncurve, the config's).
+/// 8-bit: q = clamp(floor(255 V + 0.5 + n), 0, 255), no noise where the clipped value is exactly
+/// 0 or 1 or alpha is 0 (D15), so constant input gives constant output. 10/16-bit: floor(max V + 0.5).
+/// The matrix is ConversionMatrix(input, display) scaled by the exposure, in float.
+/// Multithreaded, deterministic (any thread count, every Highway target).
 PngImage EncodeForDisplay(const ImageRGBA& scene, const EncodeOptions& options);
 
 /// Multiplies colour (not alpha) by scale: the scene-referred EXR output "after the exposure

@@ -1,0 +1,366 @@
+// The display-encode kernel (display_kernel.h), compiled once per Highway target (D25) through
+// the foreach_target re-inclusion pattern (STYLE C2). Lanes are pixels. Operations: float Mul,
+// Add, Sub, Div, Floor, compares, IfThenElse, ConvertTo, integer ops and GatherIndex from the
+// curve tables; Min/Max only after NaN has been replaced (RASTER_RULES R21). Every result is a
+// correctly rounded IEEE operation in a fixed order, so every target and the scalar reference
+// give the same bits.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "tonemap/display_kernel.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "tonemap/display_kernel.h"
+
+#ifndef SOFTCAM_TONEMAP_DISPLAY_KERNEL_CONSTANTS
+#define SOFTCAM_TONEMAP_DISPLAY_KERNEL_CONSTANTS
+namespace softcam::tonemap::detail {
+inline constexpr float kHuge = 1e30f;          // |colour| clamp before the matrix: keeps it finite
+inline constexpr uint32_t kChannelSeed = 0x9e3779b9U;
+inline constexpr uint32_t kSecondSeed = 0x5bd1e995U;
+// Pixels per vector, at most (AVX-512 floats): the tail buffer's size.
+inline constexpr size_t kMaxLanes = 16;
+// The lowbias32 hash of display.cpp (DitherNoise).
+inline uint32_t HashScalar(uint32_t v) {
+    v ^= v >> 16;
+    v *= 0x7feb352dU;
+    v ^= v >> 15;
+    v *= 0x846ca68bU;
+    v ^= v >> 16;
+    return v;
+}
+/// Hash(y ^ Hash(channel + seed)): the per-row part of the noise's seed.
+inline uint32_t RowSeed(uint32_t y, uint32_t channel) { return HashScalar(y ^ HashScalar(channel + kChannelSeed)); }
+}  // namespace softcam::tonemap::detail
+#endif
+
+HWY_BEFORE_NAMESPACE();
+namespace softcam::tonemap {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+using DF = hn::ScalableTag<float>;
+using DI = hn::RebindToSigned<DF>;
+using DU = hn::RebindToUnsigned<DF>;
+using VF = hn::Vec<DF>;
+using VI = hn::Vec<DI>;
+using VU = hn::Vec<DU>;
+
+HWY_INLINE VU Hash(DU du, VU v) {
+    v = hn::Xor(v, hn::ShiftRight<16>(v));
+    v = hn::Mul(v, hn::Set(du, 0x7feb352dU));
+    v = hn::Xor(v, hn::ShiftRight<15>(v));
+    v = hn::Mul(v, hn::Set(du, 0x846ca68bU));
+    v = hn::Xor(v, hn::ShiftRight<16>(v));
+    return v;
+}
+
+// TPDF noise (r1 + r2 - 1) for lanes x, as (s1 >> 8) + (s2 >> 8) - 2^24 in integers, then
+// scaled by 2^-24: exact.
+HWY_INLINE VF Noise(DF df, VU x, uint32_t rowSeed) {
+    const DU du;
+    const DI di;
+    const VU s1 = Hash(du, hn::Xor(x, hn::Set(du, rowSeed)));
+    const VU s2 = Hash(du, hn::Xor(s1, hn::Set(du, detail::kSecondSeed)));
+    const VI sum = hn::Sub(hn::BitCast(di, hn::Add(hn::ShiftRight<8>(s1), hn::ShiftRight<8>(s2))),
+                           hn::Set(di, int32_t{1} << 24));
+    return hn::Mul(hn::ConvertTo(df, sum), hn::Set(df, 0x1p-24f));
+}
+
+// v in [0, 1], +0 not -0 (the caller adds +0).
+HWY_INLINE VF Curve(DF df, const CurveTables& t, VF v) {
+    const DI di;
+    const VI bits = hn::BitCast(di, v);
+    const VI e = hn::Min(hn::ShiftRight<23>(bits), hn::Set(di, 127));
+    const VI i = hn::And(hn::ShiftRight<15>(bits), hn::Set(di, 255));
+    const VF frac = hn::Mul(hn::ConvertTo(df, hn::And(bits, hn::Set(di, 0x7FFF))), hn::Set(df, 0x1p-15f));
+    const VF p0 = hn::GatherIndex(df, t.mantissa.data(), i);
+    const VF p1 = hn::GatherIndex(df, t.mantissa.data(), hn::Add(i, hn::Set(di, 1)));
+    const VF s = hn::GatherIndex(df, t.scale.data(), e);
+    VF p = hn::Mul(s, hn::Add(p0, hn::Mul(frac, hn::Sub(p1, p0))));
+    if (t.linearToe) {
+        p = hn::Sub(p, hn::Set(df, t.offset));
+        p = hn::IfThenElse(hn::Le(v, hn::Set(df, t.breakLinear)), hn::Mul(v, hn::Set(df, t.slope)), p);
+    }
+    const VF one = hn::Set(df, 1.0f);
+    return hn::IfThenElse(hn::Eq(v, one), one, p);
+}
+
+// One vector of pixels: the clipped linear values c[3], the encoded values enc[3], alpha.
+struct Encoded {
+    VF clipped[3];
+    VF encoded[3];
+    VF alpha;
+};
+
+HWY_INLINE Encoded EncodeVector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba) {
+    VF r, g, b, a;
+    hn::LoadInterleaved4(df, rgba, r, g, b, a);
+    const VF zero = hn::Zero(df), one = hn::Set(df, 1.0f);
+    a = hn::IfThenElse(hn::IsNaN(a), zero, a);
+    a = hn::Add(hn::Min(hn::Max(a, zero), one), zero);
+    const VF denominator = hn::IfThenElse(hn::Gt(a, zero), a, one);
+    VF in[3] = {hn::Div(r, denominator), hn::Div(g, denominator), hn::Div(b, denominator)};
+    const VF huge = hn::Set(df, detail::kHuge), minusHuge = hn::Set(df, -detail::kHuge);
+    for (VF& c : in) {
+        c = hn::IfThenElse(hn::IsNaN(c), zero, c);
+        c = hn::Min(hn::Max(c, minusHuge), huge);
+    }
+    Encoded out;
+    out.alpha = a;
+    for (int row = 0; row < 3; ++row) {
+        const VF m0 = hn::Set(df, k.matrix[3 * row]), m1 = hn::Set(df, k.matrix[3 * row + 1]),
+                 m2 = hn::Set(df, k.matrix[3 * row + 2]);
+        const VF lin = hn::Add(hn::Add(hn::Mul(m0, in[0]), hn::Mul(m1, in[1])), hn::Mul(m2, in[2]));
+        const VF clipped = hn::Add(hn::Min(hn::Max(lin, zero), one), zero);
+        out.clipped[row] = clipped;
+        out.encoded[row] = Curve(df, *k.tables, clipped);
+    }
+    return out;
+}
+
+HWY_INLINE void CodesVector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, uint32_t x,
+                            const uint32_t rowSeeds[3], uint16_t* HWY_RESTRICT out) {
+    const DI di;
+    const DU du;
+    const hn::Rebind<uint16_t, DI> d16;
+    const Encoded e = EncodeVector(df, k, rgba);
+    const VF maxCode = hn::Set(df, float(k.maxCode)), half = hn::Set(df, 0.5f), zero = hn::Zero(df),
+             one = hn::Set(df, 1.0f);
+    const VI maxCodeI = hn::Set(di, k.maxCode), zeroI = hn::Zero(di);
+    const auto visible = hn::Gt(e.alpha, zero);
+    const VU xs = hn::Iota(du, x);
+    hn::Vec<decltype(d16)> codes[4];
+    for (int c = 0; c < 3; ++c) {
+        VF q = hn::Add(hn::Mul(e.encoded[c], maxCode), half);
+        if (k.dither) {
+            const auto noisy = hn::And(visible, hn::And(hn::Ne(e.clipped[c], zero), hn::Ne(e.clipped[c], one)));
+            q = hn::Add(q, hn::IfThenElseZero(noisy, Noise(df, xs, rowSeeds[c])));
+        }
+        const VI qi = hn::Min(hn::Max(hn::ConvertTo(di, hn::Floor(q)), zeroI), maxCodeI);
+        codes[c] = hn::DemoteTo(d16, qi);
+    }
+    const VI ai = hn::ConvertTo(di, hn::Floor(hn::Add(hn::Mul(e.alpha, maxCode), half)));
+    codes[3] = hn::DemoteTo(d16, hn::Min(hn::Max(ai, zeroI), maxCodeI));
+    hn::StoreInterleaved4(codes[0], codes[1], codes[2], codes[3], d16, out);
+}
+
+void EncodeRowCodesKernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y,
+                          uint16_t* out) {
+    const DF df;
+    const size_t lanes = hn::Lanes(df);
+    const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
+    size_t i = 0;
+    for (; i + lanes <= n; i += lanes) CodesVector(df, k, rgba + 4 * i, uint32_t(x0 + i), rowSeeds, out + 4 * i);
+    if (i < n) {
+        // The tail: through a padded copy (STYLE C4), zeros beyond the row.
+        HWY_ALIGN float in[4 * detail::kMaxLanes] = {};
+        HWY_ALIGN uint16_t codes[4 * detail::kMaxLanes];
+        const size_t rest = n - i;
+        for (size_t j = 0; j < 4 * rest; ++j) in[j] = rgba[4 * i + j];
+        CodesVector(df, k, in, uint32_t(x0 + i), rowSeeds, codes);
+        for (size_t j = 0; j < 4 * rest; ++j) out[4 * i + j] = codes[j];
+    }
+}
+
+HWY_INLINE void FloatVector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, float* HWY_RESTRICT out) {
+    const Encoded e = EncodeVector(df, k, rgba);
+    hn::StoreInterleaved4(e.encoded[0], e.encoded[1], e.encoded[2], e.alpha, df, out);
+}
+
+void EncodeRowFloatKernel(const DisplayKernel& k, const float* rgba, size_t n, float* out) {
+    const DF df;
+    const size_t lanes = hn::Lanes(df);
+    size_t i = 0;
+    for (; i + lanes <= n; i += lanes) FloatVector(df, k, rgba + 4 * i, out + 4 * i);
+    if (i < n) {
+        HWY_ALIGN float in[4 * detail::kMaxLanes] = {};
+        HWY_ALIGN float encoded[4 * detail::kMaxLanes];
+        const size_t rest = n - i;
+        for (size_t j = 0; j < 4 * rest; ++j) in[j] = rgba[4 * i + j];
+        FloatVector(df, k, in, encoded);
+        for (size_t j = 0; j < 4 * rest; ++j) out[4 * i + j] = encoded[j];
+    }
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace softcam::tonemap
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <tbb/parallel_for.h>
+
+#include "core/fp_env.h"
+#include "core/math.h"
+
+namespace softcam::tonemap {
+
+HWY_EXPORT(EncodeRowCodesKernel);
+HWY_EXPORT(EncodeRowFloatKernel);
+
+static_assert(HWY_MAX_BYTES / sizeof(float) <= detail::kMaxLanes, "kMaxLanes must cover the widest vector");
+
+namespace {
+
+constexpr double kGamma = 2.4;
+constexpr double kOffset = 0.055;
+
+// The moncurve's linear toe (OCIO ExponentWithLinearTransform): the encoded break point is
+// offset / (gamma - 1); the linear break is where the power segment reaches it.
+double MoncurveBreakEncoded() { return kOffset / (kGamma - 1.0); }
+double MoncurveBreakLinear() {
+    const double b = MoncurveBreakEncoded();
+    return dmath::Exp2(kGamma * dmath::Log2((b + kOffset) / (1.0 + kOffset)));
+}
+
+CurveTables MakeTables(EncodingCurve curve) {
+    CurveTables t;
+    const bool srgb = curve == EncodingCurve::Srgb;
+    const double gain = srgb ? 1.0 + kOffset : 1.0;
+    t.scale[0] = 0.0f;
+    for (int e = 1; e < 128; ++e) t.scale[e] = float(gain * dmath::Exp2(double(e - 127) / kGamma));
+    for (int i = 0; i <= 256; ++i) t.mantissa[i] = float(dmath::Exp2(dmath::Log2(1.0 + i / 256.0) / kGamma));
+    t.linearToe = srgb;
+    if (srgb) {
+        const double breakLinear = MoncurveBreakLinear();
+        t.breakLinear = float(breakLinear);
+        t.slope = float(MoncurveBreakEncoded() / breakLinear);
+        t.offset = float(kOffset);
+    }
+    return t;
+}
+
+float CurveScalar(const CurveTables& t, float v) {
+    uint32_t bits;
+    std::memcpy(&bits, &v, sizeof bits);
+    const int e = std::min(int(bits >> 23), 127);
+    const int i = int((bits >> 15) & 255);
+    const float frac = float(int(bits & 0x7FFF)) * 0x1p-15f;
+    const float p0 = t.mantissa[size_t(i)], p1 = t.mantissa[size_t(i) + 1];
+    float p = t.scale[size_t(e)] * (p0 + frac * (p1 - p0));
+    if (t.linearToe) {
+        p = p - t.offset;
+        if (v <= t.breakLinear) p = v * t.slope;
+    }
+    return v == 1.0f ? 1.0f : p;
+}
+
+float ClampScalar(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+struct ScalarEncoded {
+    float clipped[3], encoded[3], alpha;
+};
+
+ScalarEncoded EncodePixelScalar(const DisplayKernel& k, const float* p) {
+    ScalarEncoded out;
+    float a = std::isnan(p[3]) ? 0.0f : p[3];
+    a = ClampScalar(a, 0.0f, 1.0f) + 0.0f;
+    const float denominator = a > 0.0f ? a : 1.0f;
+    float in[3];
+    for (int c = 0; c < 3; ++c) {
+        float v = p[c] / denominator;
+        v = std::isnan(v) ? 0.0f : v;
+        in[c] = ClampScalar(v, -detail::kHuge, detail::kHuge);
+    }
+    out.alpha = a;
+    for (int row = 0; row < 3; ++row) {
+        const float lin = k.matrix[3 * row] * in[0] + k.matrix[3 * row + 1] * in[1] + k.matrix[3 * row + 2] * in[2];
+        out.clipped[row] = ClampScalar(lin, 0.0f, 1.0f) + 0.0f;
+        out.encoded[row] = CurveScalar(*k.tables, out.clipped[row]);
+    }
+    return out;
+}
+
+uint16_t Code(float q, int maxCode) {
+    const int v = int(std::floor(q));
+    return uint16_t(std::clamp(v, 0, maxCode));
+}
+
+}  // namespace
+
+const CurveTables& TablesFor(EncodingCurve curve) {
+    static const CurveTables srgb = MakeTables(EncodingCurve::Srgb);
+    static const CurveTables gamma = MakeTables(EncodingCurve::Gamma24);
+    return curve == EncodingCurve::Srgb ? srgb : gamma;
+}
+
+double ExactCurve(EncodingCurve curve, double v) {
+    if (!(v > 0)) return 0.0;
+    if (curve == EncodingCurve::Srgb) {
+        const double breakLinear = MoncurveBreakLinear();
+        if (v <= breakLinear) return v * (MoncurveBreakEncoded() / breakLinear);
+        return (1.0 + kOffset) * dmath::Exp2(dmath::Log2(v) / kGamma) - kOffset;
+    }
+    return dmath::Exp2(dmath::Log2(v) / kGamma);
+}
+
+float DitherNoiseFloat(uint32_t x, uint32_t y, uint32_t channel) {
+    const uint32_t s1 = detail::HashScalar(x ^ detail::RowSeed(y, channel));
+    const uint32_t s2 = detail::HashScalar(s1 ^ detail::kSecondSeed);
+    const int32_t sum = int32_t((s1 >> 8) + (s2 >> 8)) - (int32_t{1} << 24);
+    return float(sum) * 0x1p-24f;
+}
+
+uint16_t QuantiseEncoded(float v, int maxCode, bool dither, uint32_t x, uint32_t y, uint32_t channel) {
+    const float clipped = ClampScalar(std::isnan(v) ? 0.0f : v, 0.0f, 1.0f) + 0.0f;
+    float q = clipped * float(maxCode) + 0.5f;
+    if (dither && clipped != 0.0f && clipped != 1.0f) q = q + DitherNoiseFloat(x, y, channel);
+    return Code(q, maxCode);
+}
+
+void EncodeRowCodes(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, uint16_t* out) {
+    if (n == 0) return;
+    HWY_DYNAMIC_DISPATCH(EncodeRowCodesKernel)(k, rgba, n, x0, y, out);
+}
+
+void EncodeRowFloat(const DisplayKernel& k, const float* rgba, size_t n, float* out) {
+    if (n == 0) return;
+    HWY_DYNAMIC_DISPATCH(EncodeRowFloatKernel)(k, rgba, n, out);
+}
+
+void EncodeImageCodes(const DisplayKernel& k, const ImageRGBA& image, uint16_t* out) {
+    const size_t width = size_t(image.Width());
+    tbb::parallel_for(0, image.Height(), [&](int y) {
+        ScopedFpEnvironment fp;
+        EncodeRowCodes(k, image.Row(y), width, 0, uint32_t(y), out + size_t(y) * width * 4);
+    });
+}
+
+void EncodeImageFloat(const DisplayKernel& k, const ImageRGBA& image, ImageRGBA* out) {
+    const size_t width = size_t(image.Width());
+    tbb::parallel_for(0, image.Height(), [&](int y) {
+        ScopedFpEnvironment fp;
+        EncodeRowFloat(k, image.Row(y), width, out->Row(y));
+    });
+}
+
+void EncodeRowCodesScalar(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y,
+                          uint16_t* out) {
+    const float maxCode = float(k.maxCode);
+    for (size_t i = 0; i < n; ++i) {
+        const ScalarEncoded e = EncodePixelScalar(k, rgba + 4 * i);
+        const uint32_t x = uint32_t(x0 + i);
+        for (int c = 0; c < 3; ++c) {
+            float q = e.encoded[c] * maxCode + 0.5f;
+            if (k.dither) {
+                const bool noisy = e.alpha > 0.0f && e.clipped[c] != 0.0f && e.clipped[c] != 1.0f;
+                q = q + (noisy ? DitherNoiseFloat(x, y, uint32_t(c)) : 0.0f);
+            }
+            out[4 * i + size_t(c)] = Code(q, k.maxCode);
+        }
+        out[4 * i + 3] = Code(e.alpha * maxCode + 0.5f, k.maxCode);
+    }
+}
+
+void EncodeRowFloatScalar(const DisplayKernel& k, const float* rgba, size_t n, float* out) {
+    for (size_t i = 0; i < n; ++i) {
+        const ScalarEncoded e = EncodePixelScalar(k, rgba + 4 * i);
+        for (int c = 0; c < 3; ++c) out[4 * i + size_t(c)] = e.encoded[c];
+        out[4 * i + 3] = e.alpha;
+    }
+}
+
+}  // namespace softcam::tonemap
+#endif  // HWY_ONCE

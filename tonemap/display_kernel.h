@@ -1,0 +1,84 @@
+// The per-pixel display-encode kernel (docs/colour.md): un-premultiply, 3x3 matrix to the
+// display's linear RGB, per-channel clip to [0, 1], the encoding curve, TPDF dither (D15) and
+// quantisation. One Highway kernel compiled for every target (D25, STYLE C2) and a scalar
+// reference; both give the same bits (RASTER_RULES R9, R21: float Mul/Add/Div, Floor, integer
+// ops and table gathers only, no MulAdd, no libm; Min/Max only on NaN-free data).
+//
+// The curve, for v in [0, 1] (the clipped linear value):
+//   pure power p = v^(1/g) = S[e] * (P[i] + t (P[i+1] - P[i])), where v = 2^(e-127) (1 + i/256 + t/256),
+//   i.e. e is v's biased float exponent, i its top 8 mantissa bits and t the other 15 as a fraction;
+//   S[e] = 2^((e-127)/g) (times 1 + offset for the sRGB curve), S[0] = 0 (zero and subnormals),
+//   P[k] = (1 + k/256)^(1/g). Tables are computed in double with dmath (D2) and rounded to float.
+//   sRGB curve (OCIO's ExponentWithLinearTransform, gamma 2.4, offset 0.055, inverse: the
+//   "moncurve", whose linear toe meets the power segment with equal value and slope):
+//   V = v <= breakLinear ? v * slope : p - offset, and V = 1 exactly at v = 1.
+//   Max error against the exact curve in double: 6e-7 (interpolation 4.6e-7 plus float rounding),
+//   measured over every float in [0, 1] by tests/tonemap/color_pipeline_test.cpp.
+// NaN colour -> 0; +-Inf and huge values are clamped to +-1e30 before the matrix, so the matrix
+// is finite; NaN alpha -> 0, alpha clamped to [0, 1].
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+#include "tonemap/display.h"
+
+namespace softcam::tonemap {
+
+struct CurveTables {
+    std::array<float, 128> scale{};    ///< S[e], e = biased float exponent 0..127
+    std::array<float, 257> mantissa{}; ///< P[k]
+    bool linearToe = false;            ///< the sRGB moncurve's linear segment applies
+    float breakLinear = 0;             ///< v <= breakLinear: V = v * slope
+    float slope = 1;
+    float offset = 0;                  ///< subtracted after the power segment
+};
+/// The tables for a curve (thread-safe, computed once per curve and cached).
+const CurveTables& TablesFor(EncodingCurve curve);
+/// The curve in double, exactly as the config defines it (the moncurve for sRGB/P3, the pure
+/// 1/2.4 power for Rec.2020): the reference the tables are measured against. v in [0, 1].
+double ExactCurve(EncodingCurve curve, double v);
+
+/// Everything the kernel needs for one image.
+struct DisplayKernel {
+    /// Straight (un-premultiplied) input RGB -> linear display RGB, row-major: out_r = m[0] r +
+    /// m[1] g + m[2] b, multiplied then added left to right.
+    std::array<float, 9> matrix{};
+    const CurveTables* tables = nullptr;
+    /// 255, 1023 or 65535 for codes; the float kernel ignores it.
+    int maxCode = 255;
+    /// TPDF dither of +-1 LSB before rounding (D15: not where the clipped value is exactly 0 or 1
+    /// or alpha is 0).
+    bool dither = true;
+};
+
+/// Encodes n pixels of one row (premultiplied float RGBA, any values) into codes (n * 4 values,
+/// straight alpha, 0..maxCode). x0 and y are the pixels' image coordinates (the dither's hash).
+/// Dispatches to the best Highway target (or the one hwy::SetSupportedTargetsForTest forces).
+void EncodeRowCodes(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, uint16_t* out);
+/// As EncodeRowCodes, display-encoded float values in [0, 1] and straight alpha, no dither.
+void EncodeRowFloat(const DisplayKernel& k, const float* rgba, size_t n, float* out);
+
+/// EncodeRowCodes over every row of an image, rows in parallel (oneTBB), each task under
+/// ScopedFpEnvironment: out holds width * height * 4 codes. The same bits for any thread count.
+void EncodeImageCodes(const DisplayKernel& k, const ImageRGBA& image, uint16_t* out);
+/// EncodeRowFloat over every row, in parallel.
+void EncodeImageFloat(const DisplayKernel& k, const ImageRGBA& image, ImageRGBA* out);
+
+/// The scalar references: the same operations in the same order in plain C++, one pixel at a time.
+void EncodeRowCodesScalar(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y,
+                          uint16_t* out);
+void EncodeRowFloatScalar(const DisplayKernel& k, const float* rgba, size_t n, float* out);
+
+/// The dither noise as the kernel computes it: exactly DitherNoise(x, y, channel) (display.h),
+/// as a float (the value is a multiple of 2^-24 in (-1, 1), exact in float).
+float DitherNoiseFloat(uint32_t x, uint32_t y, uint32_t channel);
+
+/// Quantises one display-encoded value (the OCIO and ICC paths, after their own transforms):
+/// NaN -> 0, clip to [0, 1], then floor(maxCode V + 0.5 + n) clamped, n = the dither noise
+/// where `dither` and the clipped value is neither 0 nor 1 (the caller passes dither = false
+/// for alpha 0).
+uint16_t QuantiseEncoded(float v, int maxCode, bool dither, uint32_t x, uint32_t y, uint32_t channel);
+
+}  // namespace softcam::tonemap
