@@ -6,7 +6,8 @@
 //   pan    a pan across the terapixel source through a cache of --cache-mb: peak resident bytes
 //          and the process's peak RSS against the budget (it runs first, so the RSS is its own);
 //   kernels  the rasterizer's kernels on their own, once per Highway target this build and CPU
-//          support: coverage (int32 and int64 edges), texcoord interpolation, trilinear sampling.
+//          support: coverage (int32 and int64 edges), texcoord interpolation, trilinear sampling,
+//          and the display encode (display_encode: matrix, clip, curve, dither, 8-bit codes).
 //
 //   softcam_bench [--only exact,cache,pan,kernels] [--input FILE] [--size WxH] [--frames N]
 //                 [--threads LIST] [--cache-mb N] [--pan-frames N]
@@ -44,6 +45,8 @@
 #include "raster/setup.h"
 #include "raster/texel_addressing.h"
 #include "raster/texture_sampler.h"
+#include "core/color.h"
+#include "tonemap/display_kernel.h"
 #include "viewer/pipeline.h"
 
 using namespace softcam;
@@ -521,6 +524,25 @@ void BenchKernels() {
                      {"pixels", kPixels},
                      {"ns_per_pixel", nsAddress / double(kPixels)},
                      {"checksum", addressSum}});
+
+        // The display encode (tonemap/display_kernel.h): ProPhoto -> sRGB, 8-bit dithered, one row.
+        std::vector<float> toned(4 * kPixels);
+        for (size_t k = 0; k < toned.size(); ++k) toned[k] = k % 4 == 3 ? 1.0f : float((k * 2654435761u) % 2200) / 1000.0f - 0.2f;
+        tonemap::DisplayKernel display;
+        const color::Mat3 toSrgb = color::ConversionMatrix(color::ProPhoto(), color::Rec709());
+        for (size_t k = 0; k < 9; ++k) display.matrix[k] = float(toSrgb[k / 3][k % 3]);
+        display.tables = &tonemap::TablesFor(tonemap::EncodingCurve::Srgb);
+        std::vector<uint16_t> codes(4 * kPixels);
+        const double nsDisplay = BestNsPerPass([&] { tonemap::EncodeRowCodes(display, toned.data(), kPixels, 0, 7, codes.data()); });
+        int64_t codeSum = 0;
+        for (uint16_t c : codes) codeSum += c;
+        PrintKernel({{"benchmark", "kernel"},
+                     {"kernel", "display_encode"},
+                     {"target", name},
+                     {"pixels", kPixels},
+                     {"display", "srgb 8-bit dithered"},
+                     {"ns_per_pixel", nsDisplay / double(kPixels)},
+                     {"checksum", codeSum}});
 
         for (const QuadRow& row : quadRows) {
             raster::FrameSampler::QuadBatch batch;

@@ -13,7 +13,8 @@ add_executable(softcam
   cmd_info.cpp
   cmd_pattern.cpp
   cmd_render.cpp
-  cmd_version.cpp)
+  cmd_version.cpp
+  display_flags.cpp)
 target_link_libraries(softcam PRIVATE softcam::pipeline softcam_flags CLI11::CLI11
   nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO OpenEXR::OpenEXR OpenColorIO::OpenColorIO
   TBB::tbb hwy::hwy SDL2::SDL2)

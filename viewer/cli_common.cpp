@@ -54,8 +54,9 @@ void AddInputMappingOptions(CLI::App* command, InputMappingOptions* o) {
     command->add_option("--cy", o->cy, "Planar: principal point y in texels (default: the centre)")->group(group);
     command->add_option("--pose", o->pose, "Input orientation correction as yaw,pitch,roll")->group(group);
     command->add_option("--colorspace,--input-colorspace", o->colorspace,
-                        "Input colour space: srgb (rec709), prophoto, p3, rec2020, acescg "
-                        "(default: EXR chromaticities, else sRGB)")->group(group);
+                        "Input colour space: srgb (rec709), prophoto, p3, rec2020, acescg, the built-in "
+                        "OCIO config's lin_srgb, lin_prophoto, lin_p3, lin_rec2020; with $OCIO set, a colour "
+                        "space of that config (default: EXR chromaticities, else sRGB)")->group(group);
 }
 
 void AddRasterOptions(CLI::App* command, RasterFlags* flags) {
