@@ -52,3 +52,7 @@ softcam_add_test_executable(softcam_tonemap_tests
 softcam_add_test_executable(softcam_cli_tests
   SOURCES cli/cli_test.cpp cli/pyramid_cli_test.cpp
   DEPS softcam::raster OpenImageIO::OpenImageIO)
+
+softcam_add_test_executable(softcam_pipeline_tests
+  SOURCES pipeline/exposure_pipeline_test.cpp
+  DEPS softcam::pipeline OpenImageIO::OpenImageIO)

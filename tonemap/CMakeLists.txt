@@ -6,6 +6,7 @@ softcam_add_library(tonemap
     exposure.cpp
     histogram.cpp
     statistics.cpp
+    tone_kernel.cpp
   PUBLIC_DEPS softcam::core
   PRIVATE_DEPS TBB::tbb hwy::hwy OpenColorIO::OpenColorIO PkgConfig::LCMS2)
 # The built-in OCIO config, embedded so that the binary works from any folder (docs/colour.md);

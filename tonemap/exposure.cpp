@@ -7,6 +7,7 @@
 
 #include "core/fp_env.h"
 #include "core/math.h"
+#include "tonemap/tone_kernel.h"
 
 namespace softcam::tonemap {
 
@@ -152,36 +153,18 @@ ToneParameters ExposureController::Update(const ExposureStatistics& stats, doubl
 }
 
 void ApplyTone(ImageRGBA& frame, const ToneParameters& params, const LumaWeights& luma) {
-    const int w = frame.Width();
-    const float scale = float(params.finalScale);
-    const bool compressive = params.mode == ToneMode::Compressive;
-    const float c = float(params.contrast), median = float(params.median);
-    const float white = float(params.lWhite), invWhite2 = float(1.0 / (params.lWhite * params.lWhite));
+    ToneKernel k;
+    k.compressive = params.mode == ToneMode::Compressive;
+    k.scale = float(params.finalScale);
+    k.luma = luma;
+    k.contrast = float(params.contrast);
+    k.median = float(params.median);
+    k.white = float(params.lWhite);
+    k.invWhite2 = float(1.0 / (params.lWhite * params.lWhite));
+    const size_t width = size_t(frame.Width());
     tbb::parallel_for(0, frame.Height(), [&](int y) {
         ScopedFpEnvironment fp;
-        float* row = frame.Row(y);
-        if (!compressive) {
-            for (int i = 0; i < 4 * w; i += 4) {
-                row[i] *= scale, row[i + 1] *= scale, row[i + 2] *= scale;
-            }
-            return;
-        }
-        for (int i = 0; i < 4 * w; i += 4) {
-            float* p = row + i;
-            // Alpha 0 holds a straight background colour: tone it as a covered pixel.
-            const float alpha = p[3] > 0 ? p[3] : 1.0f;
-            const float yStraight = Luminance(luma, p[0], p[1], p[2]) / alpha;
-            float factor = 0;
-            if (yStraight > 0) {
-                const float boosted = std::max(c * (yStraight - median) + median, 0.0f);
-                const float l = scale * boosted;
-                // L_d(L_white) = 1 and L_d rises: at or past L_white the pixel is white (and L^2
-                // cannot overflow).
-                const float display = l >= white ? 1.0f : std::min(l * (1.0f + l * invWhite2) / (1.0f + l), 1.0f);
-                factor = display / yStraight;
-            }
-            p[0] *= factor, p[1] *= factor, p[2] *= factor;
-        }
+        ToneRow(k, frame.Row(y), width);
     });
 }
 

@@ -16,6 +16,7 @@
 #include "core/exr_pyramid.h"
 #include "core/icc_profile.h"
 #include "core/math.h"
+#include "raster/residency.h"
 
 namespace softcam {
 
@@ -329,6 +330,32 @@ ImageRGBA RenderScene(Scene& scene, const View& view, const raster::RasterRender
     }
     if (!scene.cache) throw std::logic_error("RenderScene: the scene holds no texels");
     return raster::RenderRasterComplete(*scene.cache, scene.mapping, view, options, stats, fallbacks);
+}
+
+tonemap::FrameHistograms MeterFrame(Scene& scene, const View& view, const ImageRGBA& frame,
+                                    const tonemap::LumaWeights& luma, const tonemap::StatisticsOptions& options) {
+    tonemap::FrameHistograms histograms;
+    tonemap::CollectViewHistograms(frame, luma, options, &histograms);
+    if (scene.mips) {
+        const MipChainTexels texels(*scene.mips);
+        tonemap::CollectTexelHistograms(texels, tonemap::PlanStatistics(scene.mapping, view, texels, options), luma,
+                                        &histograms);
+        return histograms;
+    }
+    if (!scene.cache) throw std::logic_error("MeterFrame: the scene holds no texels");
+    // Complete mode through the renderers' own loader: a first pass over a TileRecorder learns the
+    // tiles, the second reads them resident.
+    raster::RenderCompleteFrame(*scene.cache, [&](const LevelTexels& texels) {
+        tonemap::FrameHistograms pass;
+        tonemap::CollectTexelHistograms(texels, tonemap::PlanStatistics(scene.mapping, view, texels, options), luma, &pass);
+        if (dynamic_cast<const TileRecorder*>(&texels) == nullptr) {
+            histograms.context = pass.context;
+            histograms.gradient = pass.gradient;
+            histograms.plan = pass.plan;
+        }
+        return ImageRGBA();
+    });
+    return histograms;
 }
 
 }  // namespace softcam

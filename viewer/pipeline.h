@@ -18,6 +18,7 @@
 #include "core/view.h"
 #include "raster/exact_renderer.h"
 #include "raster/mesh_renderer.h"
+#include "tonemap/statistics.h"
 
 namespace softcam {
 
@@ -112,5 +113,11 @@ ImageRGBA RenderScene(Scene& scene, const View& view, const raster::ExactOptions
 /// counts and stage times.
 ImageRGBA RenderScene(Scene& scene, const View& view, const raster::RasterRenderOptions& options,
                       size_t* fallbacks = nullptr, raster::RasterFrameStats* stats = nullptr);
+
+/// The frame's histograms (issue 5): the view's from the rendered scene-referred `frame`; the
+/// context's and the gradients' from the scene's texels, for a pyramid in complete mode (D1: the
+/// tiles they read are loaded first, so the statistics do not depend on what was resident).
+tonemap::FrameHistograms MeterFrame(Scene& scene, const View& view, const ImageRGBA& frame,
+                                    const tonemap::LumaWeights& luma, const tonemap::StatisticsOptions& options = {});
 
 }  // namespace softcam

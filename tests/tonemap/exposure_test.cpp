@@ -4,6 +4,7 @@
 
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <random>
 
 #include "core/math.h"
@@ -12,6 +13,8 @@
 #include "tonemap/exposure.h"
 #include "tonemap/histogram.h"
 #include "tonemap/statistics.h"
+#include "tonemap/tone_kernel.h"
+#include "tests/test_util.h"
 
 using namespace softcam;
 using namespace softcam::tonemap;
@@ -463,4 +466,39 @@ TEST_CASE("auto mode on the 20-stop ramp puts the view's median at the target zo
     const double zone = TargetZone(s.median, s.rangeMin, s.rangeMax);
     CHECK(std::fabs(std::log2(toneStats.median) - std::log2(ZoneLuminance(zone))) <= 1.0 / 16);
     CHECK(p.target.snappedMode == -1);  // the ramp's one mode ends far beyond the 2-stop cap
+}
+
+TEST_CASE("the tone kernel gives the scalar reference's bits on every compiled SIMD target") {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> e(-30, 17);
+    std::uniform_real_distribution<float> unit(0, 1);
+    const size_t n = 4099;  // not a multiple of any vector width: the tail runs too
+    std::vector<float> input(4 * n);
+    for (size_t i = 0; i < n; ++i) {
+        const float a = i % 7 == 0 ? 0.0f : i % 5 == 0 ? unit(rng) : 1.0f;
+        for (int c = 0; c < 3; ++c) {
+            float v = float(dmath::Exp2(e(rng)));
+            if (i % 11 == c) v = -v;  // negative radiance (scRGB)
+            if (i % 13 == 0) v = 0;
+            input[4 * i + size_t(c)] = a > 0 ? v * a : v;
+        }
+        input[4 * i + 3] = a;
+    }
+    const LumaWeights luma = WorkingSpaceLuma(color::Rec709());
+    for (bool compressive : {false, true}) {
+        ToneKernel k;
+        k.compressive = compressive;
+        k.scale = 0.37f, k.luma = luma, k.contrast = 1.7f, k.median = 0.21f, k.white = 11.0f;
+        k.invWhite2 = float(1.0 / (11.0 * 11.0));
+        std::vector<float> expected = input;
+        ToneRowReference(k, expected.data(), n);
+        const std::vector<std::string> targets = test::ForEachSimdTarget([&](const std::string& target) {
+            std::vector<float> got = input;
+            ToneRow(k, got.data(), n);
+            INFO(target << (compressive ? " compressive" : " linear"));
+            CHECK(std::memcmp(got.data(), expected.data(), got.size() * sizeof(float)) == 0);
+        });
+        CHECK(targets.size() >= 2);
+        for (float v : expected) CHECK(std::isfinite(v));
+    }
 }
