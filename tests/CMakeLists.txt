@@ -46,6 +46,7 @@ softcam_add_test_executable(softcam_raster_tests
 
 softcam_add_test_executable(softcam_tonemap_tests
   SOURCES tonemap/display_test.cpp tonemap/exposure_test.cpp
+    tonemap/hud_test.cpp
     tonemap/color_pipeline_test.cpp
   DEPS softcam::tonemap OpenColorIO::OpenColorIO OpenImageIO::OpenImageIO PkgConfig::LCMS2 TBB::tbb)
 

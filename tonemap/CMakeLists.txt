@@ -5,6 +5,7 @@ softcam_add_library(tonemap
     display_kernel.cpp
     exposure.cpp
     histogram.cpp
+    hud.cpp
     statistics.cpp
     tone_kernel.cpp
   PUBLIC_DEPS softcam::core
