@@ -89,7 +89,9 @@ ToneTarget SolveTone(const ExposureStatistics& stats, const ToneSettings& settin
     return t;
 }
 
-double ToneParameters::WhiteLog2() const { return -dmath::Log2(finalScale); }
+double ToneParameters::WhiteLog2() const {
+    return finalScale > 0 && finalScale < HUGE_VAL ? -dmath::Log2(finalScale) : 0.0;
+}
 
 ExposureController::ExposureController(const ToneSettings& settings) : settings_(settings) {}
 

@@ -69,7 +69,8 @@ struct ToneParameters {
     /// The frame's statistics were used (false: fixed mode, an empty frame, or locked).
     bool metered = false;
     ToneTarget target;        ///< the frame's own target (meaningful when metered)
-    /// log2 of the scene luminance that maps to display white (1 / finalScale): the L_max the HUD marks.
+    /// log2 of the scene luminance that maps to display white (1 / finalScale): the L_max the HUD
+    /// marks; 0 when finalScale is not a positive finite number.
     double WhiteLog2() const;
 };
 

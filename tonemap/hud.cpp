@@ -3,6 +3,7 @@
 #include "tonemap/hud.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -39,13 +40,11 @@ int ClampInt(int v, int lo, int hi) { return std::min(std::max(v, lo), hi); }
 // floor of a double as an int, for values already known to be moderate.
 int FloorInt(double v) { return static_cast<int>(std::floor(v)); }
 
-const char* ModeName(ToneMode mode) {
-    switch (mode) {
-        case ToneMode::Fixed: return "FIXED";
-        case ToneMode::Auto: return "AUTO";
-        case ToneMode::Compressive: return "COMPRESSIVE";
-    }
-    return "?";
+/// The mode's name as the HUD prints it (the font draws lower case as upper case anyway).
+std::string ModeName(ToneMode mode) {
+    std::string name = ToString(mode);
+    for (char& c : name) c = char(std::toupper(static_cast<unsigned char>(c)));
+    return name;
 }
 
 // v with `decimals` decimals (glibc's printf rounds exactly, so this is deterministic); no "-0.0".
@@ -74,7 +73,7 @@ bool HasHistogram(const ExposureStatistics& stats) {
 // The window of log2 luminance (hud.h, "The axis").
 void ChooseAxis(const ExposureStatistics& stats, const ToneParameters& params, const HudOptions& options,
                 double* axisLo, double* axisHi) {
-    const double whiteLog2 = std::min(std::max(HudWhiteLog2(params), -64.0), 64.0);
+    const double whiteLog2 = std::min(std::max(params.WhiteLog2(), -64.0), 64.0);
     double lo = whiteLog2, hi = whiteLog2;
     auto include = [&](double v) {
         if (!Finite(v)) return;
@@ -252,10 +251,6 @@ int HudLayout::Column(double log2Luminance) const {
     return plotX0 + FloorInt(t);
 }
 
-double HudWhiteLog2(const ToneParameters& params) {
-    return Positive(params.finalScale) ? -dmath::Log2(params.finalScale) : 0.0;
-}
-
 HudLayout LayoutHud(int frameWidth, int frameHeight, const ExposureStatistics& stats,
                     const ToneParameters& params, const HudOptions& options) {
     HudLayout layout;
@@ -309,7 +304,7 @@ void DrawHud(ImageRGBA& frame, const ExposureStatistics& stats, const ToneParame
     canvas.Fill(layout.panelX0, layout.panelY0, layout.panelX1, layout.panelY1, {0.0f, 0.0f, 0.0f, opacity});
 
     const bool data = HasHistogram(stats);
-    const double whiteLog2 = HudWhiteLog2(params);
+    const double whiteLog2 = params.WhiteLog2();
     const bool compressive = params.mode == ToneMode::Compressive;
     if (layout.HasPlot()) {
         if (data) DrawBars(canvas, layout, stats);

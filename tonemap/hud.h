@@ -86,10 +86,6 @@ struct HudLayout {
     int Column(double log2Luminance) const;
 };
 
-/// L_max as log2 luminance, log2(1 / finalScale), from the struct alone (ToneParameters::WhiteLog2
-/// without the library): 0 when finalScale is not a positive finite number.
-double HudWhiteLog2(const ToneParameters& params);
-
 /// The layout DrawHud uses for a frame of this size.
 HudLayout LayoutHud(int frameWidth, int frameHeight, const ExposureStatistics& stats,
                     const ToneParameters& params, const HudOptions& options = {});

@@ -10,7 +10,10 @@
 
 #include "core/error.h"
 #include "raster/simd.h"
-#include "tonemap/display.h"
+#include <tbb/task_arena.h>
+
+#include "tonemap/color_pipeline.h"
+#include "tonemap/exposure.h"
 #include "viewer/cli_common.h"
 #include "viewer/pipeline.h"
 
@@ -27,6 +30,7 @@ struct BenchArgs {
     InputMappingOptions mapping;
     std::string renderer = "raster";
     std::string stage = "raster";
+    std::string tonemap = "auto";
     int frames = 20;
     int warmup = 2;
     int threads = 0;
@@ -65,36 +69,53 @@ void RunBench(const BenchArgs& a) {
     rasterOptions.tileSize = a.raster.tileSize;
     raster::ExactOptions exactOptions;
     exactOptions.threads = a.threads;
-    tonemap::EncodeOptions encode;
-    encode.inputPrimaries = scene.primaries;
+    // The frame stage: statistics, tone and display encode as the render command runs them.
+    tonemap::ToneSettings toneSettings;
+    toneSettings.mode = *tonemap::ParseToneMode(a.tonemap);
+    tonemap::ExposureController controller(toneSettings);
+    const tonemap::ColorPipeline colour = tonemap::ColorPipeline::Create(scene.primaries, tonemap::DisplaySpec{});
+    const tonemap::LumaWeights luma = colour.LuminanceWeights();
+    // Every stage runs in one arena of --threads workers.
+    tbb::task_arena arena(a.threads > 0 ? a.threads : tbb::task_arena::automatic);
 
     using Clock = std::chrono::steady_clock;
-    std::vector<double> total, mesh, setup, binning, rasterize, encodeMs;
+    auto since = [](Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); };
+    std::vector<double> total, mesh, setup, binning, rasterize, statisticsMs, toneMs, encodeMs;
     raster::RasterFrameStats stats;
     ImageRGBA image;
     for (int frame = 0; frame < a.warmup + a.frames; ++frame) {
+        double statisticsTime = 0, toneTime = 0, encodeTime = 0;
         const auto t0 = Clock::now();
-        if (a.renderer == "raster" && scene.mips) {
-            // In-memory texels: one frame buffer reused, as the viewer does.
-            raster::RenderRasterInto(MipChainTexels(*scene.mips), scene.mapping, view, rasterOptions, image, &stats);
-        } else {
-            image = a.renderer == "raster" ? RenderScene(scene, view, rasterOptions, nullptr, &stats)
-                                           : RenderScene(scene, view, exactOptions);
-        }
-        double encodeTime = 0;
-        if (a.stage == "frame") {
+        arena.execute([&] {
+            if (a.renderer == "raster" && scene.mips) {
+                // In-memory texels: one frame buffer reused, as the viewer does.
+                raster::RenderRasterInto(MipChainTexels(*scene.mips), scene.mapping, view, rasterOptions, image, &stats);
+            } else {
+                image = a.renderer == "raster" ? RenderScene(scene, view, rasterOptions, nullptr, &stats)
+                                               : RenderScene(scene, view, exactOptions);
+            }
+            if (a.stage != "frame") return;
+            const auto s0 = Clock::now();
+            const tonemap::ExposureStatistics exposure = tonemap::AnalyseHistograms(MeterFrame(scene, view, image, luma));
+            const tonemap::ToneParameters params = controller.Update(exposure, frame / 60.0);
+            statisticsTime = since(s0);
+            const auto m0 = Clock::now();
+            tonemap::ApplyTone(image, params, luma);
+            toneTime = since(m0);
             const auto e0 = Clock::now();
-            const PngImage png = tonemap::EncodeForDisplay(image, encode);
-            encodeTime = std::chrono::duration<double, std::milli>(Clock::now() - e0).count();
+            const PngImage png = colour.Encode(image);
+            encodeTime = since(e0);
             if (png.width != width) throw std::logic_error("bench: unexpected frame size");
-        }
-        const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+        });
+        const double ms = since(t0);
         if (frame < a.warmup) continue;
         total.push_back(ms);
         mesh.push_back(stats.meshMs);
         setup.push_back(stats.setupMs);
         binning.push_back(stats.binMs);
         rasterize.push_back(stats.rasterMs);
+        statisticsMs.push_back(statisticsTime);
+        toneMs.push_back(toneTime);
         encodeMs.push_back(encodeTime);
     }
     const double msPerFrame = Median(total);
@@ -115,15 +136,17 @@ void RunBench(const BenchArgs& a) {
         {"ms_per_frame", msPerFrame},
         {"ms_min", *std::min_element(total.begin(), total.end())},
         {"mpix_per_s", mpix},
-        // Per-stage medians in ms. Statistics and tone mapping arrive with issue 5 (null until then);
-        // display encode is the fixed-exposure sRGB encode with dither, measured with --stage frame.
+        {"fps", 1000.0 / msPerFrame},
+        {"tonemap", a.stage == "frame" ? nlohmann::json(a.tonemap) : nlohmann::json(nullptr)},
+        // Per-stage medians in ms; statistics (metering: histograms and their analysis), tone and
+        // display encode (the built-in sRGB display, dithered to 8 bits) with --stage frame only.
         {"stages_ms",
          {{"mesh", raster ? nlohmann::json(Median(mesh)) : nlohmann::json(nullptr)},
           {"setup", raster ? nlohmann::json(Median(setup)) : nlohmann::json(nullptr)},
           {"binning", raster ? nlohmann::json(Median(binning)) : nlohmann::json(nullptr)},
           {"raster_sampling", raster ? nlohmann::json(Median(rasterize)) : nlohmann::json(nullptr)},
-          {"statistics", nullptr},
-          {"tone", nullptr},
+          {"statistics", a.stage == "frame" ? nlohmann::json(Median(statisticsMs)) : nlohmann::json(nullptr)},
+          {"tone", a.stage == "frame" ? nlohmann::json(Median(toneMs)) : nlohmann::json(nullptr)},
           {"display_encode", a.stage == "frame" ? nlohmann::json(Median(encodeMs)) : nlohmann::json(nullptr)}}},
     };
     if (raster) {
@@ -142,7 +165,10 @@ void RunBench(const BenchArgs& a) {
         std::printf("  mesh %.2f ms, setup %.2f ms, binning %.2f ms, raster+sampling %.2f ms; %zu triangles\n",
                     Median(mesh), Median(setup), Median(binning), Median(rasterize), stats.setupTriangles);
     }
-    if (a.stage == "frame") std::printf("  display encode %.2f ms\n", Median(encodeMs));
+    if (a.stage == "frame") {
+        std::printf("  %s: statistics %.2f ms, tone %.2f ms, display encode %.2f ms\n", a.tonemap.c_str(),
+                    Median(statisticsMs), Median(toneMs), Median(encodeMs));
+    }
 }
 
 }  // namespace
@@ -163,8 +189,11 @@ void AddBenchCommand(CLI::App& app) {
     AddInputMappingOptions(c, &args->mapping);
     c->add_option("--renderer", args->renderer, "raster or exact")
         ->check(CLI::IsMember({"raster", "exact"}))->capture_default_str();
-    c->add_option("--stage", args->stage, "raster (render only) or frame (render and display encode)")
+    c->add_option("--stage", args->stage,
+                  "raster (render only) or frame (render, statistics, tone and display encode: the full frame)")
         ->check(CLI::IsMember({"raster", "frame"}))->capture_default_str();
+    c->add_option("--tonemap", args->tonemap, "The frame stage's tone mode")
+        ->check(CLI::IsMember({"fixed", "auto", "compressive"}))->capture_default_str();
     c->add_option("--frames", args->frames, "Timed frames")->check(CLI::Range(1, 100000))->capture_default_str();
     c->add_option("--warmup", args->warmup, "Untimed frames first")->check(CLI::Range(0, 1000))->capture_default_str();
     c->add_option("--threads", args->threads, "Worker threads (0 = all cores)")->check(CLI::Range(0, 1024));

@@ -17,6 +17,7 @@
 #include "core/icc_profile.h"
 #include "core/math.h"
 #include "raster/residency.h"
+#include "tonemap/color_pipeline.h"
 
 namespace softcam {
 
@@ -186,12 +187,16 @@ InputMapping ResolveInputMapping(const ImageInfo& info, const InputMappingOption
 color::Chromaticities ResolveInputPrimaries(const ImageInfo& info, const InputMappingOptions& options,
                                             std::vector<std::string>* notes) {
     if (options.colorspace) {
-        const auto c = color::ChromaticitiesByName(*options.colorspace);
-        if (!c) {
-            throw UsageError("unknown colour space '" + *options.colorspace +
-                             "' (known: srgb, rec709, prophoto, p3, rec2020, acescg)");
+        if (const auto c = tonemap::PrimariesForColorSpaceName(*options.colorspace)) return *c;
+        if (!tonemap::UserOcioConfigPath().empty()) {
+            // A colour space of the user's $OCIO config: OCIO converts from it (D16); the
+            // statistics and the matrices then follow that config, not these primaries.
+            notes->push_back("--input-colorspace " + *options.colorspace + ": a colour space of $OCIO's config");
+            return color::Rec709();
         }
-        return *c;
+        throw UsageError("unknown colour space '" + *options.colorspace +
+                         "' (known: srgb, rec709, prophoto, p3, rec2020, acescg and the built-in OCIO config's "
+                         "lin_prophoto, lin_srgb, lin_p3, lin_rec2020)");
     }
     if (info.chromaticities) return *info.chromaticities;
     if (!info.iccProfile.empty()) {

@@ -91,7 +91,7 @@ void CheckText(const ImageRGBA& frame, int x, int y, const std::string& text, fl
 TEST_CASE("LayoutHud: the panel, the plot and the axis around two modes and L_max") {
     const ExposureStatistics stats = TwoModes();
     const ToneParameters params = AutoParams();
-    CHECK(HudWhiteLog2(params) == 2.0);
+    CHECK(params.WhiteLog2() == 2.0);
     const HudLayout layout = LayoutHud(480, 200, stats, params);
     CHECK(layout.panelX0 == 16);
     CHECK(layout.panelY0 == 16);
