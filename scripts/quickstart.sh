@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # The README's first command: installs the dependencies, builds softcam (Release) and runs the
 # main job on the bundled sample. Until the SDL2 viewer lands (issue 6) the main job is a headless
-# render: it writes sample.png (a 1280x720 view) and sample-360.png (the whole panorama).
+# render: it writes sample.png (a 1280x720 view, auto exposure, with the exposure HUD) and
+# sample-360.png (the whole panorama, compressive tone mapping).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-deps.sh
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build --target softcam
 ./build/viewer/softcam version
-./build/viewer/softcam render data/sample-courtyard.exr --lens auto --fov 100 --yaw -60 --exposure -1.5 \
+./build/viewer/softcam render data/sample-courtyard.exr --lens auto --fov 100 --yaw -60 --tonemap auto --hud \
   --size 1280x720 -o sample.png
-./build/viewer/softcam render data/sample-courtyard.exr --lens spherical --fov 360 --exposure -1.5 \
+./build/viewer/softcam render data/sample-courtyard.exr --lens spherical --fov 360 --tonemap compressive \
   --size 1024x512 -o sample-360.png
 echo "quickstart: wrote $(pwd)/sample.png and $(pwd)/sample-360.png"
