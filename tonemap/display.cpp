@@ -24,21 +24,9 @@ double Encode(EncodingCurve curve, double linear) {
     return dmath::Exp2(dmath::Log2(linear) / 2.4);
 }
 
-namespace {
-// A 32-bit integer hash with good avalanche (the "lowbias32" finaliser by C. Wellons).
-uint32_t Hash(uint32_t v) {
-    v ^= v >> 16;
-    v *= 0x7feb352dU;
-    v ^= v >> 15;
-    v *= 0x846ca68bU;
-    v ^= v >> 16;
-    return v;
-}
-}  // namespace
-
 double DitherNoise(uint32_t x, uint32_t y, uint32_t channel) {
-    const uint32_t seed = Hash(x ^ Hash(y ^ Hash(channel + 0x9e3779b9U)));
-    const uint32_t second = Hash(seed ^ 0x5bd1e995U);
+    const uint32_t seed = DitherHash(x ^ DitherHash(y ^ DitherHash(channel + 0x9e3779b9U)));
+    const uint32_t second = DitherHash(seed ^ 0x5bd1e995U);
     const double r1 = (seed >> 8) * 0x1p-24, r2 = (second >> 8) * 0x1p-24;
     return r1 + r2 - 1.0;
 }

@@ -19,17 +19,8 @@ inline constexpr uint32_t kChannelSeed = 0x9e3779b9U;
 inline constexpr uint32_t kSecondSeed = 0x5bd1e995U;
 // Pixels per vector, at most (AVX-512 floats): the tail buffer's size.
 inline constexpr size_t kMaxLanes = 16;
-// The lowbias32 hash of display.cpp (DitherNoise).
-inline uint32_t HashScalar(uint32_t v) {
-    v ^= v >> 16;
-    v *= 0x7feb352dU;
-    v ^= v >> 15;
-    v *= 0x846ca68bU;
-    v ^= v >> 16;
-    return v;
-}
 /// Hash(y ^ Hash(channel + seed)): the per-row part of the noise's seed.
-inline uint32_t RowSeed(uint32_t y, uint32_t channel) { return HashScalar(y ^ HashScalar(channel + kChannelSeed)); }
+inline uint32_t RowSeed(uint32_t y, uint32_t channel) { return DitherHash(y ^ DitherHash(channel + kChannelSeed)); }
 }  // namespace softcam::tonemap::detail
 #endif
 
@@ -297,8 +288,8 @@ double ExactCurve(EncodingCurve curve, double v) {
 }
 
 float DitherNoiseFloat(uint32_t x, uint32_t y, uint32_t channel) {
-    const uint32_t s1 = detail::HashScalar(x ^ detail::RowSeed(y, channel));
-    const uint32_t s2 = detail::HashScalar(s1 ^ detail::kSecondSeed);
+    const uint32_t s1 = DitherHash(x ^ detail::RowSeed(y, channel));
+    const uint32_t s2 = DitherHash(s1 ^ detail::kSecondSeed);
     const int32_t sum = int32_t((s1 >> 8) + (s2 >> 8)) - (int32_t{1} << 24);
     return float(sum) * 0x1p-24f;
 }

@@ -26,6 +26,17 @@
 
 namespace softcam::tonemap {
 
+/// The dither's 32-bit integer hash (the "lowbias32" finaliser by C. Wellons): DitherNoise
+/// (display.h) and the kernel's vector version hash the same way.
+inline uint32_t DitherHash(uint32_t v) {
+    v ^= v >> 16;
+    v *= 0x7feb352dU;
+    v ^= v >> 15;
+    v *= 0x846ca68bU;
+    v ^= v >> 16;
+    return v;
+}
+
 struct CurveTables {
     std::array<float, 128> scale{};    ///< S[e], e = biased float exponent 0..127
     std::array<float, 257> mantissa{}; ///< P[k]
