@@ -5,6 +5,7 @@ softcam_add_library(tonemap
     display_kernel.cpp
     exposure.cpp
     histogram.cpp
+    histogram_kernel.cpp
     hud.cpp
     statistics.cpp
     tone_kernel.cpp

@@ -8,6 +8,7 @@
 #pragma once
 
 #include <array>
+#include <bit>
 #include <cstdint>
 #include <optional>
 
@@ -19,14 +20,60 @@ inline constexpr int kHistogramMinStop = -32;  ///< bin 0 starts at 2^-32
 /// One sample at full weight: weights are 16-bit fixed point, 1.0 = 65535.
 inline constexpr uint32_t kWeightOne = 65535;
 
+/// The 15 mantissa thresholds (23-bit fields): ceil((2^(k/16) - 1) * 2^23) for k = 1..15, the
+/// mantissa field of the smallest float at or above 2^(k/16) (computed with 50-digit decimal
+/// arithmetic; a test checks them against dmath::Exp2). A mantissa at or above
+/// kMantissaThreshold[k - 1] is in sixteenth k or higher of its stop.
+inline constexpr std::array<uint32_t, 15> kMantissaThreshold = {
+    0x05aac4, 0x0b95c2, 0x11c3d4, 0x1837f1, 0x1ef533, 0x25fed7, 0x2d583f, 0x3504f4,
+    0x3d08a4, 0x45672b, 0x4e248d, 0x5744fd, 0x60ccdf, 0x6ac0c7, 0x75257e,
+};
+
+namespace detail {
+// The thresholds are at least 0.044 apart in the mantissa, so each 1/64 of it (the mantissa's top
+// six bits) holds at most one: the sixteenth is the count of thresholds below that 1/64, plus one
+// comparison with the threshold inside it, if any.
+struct SixteenthTable {
+    std::array<uint8_t, 64> below{};
+    std::array<uint32_t, 64> inside{};
+};
+constexpr SixteenthTable MakeSixteenthTable() {
+    SixteenthTable table;
+    for (uint32_t top = 0; top < 64; ++top) {
+        const uint32_t lo = top << 17, hi = (top + 1) << 17;
+        uint8_t count = 0;
+        uint32_t within = ~0u;  // no threshold inside: the comparison never succeeds
+        for (uint32_t t : kMantissaThreshold) {
+            if (t <= lo) ++count;
+            else if (t < hi) within = t;
+        }
+        table.below[top] = count;
+        table.inside[top] = within;
+    }
+    return table;
+}
+inline constexpr SixteenthTable kSixteenths = MakeSixteenthTable();
+/// Float bits at or below this are underflow: +0, 2^-32 and everything smaller, and (as signed
+/// integers) every negative value, -0 and negative NaNs.
+inline constexpr int32_t kUnderflowBits = int32_t(uint32_t(127 + kHistogramMinStop) << 23);
+/// +Inf; float bits above it (as signed integers) are positive NaNs: underflow too.
+inline constexpr int32_t kInfinityBits = 0x7f800000;
+}  // namespace detail
+
 /// The bin of a luminance value: -1 for the underflow counter (y <= 2^-32, zero, negative, NaN),
 /// otherwise 0..1023; values at or above 2^32 (and +Inf) land in the last bin. Bin b holds
-/// 2^(-32 + b/16) <= y < 2^(-32 + (b+1)/16), each edge rounded up to a float.
-int HistogramBin(float y);
-
-/// The 15 mantissa thresholds (23-bit fields): a mantissa at or above kMantissaThreshold[k - 1]
-/// is in sixteenth k or higher of its stop. Exposed for tests.
-extern const std::array<uint32_t, 15> kMantissaThreshold;
+/// 2^(-32 + b/16) <= y < 2^(-32 + (b+1)/16), each edge rounded up to a float. Inline: it runs
+/// once per sample.
+inline int HistogramBin(float y) {
+    const int32_t bits = std::bit_cast<int32_t>(y);
+    if (bits <= detail::kUnderflowBits || bits > detail::kInfinityBits) return -1;
+    const int exponent = bits >> 23;  // 95..255
+    if (exponent >= 127 + kHistogramMinStop + kHistogramBins / kBinsPerStop) return kHistogramBins - 1;
+    const uint32_t mantissa = uint32_t(bits) & 0x7fffffu;
+    const uint32_t top = mantissa >> 17;
+    const int sixteenth = detail::kSixteenths.below[top] + (mantissa >= detail::kSixteenths.inside[top] ? 1 : 0);
+    return (exponent - 127 - kHistogramMinStop) * kBinsPerStop + sixteenth;
+}
 
 /// log2 of bin b's lower edge, -32 + b/16 (exact in double), and of its centre.
 constexpr double BinLowerLog2(int b) { return kHistogramMinStop + b / double(kBinsPerStop); }

@@ -6,9 +6,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "core/fp_env.h"
 #include "core/math.h"
+#include "tonemap/histogram_kernel.h"
 
 namespace softcam::tonemap {
 
@@ -27,17 +29,87 @@ float StraightLuminance(const LumaWeights& luma, const float* p) {
     return p[3] == 1.0f ? y : y / p[3];
 }
 
-/// Per-thread histograms, merged by addition (order-independent: integers).
-template <typename Fill>
-LogHistogram ParallelHistogram(int rows, Fill fill) {
-    tbb::enumerable_thread_specific<LogHistogram> partial;
-    tbb::parallel_for(tbb::blocked_range<int>(0, rows, 16), [&](const tbb::blocked_range<int>& r) {
+/// A histogram while it is filled: slot 0 is the underflow counter, slot b + 1 bin b, so that a
+/// sample is one add at HistogramBin + 1 without a branch.
+struct Accumulator {
+    std::array<uint64_t, kHistogramBins + 1> slots{};
+    void AddTo(LogHistogram* h) const {
+        h->underflow += slots[0];
+        for (int b = 0; b < kHistogramBins; ++b) h->counts[size_t(b)] += slots[size_t(b) + 1];
+    }
+};
+
+/// A thread's buffers for one row of samples.
+struct RowScratch {
+    std::vector<float> rgba[3];
+    std::vector<float> luminance[3];
+    std::vector<int32_t> bins[2];
+    void Reserve(size_t n) {
+        for (auto& v : rgba) v.resize(4 * n);
+        for (auto& v : luminance) v.resize(n);
+        for (auto& v : bins) v.resize(n);
+    }
+};
+
+/// The texels of one row of a level at a fixed list of columns (-1: none, read as transparent
+/// black). Reads a MipChainTexels' level directly (a pointer into it when the columns are one
+/// contiguous run), anything else through LevelTexels::Texel, so a TileRecorder sees every texel.
+class RowReader {
+public:
+    RowReader(const LevelTexels& texels, int level, std::vector<int> columns)
+        : texels_(texels), level_(level), columns_(std::move(columns)) {
+        if (const auto* chain = dynamic_cast<const MipChainTexels*>(&texels)) direct_ = &chain->Chain().Level(level);
+        contiguous_ = !columns_.empty() && columns_[0] >= 0;
+        for (size_t i = 1; contiguous_ && i < columns_.size(); ++i) contiguous_ = columns_[i] == columns_[0] + int(i);
+    }
+    size_t Size() const { return columns_.size(); }
+    /// Row y's texels as float RGBA, in `buffer` (4 Size() floats) or in the level itself.
+    const float* Read(int y, float* buffer) const {
+        const size_t n = columns_.size();
+        if (direct_) {
+            const float* row = direct_->Row(y);
+            if (contiguous_) return row + 4 * size_t(columns_[0]);
+            for (size_t i = 0; i < n; ++i) {
+                const int x = columns_[i];
+                if (x >= 0) std::memcpy(buffer + 4 * i, row + 4 * size_t(x), 4 * sizeof(float));
+                else std::memset(buffer + 4 * i, 0, 4 * sizeof(float));
+            }
+            return buffer;
+        }
+        for (size_t i = 0; i < n; ++i) {
+            const int x = columns_[i];
+            if (x >= 0) std::memcpy(buffer + 4 * i, texels_.Texel(level_, x, y), 4 * sizeof(float));
+            else std::memset(buffer + 4 * i, 0, 4 * sizeof(float));
+        }
+        return buffer;
+    }
+
+private:
+    const LevelTexels& texels_;
+    int level_;
+    std::vector<int> columns_;
+    const ImageRGBA* direct_ = nullptr;
+    bool contiguous_ = false;
+};
+
+/// Rows [0, rows) filled in parallel into per-thread accumulators (`slots` of them each), merged
+/// by addition (order-independent: integers). fill(row, scratch, accumulators).
+template <size_t kSlots, typename Fill>
+std::array<LogHistogram, kSlots> ParallelHistograms(int rows, size_t rowSamples, Fill fill) {
+    struct Partial {
+        RowScratch scratch;
+        std::array<Accumulator, kSlots> accumulators;
+    };
+    tbb::enumerable_thread_specific<Partial> partial;
+    tbb::parallel_for(tbb::blocked_range<int>(0, rows, 8), [&](const tbb::blocked_range<int>& r) {
         ScopedFpEnvironment fp;
-        LogHistogram& h = partial.local();
-        for (int row = r.begin(); row < r.end(); ++row) fill(row, h);
+        Partial& p = partial.local();
+        p.scratch.Reserve(rowSamples);
+        for (int row = r.begin(); row < r.end(); ++row) fill(row, p.scratch, p.accumulators);
     });
-    LogHistogram merged;
-    for (const LogHistogram& h : partial) merged.Merge(h);
+    std::array<LogHistogram, kSlots> merged;
+    for (const Partial& p : partial)
+        for (size_t k = 0; k < kSlots; ++k) p.accumulators[k].AddTo(&merged[k]);
     return merged;
 }
 
@@ -121,7 +193,60 @@ StatisticsPlan PlanStatistics(const InputMapping& mapping, const View& view, con
             consider(x, y);
         }
     }
+    // The grid's bounding box misses what lies between its rays: an input seen from outside (a
+    // planar image smaller than the view, which may fall between rays altogether) and a pole in
+    // view. The corners of a bounded input and the poles of a full sphere that are on screen
+    // belong to the extent too.
+    bool wholeWidth = false;
+    auto onScreen = [&](const Vec3& direction) {
+        Vec2 pixel;
+        Vec3 back;
+        return view.DirectionToPixel(direction, &pixel) && pixel.x >= 0 && pixel.x <= view.width && pixel.y >= 0 &&
+               pixel.y <= view.height && view.PixelToDirection(pixel.x, pixel.y, &back);
+    };
+    auto include = [&](double u, double v) {
+        if (!haveReference) {
+            reference = u;
+            uMin = uMax = u;
+            vMin = vMax = v;
+            haveReference = true;
+        }
+        const double uu = unwrap(u, reference);
+        uMin = std::min(uMin, uu), uMax = std::max(uMax, uu);
+        vMin = std::min(vMin, v), vMax = std::max(vMax, v);
+    };
+    if (!wrap) {
+        for (double v : {0.0, h0})
+            for (double u : {0.0, w0})
+                if (onScreen(mapping.TexelToDirection(u, v))) include(u, v);
+    }
+    if (mapping.projection == Projection::Spherical && wrap) {
+        if (mapping.TopLatitude() >= dmath::kHalfPi - 1e-9 && onScreen(mapping.TexelToDirection(0.5 * w0, 0.0))) {
+            include(haveReference ? reference : 0.5 * w0, 0.0);
+            wholeWidth = true;
+        }
+        if (mapping.BottomLatitude() <= -dmath::kHalfPi + 1e-9 && onScreen(mapping.TexelToDirection(0.5 * w0, h0))) {
+            include(haveReference ? reference : 0.5 * w0, h0);
+            wholeWidth = true;
+        }
+    }
     if (!haveReference) return plan;
+    if (wholeWidth) uMin = reference - 0.5 * w0, uMax = reference + 0.5 * w0;
+    if (!haveLod) {
+        // No ray with visible neighbours (a small image seen from outside): the LOD of the
+        // mapping's continuation at the view centre.
+        Vec3 d, dr, dd;
+        if (view.PixelToDirection(cx, cy, &d) && view.PixelToDirection(cx + 1, cy, &dr) &&
+            view.PixelToDirection(cx, cy + 1, &dd)) {
+            const TexelHit a = mapping.DirectionToTexel(d), r = mapping.DirectionToTexel(dr), b = mapping.DirectionToTexel(dd);
+            if (a.valid && r.valid && b.valid) {
+                const double dux = unwrap(r.u, a.u) - a.u, dvx = r.v - a.v;
+                const double duy = unwrap(b.u, a.u) - a.u, dvy = b.v - a.v;
+                const double rho = std::max(std::sqrt(dux * dux + dvx * dvx), std::sqrt(duy * duy + dvy * dvy));
+                plan.lod = rho > 0 ? dmath::Log2(rho) : 0;
+            }
+        }
+    }
     plan.visible = true;
     plan.viewLevel = std::clamp(int(std::floor(plan.lod + 0.5)), 0, levelCount - 1);
     plan.contextLevel = std::min(plan.viewLevel + 3, levelCount - 1);
@@ -165,35 +290,49 @@ void CollectViewHistograms(const ImageRGBA& frame, const LumaWeights& luma, cons
         const double c2 = c * c;
         return uint32_t(std::floor(c2 * c2 * kWeightOne + 0.5));
     };
-    std::vector<uint32_t> columnWeight(static_cast<size_t>(w)), rowWeight(static_cast<size_t>(h));
-    for (int x = 0; x < w; ++x) columnWeight[size_t(x)] = falloff(x, w);
-    for (int y = 0; y < h; ++y) rowWeight[size_t(y)] = falloff(y, h);
     const int first = stride / 2;  // sample the middle of each stride x stride cell
     const int rows = h > first ? (h - first + stride - 1) / stride : 0;
+    const int columns = w > first ? (w - first + stride - 1) / stride : 0;
+    if (rows == 0 || columns == 0) return;
+    // The weights of the sampled columns and rows only.
+    std::vector<uint32_t> columnWeight(static_cast<size_t>(columns)), rowWeight(static_cast<size_t>(rows));
+    for (int i = 0; i < columns; ++i) columnWeight[size_t(i)] = falloff(first + i * stride, w);
+    for (int j = 0; j < rows; ++j) rowWeight[size_t(j)] = falloff(first + j * stride, h);
+    const size_t n = size_t(columns);
 
-    tbb::enumerable_thread_specific<std::pair<LogHistogram, LogHistogram>> partial;
-    tbb::parallel_for(tbb::blocked_range<int>(0, rows, 8), [&](const tbb::blocked_range<int>& r) {
-        ScopedFpEnvironment fp;
-        auto& [weighted, plain] = partial.local();
-        for (int row = r.begin(); row < r.end(); ++row) {
-            const int y = first + row * stride;
-            const float* line = frame.Row(y);
-            const uint32_t wy = rowWeight[size_t(y)];
-            for (int x = first; x < w; x += stride) {
-                const float* p = line + 4 * x;
-                const uint32_t coverage = CoverageWeight(p[3]);
-                if (coverage == 0) continue;  // background (D7)
-                const float y0 = StraightLuminance(luma, p);
-                const uint32_t centre = std::min(columnWeight[size_t(x)], wy);
-                plain.Add(y0, coverage);
-                weighted.Add(y0, uint32_t((uint64_t(centre) * coverage + kWeightOne / 2) / kWeightOne));
+    const auto merged = ParallelHistograms<2>(rows, n, [&](int row, RowScratch& scratch, std::array<Accumulator, 2>& acc) {
+        const int y = first + row * stride;
+        const float* line = frame.Row(y) + 4 * size_t(first);
+        const float* samples = line;
+        if (stride != 1) {
+            float* packed = scratch.rgba[0].data();
+            for (size_t i = 0; i < n; ++i) std::memcpy(packed + 4 * i, line + 4 * size_t(stride) * i, 4 * sizeof(float));
+            samples = packed;
+        }
+        float* luminance = scratch.luminance[0].data();
+        int32_t* bins = scratch.bins[0].data();
+        LuminanceRow(luma, samples, n, luminance);
+        BinRow(luminance, n, bins);
+        const uint32_t wy = rowWeight[size_t(row)];
+        uint64_t* weighted = acc[0].slots.data();
+        uint64_t* plain = acc[1].slots.data();
+        for (size_t i = 0; i < n; ++i) {
+            const float alpha = samples[4 * i + 3];
+            const size_t slot = size_t(bins[i] + 1);
+            const uint32_t centre = std::min(columnWeight[i], wy);
+            if (alpha == 1.0f) {  // opaque: coverage 65535, and round(centre 65535 / 65535) = centre
+                plain[slot] += kWeightOne;
+                weighted[slot] += centre;
+                continue;
             }
+            const uint32_t coverage = CoverageWeight(alpha);
+            if (coverage == 0) continue;  // background (D7)
+            plain[slot] += coverage;
+            weighted[slot] += uint32_t((uint64_t(centre) * coverage + kWeightOne / 2) / kWeightOne);
         }
     });
-    for (const auto& [weighted, plain] : partial) {
-        out->view.Merge(weighted);
-        out->viewPlain.Merge(plain);
-    }
+    out->view.Merge(merged[0]);
+    out->viewPlain.Merge(merged[1]);
 }
 
 void CollectTexelHistograms(const LevelTexels& texels, const StatisticsPlan& plan, const LumaWeights& luma,
@@ -207,38 +346,79 @@ void CollectTexelHistograms(const LevelTexels& texels, const StatisticsPlan& pla
     if (!c.Empty()) {
         const int width = texels.Width(c.level);
         const int rows = (c.y1 - c.y0 + c.stride - 1) / c.stride;
-        out->context.Merge(ParallelHistogram(rows, [&](int row, LogHistogram& hist) {
-            const int y = c.y0 + row * c.stride;
-            for (int64_t x = c.x0; x < c.x1; x += c.stride) {
-                const float* p = texels.Texel(c.level, column(c, x, width), y);
-                const uint32_t coverage = CoverageWeight(p[3]);
-                if (coverage != 0) hist.Add(StraightLuminance(luma, p), coverage);
+        std::vector<int> columns;
+        for (int64_t x = c.x0; x < c.x1; x += c.stride) columns.push_back(column(c, x, width));
+        const RowReader reader(texels, c.level, std::move(columns));
+        const size_t n = reader.Size();
+        const auto merged = ParallelHistograms<1>(rows, n, [&](int row, RowScratch& scratch, std::array<Accumulator, 1>& acc) {
+            const float* p = reader.Read(c.y0 + row * c.stride, scratch.rgba[0].data());
+            float* luminance = scratch.luminance[0].data();
+            int32_t* bins = scratch.bins[0].data();
+            LuminanceRow(luma, p, n, luminance);
+            BinRow(luminance, n, bins);
+            uint64_t* slots = acc[0].slots.data();
+            for (size_t i = 0; i < n; ++i) {
+                const float alpha = p[4 * i + 3];
+                const uint32_t coverage = alpha == 1.0f ? kWeightOne : CoverageWeight(alpha);
+                slots[size_t(bins[i] + 1)] += coverage;  // += 0 for alpha-0 texels (D7)
             }
-        }));
+        });
+        out->context.Merge(merged[0]);
     }
     const TexelRegion& g = plan.gradient;
     if (!g.Empty()) {
         const int width = texels.Width(g.level), height = texels.Height(g.level);
         const int rows = (g.y1 - g.y0 + g.stride - 1) / g.stride;
-        out->gradient.Merge(ParallelHistogram(rows, [&](int row, LogHistogram& hist) {
+        // Each sample's column and its right neighbour's (wrapping across the seam of a 360 input;
+        // none past the right edge of a planar one). With stride 1 the neighbours are the next
+        // samples, so one row of n + 1 texels holds both.
+        std::vector<int> columns, right;
+        for (int64_t x = g.x0; x < g.x1; x += g.stride) {
+            const int xi = column(g, x, width);
+            columns.push_back(xi);
+            right.push_back(xi + 1 < width ? xi + 1 : (g.wrap ? 0 : -1));
+        }
+        const size_t n = columns.size();
+        const bool shared = g.stride == 1;
+        std::vector<int> base = columns;
+        if (shared) base.push_back(right.back());
+        const RowReader baseReader(texels, g.level, std::move(base));
+        const RowReader rightReader(texels, g.level, shared ? std::vector<int>{} : std::move(right));
+        const RowReader downReader(texels, g.level, std::move(columns));
+        const auto merged = ParallelHistograms<1>(rows, n + 1, [&](int row, RowScratch& scratch, std::array<Accumulator, 1>& acc) {
             const int y = g.y0 + row * g.stride;
-            for (int64_t x = g.x0; x < g.x1; x += g.stride) {
-                const int xi = column(g, x, width);
-                const float* p = texels.Texel(g.level, xi, y);
-                if (!(p[3] > 0)) continue;
-                const float l = StraightLuminance(luma, p);
-                // Horizontal and vertical neighbours (wrapping across the seam of a 360 input).
-                const int xr = xi + 1 < width ? xi + 1 : (g.wrap ? 0 : -1);
-                if (xr >= 0) {
-                    const float* q = texels.Texel(g.level, xr, y);
-                    if (q[3] > 0) hist.Add(std::fabs(StraightLuminance(luma, q) - l), kWeightOne);
-                }
-                if (y + 1 < height) {
-                    const float* q = texels.Texel(g.level, xi, y + 1);
-                    if (q[3] > 0) hist.Add(std::fabs(StraightLuminance(luma, q) - l), kWeightOne);
-                }
+            const float* p = baseReader.Read(y, scratch.rgba[0].data());
+            float* lp = scratch.luminance[0].data();
+            LuminanceRow(luma, p, baseReader.Size(), lp);
+            const float* q = p + 4;
+            const float* lq = lp + 1;
+            if (!shared) {
+                q = rightReader.Read(y, scratch.rgba[1].data());
+                float* l = scratch.luminance[1].data();
+                LuminanceRow(luma, q, n, l);
+                lq = l;
             }
-        }));
+            int32_t* horizontal = scratch.bins[0].data();
+            AbsDiffBinRow(lp, lq, n, horizontal);
+            uint64_t* slots = acc[0].slots.data();
+            // Every texel is read (not only those next to a covered one), so that a TileRecorder
+            // pass records the neighbours' tiles too.
+            const bool down = y + 1 < height;
+            const float* d = nullptr;
+            int32_t* vertical = scratch.bins[1].data();
+            if (down) {
+                d = downReader.Read(y + 1, scratch.rgba[2].data());
+                float* ld = scratch.luminance[2].data();
+                LuminanceRow(luma, d, n, ld);
+                AbsDiffBinRow(lp, ld, n, vertical);
+            }
+            for (size_t i = 0; i < n; ++i) {
+                if (!(p[4 * i + 3] > 0)) continue;
+                if (q[4 * i + 3] > 0) slots[size_t(horizontal[i] + 1)] += kWeightOne;
+                if (down && d[4 * i + 3] > 0) slots[size_t(vertical[i] + 1)] += kWeightOne;
+            }
+        });
+        out->gradient.Merge(merged[0]);
     }
 }
 

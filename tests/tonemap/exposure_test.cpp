@@ -5,6 +5,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <random>
 
 #include "core/math.h"
@@ -12,6 +13,7 @@
 #include "core/patterns.h"
 #include "tonemap/exposure.h"
 #include "tonemap/histogram.h"
+#include "tonemap/histogram_kernel.h"
 #include "tonemap/statistics.h"
 #include "tonemap/tone_kernel.h"
 #include "tests/test_util.h"
@@ -500,5 +502,244 @@ TEST_CASE("the tone kernel gives the scalar reference's bits on every compiled S
         });
         CHECK(targets.size() >= 2);
         for (float v : expected) CHECK(std::isfinite(v));
+    }
+}
+
+namespace {
+
+/// Forwards to another LevelTexels through the virtual Texel only: the path a tile set takes.
+class ForwardingTexels final : public LevelTexels {
+public:
+    explicit ForwardingTexels(const LevelTexels& inner) : inner_(inner) {}
+    int LevelCount() const override { return inner_.LevelCount(); }
+    int Width(int level) const override { return inner_.Width(level); }
+    int Height(int level) const override { return inner_.Height(level); }
+    const float* Texel(int level, int x, int y) const override { return inner_.Texel(level, x, y); }
+
+private:
+    const LevelTexels& inner_;
+};
+
+uint32_t ReferenceCoverage(float alpha) {
+    if (!(alpha > 0)) return 0;
+    if (alpha >= 1) return kWeightOne;
+    return uint32_t(alpha * float(kWeightOne) + 0.5f);
+}
+
+float ReferenceStraight(const LumaWeights& luma, const float* p) {
+    const float y = Luminance(luma, p[0], p[1], p[2]);
+    return p[3] == 1.0f ? y : y / p[3];
+}
+
+/// The metering written sample by sample from its definition (the implementation before the row
+/// kernels): the histograms the fast paths must reproduce bit for bit.
+void ReferenceTexelHistograms(const LevelTexels& texels, const StatisticsPlan& plan, const LumaWeights& luma,
+                              FrameHistograms* out) {
+    auto column = [](const TexelRegion& r, int64_t x, int width) {
+        return int(r.wrap ? ((x % width) + width) % width : x);
+    };
+    const TexelRegion& c = plan.context;
+    for (int y = c.y0; y < c.y1; y += c.stride)
+        for (int64_t x = c.x0; x < c.x1; x += c.stride) {
+            const float* p = texels.Texel(c.level, column(c, x, texels.Width(c.level)), y);
+            const uint32_t coverage = ReferenceCoverage(p[3]);
+            if (coverage != 0) out->context.Add(ReferenceStraight(luma, p), coverage);
+        }
+    const TexelRegion& g = plan.gradient;
+    const int width = texels.Width(g.level), height = texels.Height(g.level);
+    for (int y = g.y0; y < g.y1; y += g.stride)
+        for (int64_t x = g.x0; x < g.x1; x += g.stride) {
+            const int xi = column(g, x, width);
+            const float* p = texels.Texel(g.level, xi, y);
+            if (!(p[3] > 0)) continue;
+            const float l = ReferenceStraight(luma, p);
+            const int xr = xi + 1 < width ? xi + 1 : (g.wrap ? 0 : -1);
+            if (xr >= 0) {
+                const float* q = texels.Texel(g.level, xr, y);
+                if (q[3] > 0) out->gradient.Add(std::fabs(ReferenceStraight(luma, q) - l), kWeightOne);
+            }
+            if (y + 1 < height) {
+                const float* q = texels.Texel(g.level, xi, y + 1);
+                if (q[3] > 0) out->gradient.Add(std::fabs(ReferenceStraight(luma, q) - l), kWeightOne);
+            }
+        }
+}
+
+void ReferenceViewHistograms(const ImageRGBA& frame, const LumaWeights& luma, int stride, FrameHistograms* out) {
+    const int w = frame.Width(), h = frame.Height();
+    auto falloff = [](double position, int size) {
+        const double d = std::min(std::fabs(2.0 * (position + 0.5 - 0.5 * size) / size), 1.0);
+        const double c = dmath::Cos(dmath::kHalfPi * d);
+        const double c2 = c * c;
+        return uint32_t(std::floor(c2 * c2 * kWeightOne + 0.5));
+    };
+    for (int y = stride / 2; y < h; y += stride)
+        for (int x = stride / 2; x < w; x += stride) {
+            const float* p = frame.Pixel(x, y);
+            const uint32_t coverage = ReferenceCoverage(p[3]);
+            if (coverage == 0) continue;
+            const float l = ReferenceStraight(luma, p);
+            const uint32_t centre = std::min(falloff(x, w), falloff(y, h));
+            out->viewPlain.Add(l, coverage);
+            out->view.Add(l, uint32_t((uint64_t(centre) * coverage + kWeightOne / 2) / kWeightOne));
+        }
+}
+
+/// A frame of hostile samples: wide range, negatives, zeros, NaN, Inf, partial and zero alpha.
+ImageRGBA HostileImage(int w, int h, uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> e(-40, 20);
+    std::uniform_real_distribution<float> unit(0, 1);
+    ImageRGBA image(w, h);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            float* p = image.Pixel(x, y);
+            const uint32_t k = rng() % 16;
+            const float a = k == 0 ? 0.0f : k == 1 ? unit(rng) : k == 2 ? 1.5f : 1.0f;
+            for (int c = 0; c < 3; ++c) {
+                float v = float(dmath::Exp2(e(rng)));
+                if (rng() % 9 == 0) v = -v;
+                if (rng() % 17 == 0) v = 0;
+                if (x % 8 < 3 && y % 5 < 2) v = 0.25f;  // flat patches: zero differences, long runs
+                p[c] = v * (a > 0 ? a : 1.0f);
+            }
+            if (k == 3) p[0] = std::nanf("");
+            if (k == 4) p[1] = INFINITY;
+            p[3] = a;
+        }
+    return image;
+}
+
+}  // namespace
+
+TEST_CASE("the histogram kernels give the scalar references' bits on every compiled SIMD target") {
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> e(-40, 40);
+    const size_t n = 4099;  // not a multiple of any vector width: the tail runs too
+    std::vector<float> values(n), others(n), rgba(4 * n);
+    std::vector<float> special = {0.0f, -0.0f, 0x1p-32f, std::nextafter(0x1p-32f, 1.0f), 1.0f, 0x1p32f,
+                                  std::nextafter(0x1p32f, 0.0f), INFINITY, -INFINITY, std::nanf(""), -std::nanf(""),
+                                  1e-45f, 65504.0f, std::numeric_limits<float>::max()};
+    for (int k = 1; k <= 15; ++k) {
+        const float t = std::bit_cast<float>((127u << 23) | kMantissaThreshold[size_t(k - 1)]);
+        special.push_back(t);
+        special.push_back(std::nextafter(t, 0.0f));
+        special.push_back(t * 0x1p-31f);
+    }
+    for (size_t i = 0; i < n; ++i) {
+        values[i] = i < special.size() ? special[i] : float(dmath::Exp2(e(rng))) * (i % 7 == 0 ? -1.0f : 1.0f);
+        others[i] = i % 3 == 0 ? values[i] : float(dmath::Exp2(e(rng)));
+        const float a = i % 5 == 0 ? 0.0f : i % 5 == 1 ? 0.3f : i % 11 == 0 ? -1.0f : 1.0f;
+        for (int c = 0; c < 3; ++c) rgba[4 * i + size_t(c)] = float(dmath::Exp2(e(rng) / 2)) * (i % 13 == size_t(c) ? -1.0f : 1.0f);
+        rgba[4 * i + 3] = a;
+    }
+    const LumaWeights luma = WorkingSpaceLuma(color::Rec709());
+    std::vector<float> expectedLuminance(n);
+    std::vector<int32_t> expectedBins(n), expectedDiff(n);
+    LuminanceRowReference(luma, rgba.data(), n, expectedLuminance.data());
+    BinRowReference(values.data(), n, expectedBins.data());
+    AbsDiffBinRowReference(values.data(), others.data(), n, expectedDiff.data());
+    for (size_t i = 0; i < n; ++i) CHECK(expectedBins[i] == HistogramBin(values[i]));
+    const std::vector<std::string> targets = test::ForEachSimdTarget([&](const std::string& target) {
+        INFO(target);
+        for (size_t length : {n, size_t(1), size_t(17)}) {
+            std::vector<float> luminance(length);
+            std::vector<int32_t> bins(length), diff(length);
+            LuminanceRow(luma, rgba.data(), length, luminance.data());
+            BinRow(values.data(), length, bins.data());
+            AbsDiffBinRow(values.data(), others.data(), length, diff.data());
+            CHECK(std::memcmp(luminance.data(), expectedLuminance.data(), length * sizeof(float)) == 0);
+            CHECK(std::memcmp(bins.data(), expectedBins.data(), length * sizeof(int32_t)) == 0);
+            CHECK(std::memcmp(diff.data(), expectedDiff.data(), length * sizeof(int32_t)) == 0);
+        }
+    });
+    CHECK(targets.size() >= 2);
+}
+
+TEST_CASE("the row-based metering gives the per-sample definition's histograms: direct and virtual texels, wrap, strides") {
+    const LumaWeights luma = WorkingSpaceLuma(color::Rec709());
+    const MipChain mips(HostileImage(203, 101, 9));
+    const MipChainTexels direct(mips);
+    const ForwardingTexels forwarded(direct);
+    struct Case {
+        TexelRegion context, gradient;
+    };
+    const std::vector<Case> cases = {
+        {{0, 0, 203, 0, 101, 1, false}, {0, 0, 203, 0, 101, 1, false}},        // whole level, stride 1
+        {{1, 3, 90, 5, 50, 3, false}, {0, 7, 200, 2, 101, 2, false}},          // strides, the bottom edge
+        {{2, -20, 30, 0, 25, 1, true}, {0, -37, 180, 10, 60, 1, true}},        // across the seam
+        {{0, 150, 203 + 90, 0, 101, 4, true}, {0, 0, 203, 0, 101, 3, true}},   // the whole width wrapped
+        {{0, 5, 6, 7, 8, 1, false}, {0, 202, 203, 100, 101, 1, false}},        // one texel, the corner
+    };
+    for (const Case& c : cases) {
+        StatisticsPlan plan;
+        plan.visible = true;
+        plan.context = c.context, plan.gradient = c.gradient;
+        FrameHistograms expected;
+        ReferenceTexelHistograms(direct, plan, luma, &expected);
+        for (const LevelTexels* texels : {static_cast<const LevelTexels*>(&direct), static_cast<const LevelTexels*>(&forwarded)}) {
+            FrameHistograms got;
+            CollectTexelHistograms(*texels, plan, luma, &got);
+            CHECK(got.context == expected.context);
+            CHECK(got.gradient == expected.gradient);
+        }
+    }
+    const ImageRGBA frame = HostileImage(331, 197, 4);
+    for (int stride : {1, 2, 3, 4}) {
+        StatisticsOptions options;
+        options.viewStride = stride;
+        FrameHistograms expected, got;
+        ReferenceViewHistograms(frame, luma, stride, &expected);
+        CollectViewHistograms(frame, luma, options, &got);
+        CHECK(got.view == expected.view);
+        CHECK(got.viewPlain == expected.viewPlain);
+        CHECK(got.view.underflow > 0);
+    }
+}
+
+TEST_CASE("PlanStatistics: a small planar image between the grid's rays is visible, whole, at its own level") {
+    // A 2-degree image seen in a 90-degree view, off the view centre: no ray of the 33x33 grid
+    // (2.8 degrees apart) lands on it, but it is on screen.
+    const MipChain mips(Constant(256, 128, 1.0f));
+    const MipChainTexels texels(mips);
+    const InputMapping planar = InputMapping::Planar(256, 128, 2 * kDegrees, NAN, NAN);
+    const View view = ResolveView(ViewSpec::Parse("lens=perspective,fov=90,yaw=1.4,pitch=1.4"), 64, 64, Projection::Planar);
+    Vec2 pixel;
+    REQUIRE(view.DirectionToPixel(planar.TexelToDirection(128, 64), &pixel));
+    REQUIRE(pixel.x > 0);
+    REQUIRE(pixel.x < 64);
+    const StatisticsPlan plan = PlanStatistics(planar, view, texels);
+    REQUIRE(plan.visible);
+    // 256 texels in about 1.4 pixels: LOD about 7.5.
+    CHECK(plan.lod > 6);
+    CHECK(plan.viewLevel >= 6);
+    CHECK(plan.gradient.x0 == 0);
+    CHECK(plan.gradient.x1 == texels.Width(plan.viewLevel));
+    CHECK(plan.gradient.y0 == 0);
+    CHECK(plan.gradient.y1 == texels.Height(plan.viewLevel));
+    // Wholly in view at yaw 0 too: the extent is the whole image, not the grid rays inside it.
+    const View centred = ResolveView(ViewSpec::Parse("lens=perspective,fov=90"), 256, 256, Projection::Planar);
+    const InputMapping wider = InputMapping::Planar(256, 128, 30 * kDegrees, NAN, NAN);
+    const StatisticsPlan whole = PlanStatistics(wider, centred, texels);
+    REQUIRE(whole.visible);
+    CHECK(whole.gradient.x0 == 0);
+    CHECK(whole.gradient.x1 == texels.Width(whole.viewLevel));
+    CHECK(whole.gradient.y0 == 0);
+    CHECK(whole.gradient.y1 == texels.Height(whole.viewLevel));
+}
+
+TEST_CASE("PlanStatistics: a pole in view puts the polar rows and the whole width in the extent") {
+    const MipChain mips(Constant(4096, 2048, 1.0f));
+    const MipChainTexels texels(mips);
+    const InputMapping sphere = InputMapping::Spherical(4096, 2048);
+    for (const char* spec : {"lens=perspective,fov=90,pitch=62.3,yaw=17", "lens=perspective,fov=90,pitch=-70.1,yaw=-40"}) {
+        INFO(spec);
+        const View view = ResolveView(ViewSpec::Parse(spec), 512, 512, Projection::Spherical);
+        const StatisticsPlan plan = PlanStatistics(sphere, view, texels);
+        REQUIRE(plan.visible);
+        const bool top = std::string(spec).find("pitch=-") == std::string::npos;
+        if (top) CHECK(plan.gradient.y0 == 0);
+        else CHECK(plan.gradient.y1 == texels.Height(plan.viewLevel));
+        CHECK(plan.gradient.x1 - plan.gradient.x0 == texels.Width(plan.viewLevel));
     }
 }
