@@ -4,6 +4,14 @@ softcam_add_library(pipeline
     pipeline.cpp
   PUBLIC_DEPS softcam::core softcam::raster softcam::tonemap)
 
+# The viewer's logic without SDL (view state, actions, zoom about the cursor, animation, icons,
+# scripts; docs/viewer.md): what the tests drive.
+softcam_add_library(viewer_logic
+  SOURCES
+    viewer_state.cpp
+    viewer_script.cpp
+  PUBLIC_DEPS softcam::core softcam::tonemap)
+
 add_executable(softcam
   main.cpp
   cli_common.cpp
