@@ -57,3 +57,7 @@ softcam_add_test_executable(softcam_cli_tests
 softcam_add_test_executable(softcam_pipeline_tests
   SOURCES pipeline/exposure_pipeline_test.cpp
   DEPS softcam::pipeline OpenImageIO::OpenImageIO)
+
+softcam_add_test_executable(softcam_viewer_tests
+  SOURCES viewer/viewer_state_test.cpp viewer/viewer_script_test.cpp
+  DEPS softcam::viewer_logic)
