@@ -24,7 +24,6 @@
 #include <ImfStringAttribute.h>
 #include <ImfThreading.h>
 #include <ImfTiledInputPart.h>
-#include <lcms2.h>
 #include <half.h>
 
 #include <OpenImageIO/imageio.h>
@@ -47,6 +46,7 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/exr_validate.h"
+#include "core/icc_profile.h"
 
 namespace softcam {
 
@@ -293,14 +293,103 @@ LoadedImage ReadExr(const std::string& path, const ReadOptions& options) {
 // ------------------------------------------------------------------------------------------
 // Everything else, through OpenImageIO
 
-/// How the integer code values of a file map to linear light.
-enum class Encoding { kLinear, kSrgb, kGamma };
+/// How the integer code values of a file map to linear light. kIcc: each channel through its
+/// own tone curve of the embedded ICC profile.
+enum class Encoding { kLinear, kSrgb, kGamma, kIcc };
 
-Encoding EncodingOf(const OIIO::ImageSpec& spec, float* gamma) {
+/// The embedded ICC profile of a file (OpenImageIO's `ICCProfile`), or no bytes.
+std::vector<uint8_t> IccBytes(const OIIO::ImageSpec& spec) {
+    std::vector<uint8_t> out;
+    if (const OIIO::ParamValue* icc = spec.find_attribute("ICCProfile")) {
+        if (icc->type().basetype == OIIO::TypeDesc::UINT8 || icc->type().basetype == OIIO::TypeDesc::INT8) {
+            const auto* bytes = static_cast<const uint8_t*>(icc->data());
+            out.assign(bytes, bytes + icc->type().numelements() * icc->nvalues());
+        }
+    }
+    return out;
+}
+
+/// How an embedded ICC profile decodes integer code values (D21), parsed once per profile.
+struct IccDecoding {
+    bool usable = false;  ///< an RGB matrix/TRC profile with three readable tone curves
+    bool srgb = false;    ///< ... that match the sRGB curve: decoded with the exact sRGB table
+    std::array<IccToneCurve, 3> curves;
+    /// Per-channel tables for 8- and 16-bit code values, built on first use (under the mutex).
+    std::shared_ptr<const std::array<std::vector<float>, 3>> tables[2];
+};
+
+std::mutex& IccMutex() {
+    static std::mutex mutex;
+    return mutex;
+}
+
+/// The decoding of a profile; nullptr when the file has none. Garbage bytes give an unusable
+/// decoding (lcms2 refuses them: D22), never an exception.
+std::shared_ptr<IccDecoding> IccDecodingOf(const OIIO::ImageSpec& spec) {
+    std::vector<uint8_t> bytes = IccBytes(spec);
+    if (bytes.empty()) return nullptr;
+    // A few profiles at a time (one per input, in practice), compared by their bytes.
+    static std::vector<std::pair<std::vector<uint8_t>, std::shared_ptr<IccDecoding>>> cache;
+    auto find = [&]() -> std::shared_ptr<IccDecoding> {
+        for (const auto& [key, value] : cache) {
+            if (key.size() == bytes.size() && std::equal(key.begin(), key.end(), bytes.begin())) return value;
+        }
+        return nullptr;
+    };
+    {
+        std::lock_guard<std::mutex> lock(IccMutex());
+        if (std::shared_ptr<IccDecoding> d = find()) return d;
+    }
+    auto d = std::make_shared<IccDecoding>();
+    if (const std::optional<IccColorSpace> cs = ParseIccProfile(bytes); cs && cs->curves) {
+        d->usable = true;
+        d->srgb = cs->srgbCurve;
+        d->curves = *cs->curves;
+    }
+    std::lock_guard<std::mutex> lock(IccMutex());
+    if (std::shared_ptr<IccDecoding> other = find()) return other;  // parsed meanwhile by another thread
+    if (cache.size() >= 16) cache.erase(cache.begin());  // holders keep theirs (shared_ptr)
+    cache.emplace_back(std::move(bytes), d);
+    return d;
+}
+
+/// Exact per-channel decoding tables of a usable profile for 8- or 16-bit code values: entry i
+/// of channel c is curves[c].Eval(i / (2^bits - 1)) rounded to float once, deterministic (D2).
+std::shared_ptr<const std::array<std::vector<float>, 3>> IccTables(IccDecoding& d, int bits) {
+    std::lock_guard<std::mutex> lock(IccMutex());
+    auto& t = d.tables[bits == 8 ? 0 : 1];
+    if (!t) {
+        auto tables = std::make_shared<std::array<std::vector<float>, 3>>();
+        const int n = 1 << bits;
+        for (size_t c = 0; c < 3; ++c) {
+            (*tables)[c].resize(static_cast<size_t>(n));
+            for (int i = 0; i < n; ++i) {
+                const double v = static_cast<double>(i) / (n - 1);
+                (*tables)[c][static_cast<size_t>(i)] = static_cast<float>(d.curves[c].Eval(v));
+            }
+        }
+        t = std::move(tables);
+    }
+    return t;
+}
+
+/// `icc` receives the profile's decoding when the result is kIcc.
+Encoding EncodingOf(const OIIO::ImageSpec& spec, float* gamma, std::shared_ptr<IccDecoding>* icc = nullptr) {
     const OIIO::TypeDesc f = spec.format;
     const bool integer = f.basetype != OIIO::TypeDesc::FLOAT && f.basetype != OIIO::TypeDesc::HALF &&
                          f.basetype != OIIO::TypeDesc::DOUBLE;
     if (!integer) return Encoding::kLinear;
+    // D21: an embedded RGB matrix/TRC profile says how the code values decode, ahead of
+    // oiio:ColorSpace (PNG: iCCP overrides gAMA). Grey data, LUT-based, grey and unreadable
+    // profiles keep the decoding below (the sRGB curve unless the file says otherwise).
+    const int colour = spec.nchannels - (spec.alpha_channel >= 0 && spec.alpha_channel < spec.nchannels ? 1 : 0);
+    if (colour >= 3) {
+        if (std::shared_ptr<IccDecoding> d = IccDecodingOf(spec); d && d->usable) {
+            if (d->srgb) return Encoding::kSrgb;
+            if (icc) *icc = std::move(d);
+            return Encoding::kIcc;
+        }
+    }
     std::string cs = spec.get_string_attribute("oiio:ColorSpace");
     std::transform(cs.begin(), cs.end(), cs.begin(),
                    [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
@@ -338,8 +427,10 @@ const std::vector<float>& DecodeTable(int bits, Encoding e, float gamma) {
     return t;
 }
 
-float DecodeValue(double v, Encoding e, float gamma) {
+/// One value in [0, 1] (clamped) decoded; `curve` is the channel's ICC curve for kIcc.
+float DecodeValue(double v, Encoding e, float gamma, const IccToneCurve* curve) {
     v = std::clamp(v, 0.0, 1.0);
+    if (e == Encoding::kIcc) return static_cast<float>(curve->Eval(v));
     if (e == Encoding::kSrgb) return static_cast<float>(color::SrgbDecode(v));
     if (e == Encoding::kGamma) return static_cast<float>(std::pow(v, gamma));
     return static_cast<float>(v);
@@ -378,12 +469,7 @@ ImageInfo OiioInfo(const std::string& path, OIIO::ImageInput& in) {
     info.colorSpace = spec.get_string_attribute("oiio:ColorSpace");
     float gamma = 1.0f;
     info.srgbEncoded = EncodingOf(spec, &gamma) == Encoding::kSrgb;
-    if (const OIIO::ParamValue* icc = spec.find_attribute("ICCProfile")) {
-        if (icc->type().basetype == OIIO::TypeDesc::UINT8 || icc->type().basetype == OIIO::TypeDesc::INT8) {
-            const auto* bytes = static_cast<const uint8_t*>(icc->data());
-            info.iccProfile.assign(bytes, bytes + icc->type().numelements() * icc->nvalues());
-        }
-    }
+    info.iccProfile = IccBytes(spec);
     for (const OIIO::ParamValue& pv : spec.extra_attribs) {
         const std::string name = pv.name().string();
         if (name == "ICCProfile" || name == "oiio:ColorSpace") continue;
@@ -413,7 +499,10 @@ struct OiioConversion {
     bool straightAlpha = false;
     int bits = 0;                // 8 or 16 for integer data decoded through a table, else 0
     OIIO::TypeDesc readType = OIIO::TypeDesc::FLOAT;
-    const std::vector<float>* table = nullptr;
+    std::array<const std::vector<float>*, 3> tables{};  // per output channel R, G, B
+    std::shared_ptr<IccDecoding> icc;                     // kIcc only
+    std::shared_ptr<const std::array<std::vector<float>, 3>> iccTables;
+    std::array<const IccToneCurve*, 3> curves{};          // kIcc only
 
     OiioConversion(const std::string& path, const OIIO::ImageSpec& spec, const std::string& format) {
         const int nch = spec.nchannels;
@@ -426,12 +515,21 @@ struct OiioConversion {
         if (colour == 0) throw FormatError(path + ": no colour channels");
         if (colour < 3) rgb = {rgb[0], rgb[0], rgb[0]};  // grey
         chend = std::max({rgb[0], rgb[1], rgb[2], alpha}) + 1;
-        encoding = EncodingOf(spec, &gamma);
+        encoding = EncodingOf(spec, &gamma, &icc);
         straightAlpha = alpha >= 0 && (spec.get_int_attribute("oiio:UnassociatedAlpha", 0) != 0 || format == "png");
         const OIIO::TypeDesc native = spec.channelformats.empty() ? spec.format : OIIO::TypeDesc::FLOAT;
         bits = native == OIIO::TypeDesc::UINT8 ? 8 : native == OIIO::TypeDesc::UINT16 ? 16 : 0;
         readType = bits == 8 ? OIIO::TypeDesc::UINT8 : bits == 16 ? OIIO::TypeDesc::UINT16 : OIIO::TypeDesc::FLOAT;
-        table = bits ? &DecodeTable(bits, encoding, gamma) : nullptr;
+        if (encoding == Encoding::kIcc) {
+            for (size_t c = 0; c < 3; ++c) curves[c] = &icc->curves[c];
+            if (bits) {
+                iccTables = IccTables(*icc, bits);
+                for (size_t c = 0; c < 3; ++c) tables[c] = &(*iccTables)[c];
+            }
+        } else if (bits) {
+            const std::vector<float>* t = &DecodeTable(bits, encoding, gamma);
+            tables = {t, t, t};
+        }
     }
 
     /// Bytes of one row of w pixels as read (chend channels of readType).
@@ -449,23 +547,24 @@ struct OiioConversion {
                 if (bits == 16) return reinterpret_cast<const uint16_t*>(row)[i] / 65535.0;
                 return reinterpret_cast<const float*>(row)[i];
             };
-            auto decoded = [&](int c) -> float {
-                const size_t i = at + static_cast<size_t>(c);
-                if (bits == 8) return (*table)[row[i]];
-                if (bits == 16) return (*table)[reinterpret_cast<const uint16_t*>(row)[i]];
+            // File channel ch decoded as output channel c (whose curve it takes).
+            auto decoded = [&](int ch, size_t c) -> float {
+                const size_t i = at + static_cast<size_t>(ch);
+                if (bits == 8) return (*tables[c])[row[i]];
+                if (bits == 16) return (*tables[c])[reinterpret_cast<const uint16_t*>(row)[i]];
                 const float v = reinterpret_cast<const float*>(row)[i];
-                return encoding == Encoding::kLinear ? v : DecodeValue(v, encoding, gamma);
+                return encoding == Encoding::kLinear ? v : DecodeValue(v, encoding, gamma, curves[c]);
             };
             const float a = alpha >= 0 ? static_cast<float>(raw(alpha)) : 1.0f;
-            for (int c = 0; c < 3; ++c) {
-                const int ch = rgb[static_cast<size_t>(c)];
+            for (size_t c = 0; c < 3; ++c) {
+                const int ch = rgb[c];
                 float v;
                 if (straightAlpha || alpha < 0 || encoding == Encoding::kLinear) {
-                    v = decoded(ch);
+                    v = decoded(ch, c);
                     if (straightAlpha) v *= a;  // D7: premultiply in linear light
                 } else {
                     // Associated alpha on encoded values: un-premultiply, decode, premultiply again.
-                    v = a > 0.0f ? DecodeValue(raw(ch) / a, encoding, gamma) * a : 0.0f;
+                    v = a > 0.0f ? DecodeValue(raw(ch) / a, encoding, gamma, curves[c]) * a : 0.0f;
                 }
                 out[c] = v;
             }
@@ -762,35 +861,12 @@ private:
 // Writing
 
 
-/// An ICC profile (lcms2) for RGB primaries with the sRGB curve or a pure gamma.
+/// An ICC profile (lcms2) for RGB primaries with the sRGB curve or a pure gamma
+/// (core/icc_profile.h MakeIccProfile, the one curve shared by the three channels).
 std::vector<uint8_t> MakeIccProfile(const color::Chromaticities& c, bool srgbCurve, double gamma,
                                     const char* description) {
-    cmsContext ctx = cmsCreateContext(nullptr, nullptr);
-    if (ctx == nullptr) throw IoError("cannot create an lcms2 context");
-    const cmsCIExyY white{c.whiteX, c.whiteY, 1.0};
-    const cmsCIExyYTRIPLE primaries{{c.redX, c.redY, 1.0}, {c.greenX, c.greenY, 1.0}, {c.blueX, c.blueY, 1.0}};
-    // IEC 61966-2-1 as ICC parametric curve type 4: Y = (aX + b)^g for X >= d, else cX.
-    const cmsFloat64Number srgb[5] = {2.4, 1.0 / 1.055, 0.055 / 1.055, 1.0 / 12.92, 0.04045};
-    cmsToneCurve* curve = srgbCurve ? cmsBuildParametricToneCurve(ctx, 4, srgb) : cmsBuildGamma(ctx, gamma);
-    cmsToneCurve* curves[3] = {curve, curve, curve};
-    cmsHPROFILE profile = curve ? cmsCreateRGBProfileTHR(ctx, &white, &primaries, curves) : nullptr;
-    std::vector<uint8_t> bytes;
-    if (profile != nullptr) {
-        cmsMLU* mlu = cmsMLUalloc(ctx, 1);
-        cmsMLUsetASCII(mlu, "en", "US", description);
-        cmsWriteTag(profile, cmsSigProfileDescriptionTag, mlu);
-        cmsMLUfree(mlu);
-        cmsUInt32Number size = 0;
-        if (cmsSaveProfileToMem(profile, nullptr, &size) && size > 0) {
-            bytes.resize(size);
-            if (!cmsSaveProfileToMem(profile, bytes.data(), &size)) bytes.clear();
-        }
-        cmsCloseProfile(profile);
-    }
-    if (curve) cmsFreeToneCurve(curve);
-    cmsDeleteContext(ctx);
-    if (bytes.empty()) throw IoError(std::string("cannot build the ICC profile ") + description);
-    return bytes;
+    const IccToneCurve curve = srgbCurve ? IccToneCurve::Srgb() : IccToneCurve::Gamma(gamma);
+    return softcam::MakeIccProfile(c, {curve, curve, curve}, description);
 }
 
 }  // namespace

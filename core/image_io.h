@@ -4,6 +4,12 @@
 //  - Anything OpenImageIO reads: EXR (scanline, tiled, mip-mapped), Radiance HDR, TIFF, PNG,
 //    JPEG, ... into linear float RGBA. 8-bit (and 16-bit integer) sRGB-encoded data is decoded
 //    to linear. Grey images are expanded to RGB; a missing alpha becomes 1.
+//  - Integer RGB data with an embedded RGB matrix/TRC ICC profile (D21) is decoded through the
+//    profile's own tone curves, each channel through its own (rTRC, gTRC, bTRC), with exact
+//    per-channel tables built once per profile (core/icc_profile.h IccToneCurve::Eval); curves
+//    within 1/1000 of the sRGB curve use the exact sRGB table. The profile takes precedence over
+//    oiio:ColorSpace (PNG: iCCP over gAMA). LUT-based, grey and unreadable profiles, and grey
+//    data, keep the sRGB curve (or what oiio:ColorSpace says).
 //  - Sanitised at load (D6): NaN -> 0, values above 65504 (and +Inf) -> 65504, below -65504
 //    (and -Inf) -> -65504. Negative values are kept.
 //  - Alpha is coverage (D7): colour is premultiplied on load (EXR data already is).
@@ -46,7 +52,9 @@ struct ImageInfo {
     std::optional<color::Chromaticities> chromaticities;  ///< EXR `chromaticities`
     std::vector<uint8_t> iccProfile;                       ///< embedded ICC profile (D21)
     std::string colorSpace;   ///< OpenImageIO's `oiio:ColorSpace` ("sRGB", "Linear", ...)
-    bool srgbEncoded = false; ///< integer data that is decoded from sRGB to linear on read
+    /// Integer data that is decoded from sRGB to linear on read (false for data decoded through
+    /// an embedded ICC profile's own, non-sRGB tone curves).
+    bool srgbEncoded = false;
     std::string envmap;       ///< "latlong", "cube" or "" (OpenEXR `envmap`, D12)
     std::map<std::string, std::string> attributes;  ///< other string/number metadata, "softcam:*" included
 };

@@ -202,9 +202,12 @@ color::Chromaticities ResolveInputPrimaries(const ImageInfo& info, const InputMa
     if (!info.iccProfile.empty()) {
         // D21: the embedded profile names the colour space.
         if (const std::optional<IccColorSpace> icc = ParseIccProfile(info.iccProfile)) {
+            // Integer RGB data decodes through the profile's own tone curves (core/image_io.h);
+            // only when those cannot be used (an unreadable curve tag, grey data) does the sRGB
+            // curve stand in for a curve that is not sRGB.
             if (info.srgbEncoded && !icc->srgbCurve) {
-                notes->push_back(info.path + ": the embedded ICC profile's tone curve is not the sRGB curve; "
-                                 "its values are decoded with the sRGB curve (full ICC conversion: issue 5)");
+                notes->push_back(info.path + ": the embedded ICC profile's tone curves cannot be used; "
+                                 "its values are decoded with the sRGB curve");
             }
             return icc->primaries;
         }

@@ -8,7 +8,9 @@
 #include <unistd.h>
 
 #include <OpenImageIO/imageio.h>
+#include <array>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -18,6 +20,7 @@
 
 #include "core/color.h"
 #include "core/error.h"
+#include "core/icc_profile.h"
 #include "core/image.h"
 #include "tests/test_util.h"
 
@@ -64,6 +67,47 @@ void WriteFloatExrWithOiio(const std::string& path, int w, int h, const std::vec
     REQUIRE(out->close());
 }
 
+
+/// Writes an integer TIFF through OpenImageIO (alpha last when channels is 2 or 4, straight
+/// unless `associated`), with `icc` embedded as its ICC profile when not empty. libtiff stores
+/// the profile as given, so garbage reaches the reader too.
+void WriteIntegerTiff(const std::string& path, int w, int h, int channels, int bits, const std::vector<uint16_t>& codes,
+                      const std::vector<uint8_t>& icc, bool associated = false) {
+    const OIIO::TypeDesc type = bits == 8 ? OIIO::TypeDesc::UINT8 : OIIO::TypeDesc::UINT16;
+    auto out = OIIO::ImageOutput::create("tiff");
+    REQUIRE(out);
+    OIIO::ImageSpec spec(w, h, channels, type);
+    if (channels == 2 || channels == 4) spec.alpha_channel = channels - 1;
+    if (!associated) spec.attribute("oiio:UnassociatedAlpha", 1);
+    if (!icc.empty()) spec.attribute("ICCProfile", OIIO::TypeDesc(OIIO::TypeDesc::UINT8, static_cast<int>(icc.size())), icc.data());
+    REQUIRE(out->open(path, spec));
+    if (bits == 8) {
+        std::vector<uint8_t> bytes(codes.begin(), codes.end());
+        REQUIRE(out->write_image(type, bytes.data()));
+    } else {
+        REQUIRE(out->write_image(type, codes.data()));
+    }
+    REQUIRE(out->close());
+}
+
+/// True when a decoded float is the correctly rounded value of `exact` or one float ulp off.
+bool WithinOneFloatUlp(float got, double exact) {
+    if (exact == 0) return got == 0.0f;
+    const double ulp = std::ldexp(1.0, std::ilogb(exact) - 23);
+    return std::fabs(static_cast<double>(got) - exact) <= ulp;
+}
+
+/// Every row OpenRowReader delivers equals ReadImage's, bit for bit.
+bool RowReaderMatches(const std::string& path, const ImageRGBA& whole) {
+    const std::unique_ptr<RowReader> rows = OpenRowReader(path);
+    for (int y = 0; y < whole.Height(); ++y) {
+        if (std::memcmp(rows->NextRow(), whole.Row(y), static_cast<size_t>(whole.Width()) * 16) != 0) return false;
+    }
+    return true;
+}
+
+/// The value of a stored v4 `para` gamma (s15Fixed16).
+double StoredGamma(double g) { return std::round(g * 65536) / 65536; }
 }  // namespace
 
 TEST_CASE("WriteExr and ReadImage round-trip half and float RGBA") {
@@ -437,6 +481,202 @@ TEST_CASE("WritePng tags sRGB with an sRGB chunk and P3 and Rec.2020 with an ICC
     }
     png.colorSpace = "nonsense";
     CHECK_THROWS_AS(WritePng(dir + "/bad.png", png), UsageError);
+}
+
+TEST_CASE("ReadImage decodes an image with an embedded gamma-1.8 ProPhoto ICC profile through that curve (D21)") {
+    const std::string dir = FreshDir("icc_gamma");
+    const IccToneCurve g18 = IccToneCurve::Gamma(1.8);
+    const std::vector<uint8_t> romm = MakeIccProfile(color::ProPhoto(), {g18, g18, g18}, "ProPhoto, gamma 1.8");
+    const double q = StoredGamma(1.8);  // 1.8000030...: what the file holds
+    // 8-bit PNG: every code in R, its mirror in G, the code again in B.
+    PngImage png;
+    png.width = 256;
+    png.height = 2;
+    png.channels = 3;
+    for (int y = 0; y < 2; ++y)
+        for (int x = 0; x < 256; ++x) png.pixels.insert(png.pixels.end(), {uint16_t(x), uint16_t(255 - x), uint16_t(x)});
+    png.iccProfile = romm;
+    const std::string path = dir + "/romm.png";
+    WritePng(path, png);
+    const LoadedImage back = ReadImage(path);
+    CHECK(back.info.iccProfile == romm);
+    CHECK_FALSE(back.info.srgbEncoded);
+    int wrong = 0;
+    for (int x = 0; x < 256; ++x) {
+        const float* p = back.pixels.Pixel(x, 1);
+        if (!WithinOneFloatUlp(p[0], std::pow(x / 255.0, q))) ++wrong;
+        if (!WithinOneFloatUlp(p[1], std::pow((255 - x) / 255.0, q))) ++wrong;
+        if (p[2] != p[0]) ++wrong;
+    }
+    CHECK(wrong == 0);
+    // Code 128 is (128/255)^1.8 up to the s15Fixed16 rounding of 1.8 (2e-6 relative), far from
+    // the sRGB curve's 0.2158.
+    const float v128 = back.pixels.Pixel(128, 0)[0];
+    CHECK(v128 == doctest::Approx(std::pow(128.0 / 255.0, 1.8)).epsilon(3e-6));
+    CHECK(std::fabs(v128 - color::SrgbDecode(128.0 / 255.0)) > 0.05);
+    CHECK(back.pixels.Pixel(255, 0)[0] == 1.0f);
+    CHECK(back.pixels.Pixel(0, 0)[0] == 0.0f);
+    CHECK(RowReaderMatches(path, back.pixels));
+
+    // 16-bit PNG, gamma 2.2 (a v2 profile: a `curv` gamma in u8Fixed8, 563/256 = 2.19921875).
+    const IccToneCurve g22 = IccToneCurve::Gamma(2.2);
+    png.bits = 16;
+    png.width = 64;
+    png.pixels.clear();
+    for (int y = 0; y < 2; ++y)
+        for (int x = 0; x < 64; ++x) {
+            const uint16_t code = static_cast<uint16_t>(x * 1040 + 7);
+            png.pixels.insert(png.pixels.end(), {code, uint16_t(65535 - code), code});
+        }
+    png.iccProfile = MakeIccProfile(color::Rec709(), {g22, g22, g22}, "gamma 2.2 v2", 2.1);
+    WritePng(dir + "/g22.png", png);
+    const LoadedImage wide = ReadImage(dir + "/g22.png");
+    const double q22 = std::floor(std::round(2.2 * 65536) / 256) / 256;  // as lcms2 writes it
+    wrong = 0;
+    for (int x = 0; x < 64; ++x) {
+        const double code = x * 1040 + 7;
+        if (!WithinOneFloatUlp(wide.pixels.Pixel(x, 0)[0], std::pow(code / 65535, q22))) ++wrong;
+        if (!WithinOneFloatUlp(wide.pixels.Pixel(x, 0)[1], std::pow((65535 - code) / 65535, q22))) ++wrong;
+    }
+    CHECK(wrong == 0);
+    CHECK(wide.pixels.Pixel(32, 0)[0] == doctest::Approx(std::pow(33287.0 / 65535, 2.2)).epsilon(2e-3));
+    CHECK(RowReaderMatches(dir + "/g22.png", wide.pixels));
+}
+
+TEST_CASE("ReadImage decodes each channel through its own ICC tone curve: parametric, sampled, sRGB-like (D21)") {
+    const std::string dir = FreshDir("icc_per_channel");
+    std::vector<uint16_t> ramp(1024);
+    for (size_t i = 0; i < ramp.size(); ++i) ramp[i] = static_cast<uint16_t>(std::lround(65535 * std::pow(i / 1023.0, 3.0)));
+    const std::vector<uint8_t> profile = MakeIccProfile(
+        color::ProPhoto(), {IccToneCurve::Gamma(1.8), IccToneCurve::Sampled(ramp), IccToneCurve::Gamma(2.4)}, "three curves");
+    auto sampled = [&](double x) {  // the ICC interpolation, written out here
+        const double pos = x * 1023;
+        const int i = std::min(static_cast<int>(pos), 1022);
+        return (ramp[size_t(i)] + (ramp[size_t(i) + 1] - double(ramp[size_t(i)])) * (pos - i)) / 65535;
+    };
+    const int w = 97, h = 3;
+    for (const int bits : {8, 16}) {
+        for (const int channels : {3, 4}) {
+            CAPTURE(bits);
+            CAPTURE(channels);
+            const int maxCode = (1 << bits) - 1;
+            std::vector<uint16_t> codes;
+            for (int i = 0; i < w * h; ++i) {
+                const uint16_t k = static_cast<uint16_t>((static_cast<uint64_t>(i) * 2654435761u) % uint64_t(maxCode + 1));
+                codes.insert(codes.end(), {k, k, k});
+                if (channels == 4) codes.push_back(static_cast<uint16_t>(i % 3 == 0 ? maxCode : (i * 977) % (maxCode + 1)));
+            }
+            const std::string path = dir + "/c" + std::to_string(bits) + "_" + std::to_string(channels) + ".tif";
+            WriteIntegerTiff(path, w, h, channels, bits, codes, profile);
+            const LoadedImage back = ReadImage(path);
+            CHECK_FALSE(back.info.srgbEncoded);
+            int wrong = 0, distinct = 0;
+            for (int i = 0; i < w * h; ++i) {
+                const float* p = back.pixels.Pixel(i % w, i / w);
+                const size_t at = static_cast<size_t>(i * channels);
+                const double x = codes[at] / double(maxCode);
+                const float a = channels == 4 ? static_cast<float>(codes[at + 3] / double(maxCode)) : 1.0f;
+                const double r = std::pow(x, StoredGamma(1.8)), g = sampled(x), b = std::pow(x, StoredGamma(2.4));
+                // Straight alpha: premultiplied after the decode (D7), in float: one float ulp
+                // of the decode and half of the product. Opaque texels: the decode alone.
+                auto near = [&](float got, double exact) {
+                    if (a == 1.0f) return WithinOneFloatUlp(got, exact);
+                    return std::fabs(got - exact * a) <= 1.8e-7 * exact * a + 1e-30;
+                };
+                if (!near(p[0], r) || !near(p[1], g) || !near(p[2], b)) ++wrong;
+                if (p[3] != a) ++wrong;
+                if (x > 0.05 && x < 0.95 && p[0] > p[2] && p[2] > p[1]) ++distinct;  // x^1.8 > x^2.4 > x^3
+            }
+            CHECK(wrong == 0);
+            CHECK(distinct > w * h / 2);
+            CHECK(RowReaderMatches(path, back.pixels));
+        }
+    }
+    // Associated alpha (TIFF's default): un-premultiplied, decoded per channel, premultiplied.
+    const std::vector<uint16_t> assoc = {30000, 30000, 30000, 65535, 15000, 15000, 15000, 32768};
+    WriteIntegerTiff(dir + "/assoc.tif", 2, 1, 4, 16, assoc, profile, /*associated=*/true);
+    const LoadedImage pre = ReadImage(dir + "/assoc.tif");
+    const double x = 30000.0 / 65535, a = 32768.0 / 65535;
+    CHECK(WithinOneFloatUlp(pre.pixels.Pixel(0, 0)[0], std::pow(x, StoredGamma(1.8))));
+    CHECK(pre.pixels.Pixel(0, 0)[1] == doctest::Approx(sampled(x)).epsilon(1e-6));
+    CHECK(WithinOneFloatUlp(pre.pixels.Pixel(0, 0)[2], std::pow(x, StoredGamma(2.4))));
+    CHECK(pre.pixels.Pixel(1, 0)[0] == doctest::Approx(std::pow(15000.0 / 65535 / a, StoredGamma(1.8)) * a).epsilon(1e-6));
+    CHECK(pre.pixels.Pixel(1, 0)[1] == doctest::Approx(sampled(15000.0 / 65535 / a) * a).epsilon(1e-6));
+    CHECK(pre.pixels.Pixel(1, 0)[2] == doctest::Approx(std::pow(15000.0 / 65535 / a, StoredGamma(2.4)) * a).epsilon(1e-6));
+    CHECK(RowReaderMatches(dir + "/assoc.tif", pre.pixels));
+}
+
+TEST_CASE("ReadImage decodes an image with an embedded sRGB ICC profile exactly as an sRGB-tagged one") {
+    const std::string dir = FreshDir("icc_srgb");
+    const IccToneCurve s = IccToneCurve::Srgb();
+    for (const int bits : {8, 16}) {
+        CAPTURE(bits);
+        PngImage png;
+        png.width = 256;
+        png.height = 4;
+        png.channels = 4;
+        png.bits = bits;
+        const int maxCode = (1 << bits) - 1;
+        for (int i = 0; i < 256 * 4 * 4; ++i) png.pixels.push_back(static_cast<uint16_t>((i * 40503u) % unsigned(maxCode + 1)));
+        png.colorSpace = "srgb";
+        WritePng(dir + "/chunk.png", png);
+        png.iccProfile = MakeIccProfile(color::Rec709(), {s, s, s}, "sRGB, ICC");
+        WritePng(dir + "/icc.png", png);
+        png.iccProfile = MakeIccProfile(color::DisplayP3(), {s, s, s}, "Display P3, ICC");
+        WritePng(dir + "/p3.png", png);
+        const LoadedImage chunk = ReadImage(dir + "/chunk.png");
+        for (const char* name : {"/icc.png", "/p3.png"}) {
+            CAPTURE(name);
+            const LoadedImage icc = ReadImage(dir + name);
+            CHECK_FALSE(icc.info.iccProfile.empty());
+            CHECK(icc.info.srgbEncoded);
+            CHECK(std::memcmp(icc.pixels.Data(), chunk.pixels.Data(), chunk.pixels.PixelCount() * 16) == 0);
+            CHECK(RowReaderMatches(dir + name, icc.pixels));
+        }
+    }
+}
+
+TEST_CASE("ReadImage falls back to the sRGB curve for garbage, non-RGB and unreadable ICC profiles, without crashing") {
+    const std::string dir = FreshDir("icc_garbage");
+    const int w = 64, h = 2;
+    std::vector<uint16_t> codes;
+    for (int i = 0; i < w * h * 3; ++i) codes.push_back(static_cast<uint16_t>((i * 37) % 256));
+    WriteIntegerTiff(dir + "/plain.tif", w, h, 3, 8, codes, {});
+    const LoadedImage plain = ReadImage(dir + "/plain.tif");
+    REQUIRE(plain.info.srgbEncoded);
+    CHECK(plain.pixels.Pixel(1, 0)[1] == static_cast<float>(color::SrgbDecode(codes[4] / 255.0)));
+
+    const IccToneCurve g18 = IccToneCurve::Gamma(1.8);
+    const std::vector<uint8_t> romm = MakeIccProfile(color::ProPhoto(), {g18, g18, g18}, "ROMM");
+    std::vector<std::vector<uint8_t>> blobs;
+    blobs.push_back(std::vector<uint8_t>(600, 0xAB));                     // garbage
+    blobs.push_back(std::vector<uint8_t>(romm.begin(), romm.begin() + 200));  // truncated
+    std::vector<uint8_t> grey = romm;                                      // not an RGB profile
+    std::memcpy(grey.data() + 16, "GRAY", 4);
+    blobs.push_back(grey);
+    std::vector<uint8_t> unreadable = romm;  // all three TRC tags' data overwritten
+    for (size_t i = 128 + 4; i + 4 <= unreadable.size(); ++i) {
+        if (std::memcmp(unreadable.data() + i, "para", 4) == 0) std::memset(unreadable.data() + i, 0xEE, 12);
+    }
+    CHECK(unreadable != romm);
+    blobs.push_back(unreadable);
+    for (size_t k = 0; k < blobs.size(); ++k) {
+        CAPTURE(k);
+        const std::string path = dir + "/bad" + std::to_string(k) + ".tif";
+        WriteIntegerTiff(path, w, h, 3, 8, codes, blobs[k]);
+        LoadedImage bad;
+        REQUIRE_NOTHROW(bad = ReadImage(path));
+        CHECK(bad.info.iccProfile == blobs[k]);  // the blob did reach the reader
+        CHECK(bad.info.srgbEncoded);
+        CHECK(std::memcmp(bad.pixels.Data(), plain.pixels.Data(), plain.pixels.PixelCount() * 16) == 0);
+        CHECK(RowReaderMatches(path, bad.pixels));
+    }
+    // Grey data with an RGB profile keeps the sRGB curve too (the profile does not fit it).
+    std::vector<uint16_t> greyCodes(codes.begin(), codes.begin() + w * h);
+    WriteIntegerTiff(dir + "/grey.tif", w, h, 1, 8, greyCodes, romm);
+    const LoadedImage g = ReadImage(dir + "/grey.tif");
+    CHECK(g.pixels.Pixel(5, 0)[0] == static_cast<float>(color::SrgbDecode(greyCodes[5] / 255.0)));
+    CHECK(g.pixels.Pixel(5, 0)[2] == g.pixels.Pixel(5, 0)[0]);
 }
 
 TEST_CASE("WritePng and WriteExr write atomically and leave no temporary files") {
