@@ -242,7 +242,9 @@ void Run(const InfoOptions& o) {
         if (icc) {
             std::printf("ICC profile:    %zu bytes, \"%s\": primaries %s, %s\n", info.iccProfile.size(),
                         Printable(icc->description).c_str(), color::NameOf(icc->primaries).c_str(),
-                        icc->srgbCurve ? "sRGB curve" : "not the sRGB curve");
+                        icc->srgbCurve ? "sRGB curve"
+                        : icc->curves  ? "its own tone curves (integer data decoded through them)"
+                                       : "unreadable tone curves (decoded with the sRGB curve)");
         } else {
             std::printf("ICC profile:    %zu bytes (not an RGB matrix profile)\n", info.iccProfile.size());
         }
