@@ -366,4 +366,46 @@ tonemap::FrameHistograms MeterFrame(Scene& scene, const View& view, const ImageR
     return histograms;
 }
 
+tonemap::FrameHistograms MeterFrameResident(Scene& scene, const View& view, const ImageRGBA& frame,
+                                            const tonemap::LumaWeights& luma, const tonemap::StatisticsOptions& options) {
+    if (scene.mips) return MeterFrame(scene, view, frame, luma, options);
+    if (!scene.cache) throw std::logic_error("MeterFrameResident: the scene holds no texels");
+    tonemap::FrameHistograms histograms;
+    tonemap::CollectViewHistograms(frame, luma, options, &histograms);
+    TileCache& cache = *scene.cache;
+    const PyramidInfo& info = cache.Info();
+    TileRecorder recorder(info);
+    tonemap::FrameHistograms pass;
+    tonemap::CollectTexelHistograms(recorder, tonemap::PlanStatistics(scene.mapping, view, recorder, options), luma,
+                                    &pass);
+    TileSetTexels::TileMap map;
+    for (const TileKey& key : recorder.Touched()) {
+        if (std::shared_ptr<const ImageRGBA> tile = cache.Find(key)) {
+            map.emplace(key, std::move(tile));
+            continue;
+        }
+        // Missing: its resident ancestors, up to the first level that covers it whole
+        // (TileSetTexels samples the finest).
+        for (int l = key.level + 1; l < info.LevelCount(); ++l) {
+            bool whole = true;
+            for (const TileKey& a : info.CoveringTiles(key, l)) {
+                if (map.count(a)) continue;
+                if (std::shared_ptr<const ImageRGBA> tile = cache.Find(a)) {
+                    map.emplace(a, std::move(tile));
+                } else {
+                    whole = false;
+                }
+            }
+            if (whole) break;
+        }
+    }
+    const TileSetTexels texels(info, std::move(map));
+    pass = {};
+    tonemap::CollectTexelHistograms(texels, tonemap::PlanStatistics(scene.mapping, view, texels, options), luma, &pass);
+    histograms.context = pass.context;
+    histograms.gradient = pass.gradient;
+    histograms.plan = pass.plan;
+    return histograms;
+}
+
 }  // namespace softcam

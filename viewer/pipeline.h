@@ -120,4 +120,12 @@ ImageRGBA RenderScene(Scene& scene, const View& view, const raster::RasterRender
 tonemap::FrameHistograms MeterFrame(Scene& scene, const View& view, const ImageRGBA& frame,
                                     const tonemap::LumaWeights& luma, const tonemap::StatisticsOptions& options = {});
 
+/// The viewer's metering for a pyramid in progressive mode: the context's and gradients'
+/// histograms from the resident tiles only (TileCache::Find; a missing tile is read from its
+/// finest resident ancestor), so it never waits for I/O and requests nothing. For an in-memory
+/// image it is MeterFrame.
+tonemap::FrameHistograms MeterFrameResident(Scene& scene, const View& view, const ImageRGBA& frame,
+                                            const tonemap::LumaWeights& luma,
+                                            const tonemap::StatisticsOptions& options = {});
+
 }  // namespace softcam
