@@ -22,8 +22,10 @@ add_executable(softcam
   cmd_pattern.cpp
   cmd_render.cpp
   cmd_version.cpp
+  cmd_view.cpp
   display_flags.cpp)
-target_link_libraries(softcam PRIVATE softcam::pipeline softcam_flags CLI11::CLI11
+target_link_libraries(softcam PRIVATE softcam::pipeline softcam::viewer_logic softcam_flags CLI11::CLI11
   nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO OpenEXR::OpenEXR OpenColorIO::OpenColorIO
   TBB::tbb hwy::hwy SDL2::SDL2)
-target_compile_definitions(softcam PRIVATE SOFTCAM_VERSION="${PROJECT_VERSION}")
+target_compile_definitions(softcam PRIVATE SOFTCAM_VERSION="${PROJECT_VERSION}"
+  SOFTCAM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")

@@ -18,6 +18,7 @@ void AddCompareCommand(CLI::App& app);
 void AddInfoCommand(CLI::App& app);
 void AddPatternCommand(CLI::App& app);
 void AddVersionCommand(CLI::App& app);
+void AddViewCommand(CLI::App& app);
 
 /// Prints a one-line notice on stderr ("softcam: ..."), e.g. what was inferred (D20).
 void Notice(const std::string& message);

@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
     softcam::cli::AddInfoCommand(app);
     softcam::cli::AddPatternCommand(app);
     softcam::cli::AddVersionCommand(app);
+    softcam::cli::AddViewCommand(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp&) {
