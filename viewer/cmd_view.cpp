@@ -462,8 +462,10 @@ void RunView(const ViewArgs& a) {
     int retries = 0;
     const auto start = Clock::now();
     auto lastTick = start, lastPresent = start, lastSubmit = start;
-    double busySeconds = 0;  // from a request to its present, summed
+    double busySeconds = 0;  // intervals between consecutive presents while drawing continuously
+    uint64_t busyFrames = 0;
     double renderMsSum = 0;
+    double stageMs[4] = {0, 0, 0, 0};  // render, meter, tone, encode
     std::optional<FrameRequest> lastRequest;
 
     auto seconds = [&](Clock::time_point t) { return std::chrono::duration<double>(t - start).count(); };
@@ -582,8 +584,10 @@ void RunView(const ViewArgs& a) {
         const auto now = Clock::now();
         const double interval = std::chrono::duration<double>(now - lastPresent).count();
         if (interval > 0) fpsShown = fpsShown == 0 ? 1 / interval : 0.9 * fpsShown + 0.1 / interval;
-        busySeconds += std::chrono::duration<double>(now - lastSubmit).count();
+        // Frames that follow another within 0.25 s count as continuous drawing.
+        if (presented > 0 && interval < 0.25) busySeconds += interval, ++busyFrames;
         renderMsSum += f.totalMs;
+        stageMs[0] += f.renderMs, stageMs[1] += f.meterMs, stageMs[2] += f.toneMs, stageMs[3] += f.encodeMs;
         lastPresent = now;
         ++presented;
     };
@@ -645,6 +649,10 @@ void RunView(const ViewArgs& a) {
                 ++recorded;
                 if (player->Finished()) done = true;
             } else {
+                // The next frame renders while this one is uploaded and presented.
+                if (!done && (state.NeedsRedraw() || state.Animating() || !lastComplete || lastGliding)) {
+                    submit(makeRequest(seconds(now)));
+                }
                 present(*result);
             }
         }
@@ -663,9 +671,10 @@ void RunView(const ViewArgs& a) {
     if (!a.quiet && presented > 0) {
         std::fprintf(stderr,
                      "softcam: view: %llu frames presented in %.2f s; %.1f fps while drawing; mean frame %.2f ms on the "
-                     "render thread\n",
-                     (unsigned long long)presented, wall, busySeconds > 0 ? double(presented) / busySeconds : 0.0,
-                     renderMsSum / double(presented));
+                     "render thread (render %.2f, meter %.2f, tone %.2f, encode %.2f)\n",
+                     (unsigned long long)presented, wall, busySeconds > 0 ? double(busyFrames) / busySeconds : 0.0,
+                     renderMsSum / double(presented), stageMs[0] / double(presented), stageMs[1] / double(presented),
+                     stageMs[2] / double(presented), stageMs[3] / double(presented));
     }
 }
 
