@@ -51,7 +51,7 @@ softcam_add_test_executable(softcam_tonemap_tests
   DEPS softcam::tonemap OpenColorIO::OpenColorIO OpenImageIO::OpenImageIO PkgConfig::LCMS2 TBB::tbb)
 
 softcam_add_test_executable(softcam_cli_tests
-  SOURCES cli/cli_test.cpp cli/pyramid_cli_test.cpp cli/tone_cli_test.cpp
+  SOURCES cli/cli_test.cpp cli/pyramid_cli_test.cpp cli/tone_cli_test.cpp cli/view_cli_test.cpp
   DEPS softcam::raster OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json)
 
 softcam_add_test_executable(softcam_pipeline_tests

@@ -1,0 +1,238 @@
+// softcam view under Xvfb (issue 6): a scripted session recorded frame by frame, compared with
+// softcam render, and real key presses sent with xdotool. Skipped when Xvfb is not installed.
+#include <doctest/doctest.h>
+#include <OpenImageIO/imageio.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "tests/test_util.h"
+
+extern char** environ;
+
+using namespace softcam;
+
+namespace {
+
+/// The full path of an executable on $PATH, or "".
+std::string FindOnPath(const std::string& name) {
+    const char* path = std::getenv("PATH");
+    std::stringstream dirs(path ? path : "/usr/bin:/bin");
+    std::string dir;
+    while (std::getline(dirs, dir, ':')) {
+        if (dir.empty()) continue;
+        const std::string candidate = dir + "/" + name;
+        if (access(candidate.c_str(), X_OK) == 0) return candidate;
+    }
+    return "";
+}
+
+/// An Xvfb server on a free display number, stopped on destruction.
+class XvfbServer {
+public:
+    explicit XvfbServer(const std::string& exe) {
+        for (int n = 90 + int(getpid() % 50); n < 400; ++n) {
+            const std::string lock = "/tmp/.X" + std::to_string(n) + "-lock";
+            const std::string socket = "/tmp/.X11-unix/X" + std::to_string(n);
+            if (std::filesystem::exists(lock) || std::filesystem::exists(socket)) continue;
+            const std::string display = ":" + std::to_string(n);
+            std::vector<std::string> args = {exe, display, "-screen", "0", "1280x800x24", "-nolisten", "tcp"};
+            std::vector<char*> argv;
+            for (std::string& a : args) argv.push_back(a.data());
+            argv.push_back(nullptr);
+            posix_spawn_file_actions_t actions;
+            posix_spawn_file_actions_init(&actions);
+            posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+            posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
+            pid_t pid = 0;
+            const int rc = posix_spawn(&pid, exe.c_str(), &actions, nullptr, argv.data(), environ);
+            posix_spawn_file_actions_destroy(&actions);
+            if (rc != 0) return;
+            // Ready when its socket appears; a lost race for the number makes it exit.
+            for (int i = 0; i < 200; ++i) {
+                int status = 0;
+                if (waitpid(pid, &status, WNOHANG) == pid) {
+                    pid = 0;
+                    break;
+                }
+                if (std::filesystem::exists(socket)) {
+                    pid_ = pid;
+                    display_ = display;
+                    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+                    return;
+                }
+                std::this_thread::sleep_for(std::chrono::milliseconds(50));
+            }
+            if (pid > 0) {
+                kill(pid, SIGTERM);
+                waitpid(pid, nullptr, 0);
+            }
+        }
+    }
+    ~XvfbServer() {
+        if (pid_ > 0) {
+            kill(pid_, SIGTERM);
+            waitpid(pid_, nullptr, 0);
+        }
+    }
+    XvfbServer(const XvfbServer&) = delete;
+    XvfbServer& operator=(const XvfbServer&) = delete;
+    /// ":N", or "" when no server could be started.
+    const std::string& Display() const { return display_; }
+
+private:
+    pid_t pid_ = 0;
+    std::string display_;
+};
+
+struct Rgb8 {
+    int width = 0, height = 0;
+    std::vector<unsigned char> pixels;  // RGB
+};
+
+Rgb8 ReadRgb8(const std::string& path) {
+    Rgb8 image;
+    auto in = OIIO::ImageInput::open(path);
+    REQUIRE_MESSAGE(in, "cannot open " << path);
+    const OIIO::ImageSpec& spec = in->spec();
+    image.width = spec.width;
+    image.height = spec.height;
+    std::vector<unsigned char> all(size_t(spec.width) * spec.height * spec.nchannels);
+    REQUIRE(in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::UINT8, all.data()));
+    image.pixels.resize(size_t(spec.width) * spec.height * 3);
+    for (size_t i = 0; i < size_t(spec.width) * spec.height; ++i) {
+        for (int c = 0; c < 3; ++c) image.pixels[i * 3 + c] = all[i * spec.nchannels + std::min(c, spec.nchannels - 1)];
+    }
+    return image;
+}
+
+/// The largest difference of any channel; -1 when the sizes differ.
+int MaxDifference(const Rgb8& a, const Rgb8& b) {
+    if (a.width != b.width || a.height != b.height) return -1;
+    int worst = 0;
+    for (size_t i = 0; i < a.pixels.size(); ++i) worst = std::max(worst, std::abs(int(a.pixels[i]) - int(b.pixels[i])));
+    return worst;
+}
+
+std::string FramePath(const std::string& dir, int k) {
+    char name[32];
+    std::snprintf(name, sizeof name, "/frame-%04d.png", k);
+    return dir + name;
+}
+
+const char* kSample = SOFTCAM_SOURCE_DIR "/data/sample-courtyard.exr";
+
+}  // namespace
+
+TEST_CASE("view without a display exits 1 with a message") {
+    const test::ProcessResult r = test::RunProcess({SOFTCAM_EXE, "view", "--size", "64x36"}, 60, 0,
+                                                   {"DISPLAY=", "WAYLAND_DISPLAY=", "SDL_VIDEODRIVER="});
+    INFO(r.output);
+    CHECK(r.exitCode == 1);
+    CHECK(r.output.find("display") != std::string::npos);
+    const test::ProcessResult bad = test::RunSoftcam({"view", "--size", "0x5"});
+    CHECK(bad.exitCode == 2);
+    const test::ProcessResult noScript = test::RunSoftcam({"view", "--record", test::TempDir() + "/none"});
+    CHECK(noScript.exitCode == 2);
+}
+
+TEST_CASE("view under Xvfb: a recorded script equals softcam render and every control changes the picture") {
+    const std::string xvfb = FindOnPath("Xvfb");
+    if (xvfb.empty()) {
+        MESSAGE("Xvfb is not on PATH: skipping the viewer's end-to-end test (scripts/install-deps.sh --ci installs it)");
+        return;
+    }
+    XvfbServer server(xvfb);
+    REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
+    const std::vector<std::string> env = {"DISPLAY=" + server.Display(), "SDL_VIDEODRIVER=x11"};
+    const std::string dir = test::FreshDir("view-xvfb");
+    const std::string script = dir + "/session.txt";
+    {
+        std::ofstream out(script);
+        // At 10 frames per second frame k shows the script at k / 10 s.
+        out << "0.0 tick\n"
+               "0.3 drag 100 90 -> 200 90   # map pan (frame 3)\n"
+               "0.6 key L                   # auto -> perspective (frame 6)\n"
+               "0.9 key L                   # perspective -> cylindrical (frame 9)\n"
+               "1.2 wheel 160 90 3          # zoom in, gliding (frames 12..)\n"
+               "1.9 key T                   # fixed -> auto (frame 19)\n"
+               "2.2 key T                   # auto -> compressive (frame 22)\n"
+               "2.4 key V\n"
+               "2.5 tick\n";
+    }
+    const std::string frames = dir + "/frames";
+    const std::string view = "lens=auto,fov=90,yaw=20,pitch=5,roll=0";
+    const test::ProcessResult r =
+        test::RunProcess({SOFTCAM_EXE, "view", kSample, "--size", "320x180", "--view", view, "--tonemap", "fixed",
+                          "--no-icons", "--script", script, "--record", frames, "--fps", "10"},
+                         120, 0, env);
+    INFO(r.output);
+    REQUIRE(r.exitCode == 0);
+    CHECK(r.output.find("lens=cylindrical") != std::string::npos);  // V's view string
+    for (int k = 0; k <= 25; ++k) REQUIRE_MESSAGE(std::filesystem::exists(FramePath(frames, k)), "frame " << k);
+    CHECK(!std::filesystem::exists(FramePath(frames, 26)));
+
+    const std::string rendered = dir + "/render.png";
+    const test::ProcessResult render = test::RunSoftcam(
+        {"render", kSample, "-o", rendered, "--size", "320x180", "--view", view, "--tonemap", "fixed", "-q"});
+    INFO(render.output);
+    REQUIRE(render.exitCode == 0);
+    const Rgb8 reference = ReadRgb8(rendered);
+    std::vector<Rgb8> f;
+    for (int k = 0; k <= 25; ++k) f.push_back(ReadRgb8(FramePath(frames, k)));
+    CHECK(f[0].width == 320);
+    CHECK(f[0].height == 180);
+    CHECK(MaxDifference(f[0], reference) <= 1);
+    CHECK(MaxDifference(f[1], f[0]) == 0);   // nothing changed: the same frame
+    CHECK(MaxDifference(f[2], f[1]) == 0);
+    CHECK(MaxDifference(f[3], f[2]) > 8);    // the pan
+    CHECK(MaxDifference(f[6], f[5]) > 8);    // L: perspective
+    CHECK(MaxDifference(f[9], f[8]) > 8);    // L: cylindrical
+    CHECK(MaxDifference(f[15], f[11]) > 8);  // the zoom
+    CHECK(MaxDifference(f[19], f[18]) > 0);  // T: auto
+    CHECK(MaxDifference(f[22], f[21]) > 0);  // T: compressive
+}
+
+TEST_CASE("view under Xvfb: real key presses (xdotool): V prints the view string, Escape quits") {
+    const std::string xvfb = FindOnPath("Xvfb"), xdotool = FindOnPath("xdotool");
+    if (xvfb.empty() || xdotool.empty()) {
+        MESSAGE("Xvfb or xdotool is not on PATH: skipping the viewer's real-input test");
+        return;
+    }
+    XvfbServer server(xvfb);
+    REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
+    const std::vector<std::string> env = {"DISPLAY=" + server.Display(), "SDL_VIDEODRIVER=x11"};
+    test::ProcessResult viewer;
+    std::thread run([&] {
+        viewer = test::RunProcess({SOFTCAM_EXE, "view", kSample, "--size", "320x180", "--view",
+                                   "lens=perspective,fov=60,yaw=10,pitch=0,roll=0"},
+                                  60, 0, env);
+    });
+    // Wait for the window, focus it, press V, then L and V, then Escape.
+    const test::ProcessResult keys = test::RunProcess(
+        {xdotool, "search", "--sync", "--name", "softcam view", "windowfocus", "--sync", "key", "v", "sleep", "0.3",
+         "key", "l", "sleep", "0.3", "key", "v", "sleep", "0.3"},
+        30, 0, env);
+    test::RunProcess({xdotool, "key", "Escape"}, 10, 0, env);
+    run.join();
+    INFO(keys.output);
+    INFO(viewer.output);
+    CHECK(keys.exitCode == 0);
+    CHECK(viewer.exitCode == 0);
+    CHECK(viewer.output.find("lens=perspective,fisheye=equidistant,fov=60,yaw=10,pitch=0,roll=0") != std::string::npos);
+    CHECK(viewer.output.find("lens=cylindrical") != std::string::npos);
+}
