@@ -106,11 +106,34 @@ std::string IconText(const std::string& label) {
     return s;
 }
 
+/// Clips the frame's display-linear colour to display white inside [x0, x1) x [y0, y1), so that a
+/// translucent dark backdrop drawn next darkens super-white (HDR) pixels too.
+void ClipToWhite(ImageRGBA& frame, int x0, int y0, int x1, int y1) {
+    x0 = std::max(x0, 0), y0 = std::max(y0, 0);
+    x1 = std::min(x1, frame.Width()), y1 = std::min(y1, frame.Height());
+    for (int y = y0; y < y1; ++y) {
+        for (int x = x0; x < x1; ++x) {
+            float* p = frame.Pixel(x, y);
+            const float a = std::clamp(p[3], 0.0f, 1.0f);
+            for (int c = 0; c < 3; ++c) p[c] = std::clamp(p[c], 0.0f, a);
+        }
+    }
+}
+
+/// DrawText with its background over clipped pixels.
+void DrawTextBox(ImageRGBA& frame, int x, int y, const std::string& text, const font::TextStyle& style) {
+    const font::TextSize size = font::MeasureText(text, style.scale);
+    const int pad = style.padding * style.scale;
+    ClipToWhite(frame, x - pad, y - pad, x + size.width + pad, y + size.height + pad);
+    font::DrawText(frame, x, y, text, style);
+}
+
 void DrawIcons(ImageRGBA& frame, const std::vector<viewer::IconInfo>& icons, double uiScale) {
     const int scale = std::max(1, int(std::lround(uiScale)));
     for (const viewer::IconInfo& icon : icons) {
         const int x0 = int(std::lround(icon.rect.x)), y0 = int(std::lround(icon.rect.y));
         const int x1 = int(std::lround(icon.rect.x + icon.rect.w)), y1 = int(std::lround(icon.rect.y + icon.rect.h));
+        ClipToWhite(frame, x0, y0, x1, y1);
         font::FillRect(frame, x0, y0, x1, y1, {0.02f, 0.02f, 0.02f, 0.75f});
         const font::Rgba edge = {0.8f, 0.8f, 0.8f, 1.0f};
         font::FillRect(frame, x0, y0, x1, y0 + scale, edge);
@@ -229,7 +252,7 @@ private:
         style.background = font::Rgba{0.0f, 0.0f, 0.0f, 0.6f};
         style.padding = 2;
         const font::TextSize size = font::MeasureText(text, scale);
-        font::DrawText(frame, 8 * scale, frame.Height() - size.height - 8 * scale, text, style);
+        DrawTextBox(frame, 8 * scale, frame.Height() - size.height - 8 * scale, text, style);
     }
 
     void DrawHelp(ImageRGBA& frame, double uiScale) {
@@ -242,8 +265,8 @@ private:
         style.background = font::Rgba{0.0f, 0.0f, 0.0f, 0.8f};
         style.padding = 3;
         const font::TextSize size = font::MeasureText(text, scale);
-        font::DrawText(frame, std::max(4, (frame.Width() - size.width) / 2), std::max(4, (frame.Height() - size.height) / 2),
-                       text, style);
+        DrawTextBox(frame, std::max(4, (frame.Width() - size.width) / 2), std::max(4, (frame.Height() - size.height) / 2),
+                    text, style);
     }
 
     Scene& scene_;

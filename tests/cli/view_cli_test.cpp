@@ -148,6 +148,14 @@ TEST_CASE("view without a display exits 1 with a message") {
     CHECK(bad.exitCode == 2);
     const test::ProcessResult noScript = test::RunSoftcam({"view", "--record", test::TempDir() + "/none"});
     CHECK(noScript.exitCode == 2);
+    const test::ProcessResult missing = test::RunSoftcam({"view", "--script", test::TempDir() + "/no-such-script.txt"});
+    CHECK(missing.exitCode == 1);
+    const std::string badScript = test::TempDir() + "/bad-script.txt";
+    std::ofstream(badScript) << "0.0 jump 1 2\n";
+    const test::ProcessResult bad2 = test::RunSoftcam({"view", "--script", badScript});
+    INFO(bad2.output);
+    CHECK(bad2.exitCode == 2);
+    CHECK(bad2.output.find("bad-script.txt:1") != std::string::npos);
 }
 
 TEST_CASE("view under Xvfb: a recorded script equals softcam render and every control changes the picture") {
