@@ -510,7 +510,14 @@ void RunView(const ViewArgs& a) {
         if (fx.toneChanged) toneChanged = true;
         if (fx.quit) done = true;
     };
-    auto apply = [&](const viewer::Action& action) { handleEffects(state.Apply(action)); };
+    // SOFTCAM_VIEW_TRACE=1: every action from SDL on stderr, in the --script syntax.
+    const bool trace = SDL_getenv("SOFTCAM_VIEW_TRACE") != nullptr;
+    auto apply = [&](const viewer::Action& action) {
+        if (trace && !std::holds_alternative<viewer::Tick>(action)) {
+            std::fprintf(stderr, "%.3f %s\n", seconds(Clock::now()), viewer::ToString(action).c_str());
+        }
+        handleEffects(state.Apply(action));
+    };
     auto handle = [&](const SDL_Event& e) {
         if (e.type == SDL_QUIT) {
             done = true;

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +21,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/view.h"
 #include "tests/test_util.h"
 
 extern char** environ;
@@ -230,17 +232,30 @@ TEST_CASE("view under Xvfb: real key presses (xdotool): V prints the view string
                                    "lens=perspective,fov=60,yaw=10,pitch=0,roll=0"},
                                   60, 0, env);
     });
-    // Wait for the window, focus it, press V, then L and V, then Escape.
+    // Wait for the window and focus it; V; a left drag to the right (a map pan: the yaw goes down);
+    // V; a wheel step up at the cursor (zoom in by 2^(1/4)); V; L (perspective -> cylindrical); V.
     const test::ProcessResult keys = test::RunProcess(
-        {xdotool, "search", "--sync", "--name", "softcam view", "windowfocus", "--sync", "key", "v", "sleep", "0.3",
-         "key", "l", "sleep", "0.3", "key", "v", "sleep", "0.3"},
-        30, 0, env);
+        {xdotool, "search", "--sync", "--name", "softcam view", "windowfocus", "--sync", "mousemove", "--window", "%1",
+         "160", "90", "sleep", "0.3", "key", "v", "mousemove", "--window", "%1", "100", "90", "sleep", "0.1",
+         "mousedown", "1", "mousemove", "--window", "%1", "150", "90", "sleep", "0.1", "mousemove", "--window", "%1",
+         "200", "90", "sleep", "0.1", "mouseup", "1", "sleep", "0.3", "key", "v", "click", "4", "sleep", "1.5", "key",
+         "v", "key", "l", "sleep", "0.3", "key", "v", "sleep", "0.3"},
+        40, 0, env);
     test::RunProcess({xdotool, "key", "Escape"}, 10, 0, env);
     run.join();
     INFO(keys.output);
     INFO(viewer.output);
     CHECK(keys.exitCode == 0);
     CHECK(viewer.exitCode == 0);
-    CHECK(viewer.output.find("lens=perspective,fisheye=equidistant,fov=60,yaw=10,pitch=0,roll=0") != std::string::npos);
-    CHECK(viewer.output.find("lens=cylindrical") != std::string::npos);
+    std::vector<ViewSpec> printed;
+    std::stringstream lines(viewer.output);
+    for (std::string line; std::getline(lines, line);) {
+        if (line.rfind("lens=", 0) == 0) printed.push_back(ViewSpec::Parse(line));
+    }
+    REQUIRE(printed.size() == 4);
+    CHECK(printed[0].ToString() == "lens=perspective,fisheye=equidistant,fov=60,yaw=10,pitch=0,roll=0");
+    CHECK(printed[1].yaw < 10 - 5);  // dragged right by 100 px of 320 at fov 60: about 20 degrees
+    CHECK(printed[1].fov == 60);
+    CHECK(printed[2].fov == doctest::Approx(60 * std::pow(2.0, -0.25)).epsilon(1e-4));
+    CHECK(printed[3].lens == LensChoice::Cylindrical);
 }
