@@ -259,3 +259,50 @@ TEST_CASE("view under Xvfb: real key presses (xdotool): V prints the view string
     CHECK(printed[2].fov == doctest::Approx(60 * std::pow(2.0, -0.25)).epsilon(1e-4));
     CHECK(printed[3].lens == LensChoice::Cylindrical);
 }
+
+TEST_CASE("view under Xvfb: a soak of random scripted input at real time neither crashes nor hangs") {
+    const std::string xvfb = FindOnPath("Xvfb");
+    if (xvfb.empty()) {
+        MESSAGE("Xvfb is not on PATH: skipping the viewer's soak test");
+        return;
+    }
+    XvfbServer server(xvfb);
+    REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
+    const std::string dir = test::FreshDir("view-soak");
+    const std::string script = dir + "/random.txt";
+    {
+        std::ofstream out(script);
+        uint64_t seed = 0x9E3779B97F4A7C15ULL;
+        auto next = [&seed](int n) {
+            seed ^= seed << 13, seed ^= seed >> 7, seed ^= seed << 17;
+            return int(seed % uint64_t(n));
+        };
+        const char* keys[] = {"Left", "Right", "Up", "Down", "+", "-", "KP+", "KP-", "Home", "T", "E", "shift+E",
+                              "K", "L", "H", "I", "?", "V"};
+        double t = 0;
+        for (int i = 0; i < 400; ++i) {
+            t += 0.02;
+            out << t << " ";
+            const int x = next(360) - 20, y = next(220) - 20;
+            switch (next(9)) {
+                case 0: out << "drag " << x << " " << y << " -> " << next(320) << " " << next(180) << "\n"; break;
+                case 1: out << "wheel " << x << " " << y << " " << (next(9) - 4) * 0.5 << "\n"; break;
+                case 2: out << "dblclick " << (next(2) ? "left " : "right ") << x << " " << y << "\n"; break;
+                case 3: out << "press " << x << " " << y << "\n" << t << " move " << next(320) << " " << next(180) << "\n"; break;
+                case 4: out << "release " << x << " " << y << "\n"; break;
+                case 5: out << "icon " << (next(3) == 0 ? "pan" : next(2) ? "tone" : "lens") << "\n"; break;
+                case 6: out << "keydown " << keys[next(4)] << "\n"; break;
+                case 7: out << "keyup " << keys[next(4)] << "\n"; break;
+                default: out << "key " << keys[next(18)] << "\n"; break;
+            }
+        }
+        out << t + 0.5 << " focuslost\n" << t + 1 << " tick\n";
+    }
+    const test::ProcessResult r = test::RunProcess(
+        {SOFTCAM_EXE, "view", kSample, "--size", "320x180", "--hud", "--script", script}, 120, 0,
+        {"DISPLAY=" + server.Display(), "SDL_VIDEODRIVER=x11"});
+    INFO(r.output);
+    CHECK(!r.timedOut);
+    CHECK(r.exitCode == 0);
+    CHECK(r.output.find("frames presented") != std::string::npos);
+}
