@@ -565,6 +565,8 @@ void RunView(const ViewArgs& a) {
             mouseX = e.motion.x * sx, mouseY = e.motion.y * sy;
             if (leftDown) apply(viewer::DragMove{mouseX, mouseY});
         } else if (e.type == SDL_MOUSEWHEEL) {
+            const auto [sx, sy] = scaleX();
+            mouseX = e.wheel.mouseX * sx, mouseY = e.wheel.mouseY * sy;  // SDL 2.26: the cursor at the wheel event
             double steps = e.wheel.preciseY;
             if (e.wheel.direction == SDL_MOUSEWHEEL_FLIPPED) steps = -steps;
             if (steps != 0) apply(viewer::Wheel{mouseX, mouseY, steps});
@@ -646,7 +648,8 @@ void RunView(const ViewArgs& a) {
         if (!recording) {
             const double dt = std::chrono::duration<double>(now - lastTick).count();
             lastTick = now;
-            apply(viewer::Tick{dt});
+            // A script's player ticks the state itself, up to the script's clock.
+            if (!player) apply(viewer::Tick{dt});
             if (player) {
                 handleEffects(player->AdvanceTo(state, seconds(now)));
                 if (player->Finished() && !inFlight && lastComplete && !state.NeedsRedraw() && !state.Animating()) done = true;
