@@ -10,6 +10,19 @@
 
 namespace softcam::cli {
 
+ViewSpec CameraFlags::Spec() const {
+    ViewSpec spec;
+    if (view) spec = ViewSpec::Parse(*view);
+    if (lens) spec.lens = *ParseLensChoice(*lens);
+    if (curved) spec.curved = *ParseLensType(*curved);
+    if (fisheye) spec.fisheye = *ParseFisheyeMapping(*fisheye);
+    if (fov) spec.fov = *fov;
+    if (yaw) spec.yaw = *yaw;
+    if (pitch) spec.pitch = *pitch;
+    if (roll) spec.roll = *roll;
+    return spec;
+}
+
 void Notice(const std::string& message) { std::fprintf(stderr, "softcam: %s\n", message.c_str()); }
 
 BuildProgressBar::BuildProgressBar(bool enabled) : enabled_(enabled && ::isatty(STDERR_FILENO) == 1) {}

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <optional>
 #include <string>
 
 #include "core/dzi.h"
@@ -56,6 +57,15 @@ void AddRasterOptions(CLI::App* command, RasterFlags* flags);
 /// Checks --tile-size and selects the --simd-target for this process (raster/simd.h); throws
 /// UsageError naming the flag.
 void ApplyRasterFlags(const RasterFlags& flags);
+
+/// The camera flags of render, bench and view: --view and the single fields that override it.
+struct CameraFlags {
+    std::optional<std::string> view;
+    std::optional<std::string> lens, curved, fisheye;
+    std::optional<double> yaw, pitch, roll, fov;
+    /// --view, then each explicit flag over it (unset flags keep --view's or the default).
+    ViewSpec Spec() const;
+};
 
 /// Parses "WxH" (each 1..65536); throws UsageError naming the flag.
 void ParseSize(const std::string& text, const std::string& flag, int* width, int* height);

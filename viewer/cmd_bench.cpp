@@ -24,9 +24,7 @@ namespace {
 struct BenchArgs {
     std::string input;
     std::string size = "1920x1080";
-    std::optional<std::string> view;
-    std::optional<double> yaw, pitch, fov;
-    std::optional<std::string> lens;
+    CameraFlags camera;
     InputMappingOptions mapping;
     std::string renderer = "raster";
     std::string stage = "raster";
@@ -49,12 +47,7 @@ double Median(std::vector<double> v) {
 void RunBench(const BenchArgs& a) {
     int width = 0, height = 0;
     ParseSize(a.size, "--size", &width, &height);
-    ViewSpec spec;
-    if (a.view) spec = ViewSpec::Parse(*a.view);
-    if (a.lens) spec.lens = *ParseLensChoice(*a.lens);
-    if (a.fov) spec.fov = *a.fov;
-    if (a.yaw) spec.yaw = *a.yaw;
-    if (a.pitch) spec.pitch = *a.pitch;
+    ViewSpec spec = a.camera.Spec();
     if (a.frames < 1) throw UsageError("--frames must be at least 1");
     ApplyRasterFlags(a.raster);
 
@@ -180,12 +173,12 @@ void AddBenchCommand(CLI::App& app) {
               "Exit codes: 0 success, 1 I/O or data error, 2 bad flag or value.");
     c->add_option("input", args->input, "Input image or pyramid")->required();
     c->add_option("--size", args->size, "Frame size WxH")->capture_default_str();
-    c->add_option("--view", args->view, "The whole camera (as softcam render --view)");
-    c->add_option("--lens", args->lens, "Output lens")
+    c->add_option("--view", args->camera.view, "The whole camera (as softcam render --view)");
+    c->add_option("--lens", args->camera.lens, "Output lens")
         ->check(CLI::IsMember({"auto", "perspective", "cylindrical", "spherical", "fisheye"}));
-    c->add_option("--fov", args->fov, "Field of view in degrees");
-    c->add_option("--yaw", args->yaw, "Yaw in degrees");
-    c->add_option("--pitch", args->pitch, "Pitch in degrees");
+    c->add_option("--fov", args->camera.fov, "Field of view in degrees");
+    c->add_option("--yaw", args->camera.yaw, "Yaw in degrees");
+    c->add_option("--pitch", args->camera.pitch, "Pitch in degrees");
     AddInputMappingOptions(c, &args->mapping);
     c->add_option("--renderer", args->renderer, "raster or exact")
         ->check(CLI::IsMember({"raster", "exact"}))->capture_default_str();

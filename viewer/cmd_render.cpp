@@ -30,9 +30,7 @@ struct RenderArgs {
     std::string input;
     std::string output;
     std::string size = "1280x720";
-    std::optional<std::string> view;
-    std::optional<double> yaw, pitch, roll, fov;
-    std::optional<std::string> lens, curved, fisheye;
+    CameraFlags camera;
     InputMappingOptions mapping;
     std::string renderer = "raster";
     RasterFlags raster;
@@ -172,16 +170,7 @@ void RunRender(const RenderArgs& a) {
     // Validate everything the user typed before touching any file.
     int width = 0, height = 0;
     ParseSize(a.size, "--size", &width, &height);
-    ViewSpec spec;
-    if (a.view) spec = ViewSpec::Parse(*a.view);
-    // Explicit flags win over --view.
-    if (a.lens) spec.lens = *ParseLensChoice(*a.lens);
-    if (a.curved) spec.curved = *ParseLensType(*a.curved);
-    if (a.fisheye) spec.fisheye = *ParseFisheyeMapping(*a.fisheye);
-    if (a.fov) spec.fov = *a.fov;
-    if (a.yaw) spec.yaw = *a.yaw;
-    if (a.pitch) spec.pitch = *a.pitch;
-    if (a.roll) spec.roll = *a.roll;
+    const ViewSpec spec = a.camera.Spec();  // explicit flags win over --view
     ApplyRasterFlags(a.raster);
     if (!a.debug.empty() && a.renderer != "raster") throw UsageError("--debug needs --renderer raster");
 
@@ -367,16 +356,16 @@ void AddRenderCommand(CLI::App& app) {
     c->add_option("input", args->input, "Input image (EXR, HDR, TIFF, PNG, JPEG, ...)")->required();
     c->add_option("-o,--output", args->output, "Output file: .png or .exr")->required();
     c->add_option("--size", args->size, "Output size WxH")->capture_default_str();
-    c->add_option("--view", args->view, "The whole camera: lens=...,curved=...,fisheye=...,fov=...,yaw=...,pitch=...,roll=...");
-    c->add_option("--yaw", args->yaw, "Yaw in degrees (default 0)");
-    c->add_option("--pitch", args->pitch, "Pitch in degrees (default 0)");
-    c->add_option("--roll", args->roll, "Roll in degrees (default 0)");
-    c->add_option("--fov", args->fov, "Field of view in degrees (default 90; meaning depends on --lens)");
-    c->add_option("--lens", args->lens, "Output lens")
+    c->add_option("--view", args->camera.view, "The whole camera: lens=...,curved=...,fisheye=...,fov=...,yaw=...,pitch=...,roll=...");
+    c->add_option("--yaw", args->camera.yaw, "Yaw in degrees (default 0)");
+    c->add_option("--pitch", args->camera.pitch, "Pitch in degrees (default 0)");
+    c->add_option("--roll", args->camera.roll, "Roll in degrees (default 0)");
+    c->add_option("--fov", args->camera.fov, "Field of view in degrees (default 90; meaning depends on --lens)");
+    c->add_option("--lens", args->camera.lens, "Output lens")
         ->check(CLI::IsMember({"auto", "perspective", "cylindrical", "spherical", "fisheye"}));
-    c->add_option("--curved", args->curved, "With --lens auto: the curved lens to blend towards")
+    c->add_option("--curved", args->camera.curved, "With --lens auto: the curved lens to blend towards")
         ->check(CLI::IsMember({"cylindrical", "spherical", "fisheye"}));
-    c->add_option("--fisheye", args->fisheye, "Fisheye mapping (default equidistant)")
+    c->add_option("--fisheye", args->camera.fisheye, "Fisheye mapping (default equidistant)")
         ->check(CLI::IsMember({"equidistant", "stereographic", "equisolid", "orthographic"}));
     AddInputMappingOptions(c, &args->mapping);
     c->add_option("--renderer", args->renderer,

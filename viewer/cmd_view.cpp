@@ -48,9 +48,7 @@ using Clock = std::chrono::steady_clock;
 struct ViewArgs {
     std::string input;
     std::string size = "1280x720";
-    std::optional<std::string> view;
-    std::optional<double> yaw, pitch, fov;
-    std::optional<std::string> lens;
+    CameraFlags camera;
     InputMappingOptions mapping;
     std::string tonemap = "auto";
     std::optional<double> exposure, evBias;
@@ -342,12 +340,7 @@ void RunView(const ViewArgs& a) {
     // Everything the user typed first, then the files, then the display.
     int width = 0, height = 0;
     ParseSize(a.size, "--size", &width, &height);
-    ViewSpec spec;
-    if (a.view) spec = ViewSpec::Parse(*a.view);
-    if (a.lens) spec.lens = *ParseLensChoice(*a.lens);
-    if (a.fov) spec.fov = *a.fov;
-    if (a.yaw) spec.yaw = *a.yaw;
-    if (a.pitch) spec.pitch = *a.pitch;
+    ViewSpec spec = a.camera.Spec();
     tonemap::ToneSettings tone;
     tone.mode = *tonemap::ParseToneMode(a.tonemap);
     if (a.exposure) {
@@ -724,11 +717,11 @@ void AddViewCommand(CLI::App& app) {
         "Exit codes: 0 success, 1 I/O or data error or no display, 2 bad flag or value.");
     c->add_option("input", args->input, "Input image, tiled OpenEXR pyramid or DZI (default: the bundled sample)");
     c->add_option("--size", args->size, "Window size WxH")->capture_default_str();
-    c->add_option("--view", args->view, "The initial camera: lens=...,fov=...,yaw=...,pitch=...,roll=...");
-    c->add_option("--yaw", args->yaw, "Initial yaw in degrees");
-    c->add_option("--pitch", args->pitch, "Initial pitch in degrees");
-    c->add_option("--fov", args->fov, "Initial field of view in degrees");
-    c->add_option("--lens", args->lens, "Initial lens")
+    c->add_option("--view", args->camera.view, "The initial camera: lens=...,fov=...,yaw=...,pitch=...,roll=...");
+    c->add_option("--yaw", args->camera.yaw, "Initial yaw in degrees");
+    c->add_option("--pitch", args->camera.pitch, "Initial pitch in degrees");
+    c->add_option("--fov", args->camera.fov, "Initial field of view in degrees");
+    c->add_option("--lens", args->camera.lens, "Initial lens")
         ->check(CLI::IsMember({"auto", "perspective", "cylindrical", "spherical", "fisheye"}));
     AddInputMappingOptions(c, &args->mapping);
     c->add_option("--tonemap", args->tonemap, "Initial tone mode (T cycles)")
