@@ -160,6 +160,22 @@ TEST_CASE("view without a display exits 1 with a message") {
     CHECK(bad2.output.find("bad-script.txt:1") != std::string::npos);
 }
 
+namespace {
+
+/// The environment of a viewer under Xvfb. In the sanitizer build (scripts/test.sh --sanitize)
+/// leak checking is off for the viewer's process alone: SDL loads libdbus and X11 client modules
+/// whose allocations LeakSanitizer reports at exit, and once SDL_Quit has unloaded a module its
+/// stack frames have no name any suppression could match. softcam's own code stays leak-checked
+/// by every other test, the viewer's logic included (softcam_viewer_tests); ASan and UBSan's other
+/// checks stay on here.
+std::vector<std::string> ViewerEnvironment(const std::string& display) {
+    std::vector<std::string> env = {"DISPLAY=" + display, "SDL_VIDEODRIVER=x11"};
+    if (const char* asan = std::getenv("ASAN_OPTIONS")) env.push_back(std::string("ASAN_OPTIONS=") + asan + ":detect_leaks=0");
+    return env;
+}
+
+}  // namespace
+
 TEST_CASE("view under Xvfb: a recorded script equals softcam render and every control changes the picture") {
     const std::string xvfb = FindOnPath("Xvfb");
     if (xvfb.empty()) {
@@ -168,7 +184,7 @@ TEST_CASE("view under Xvfb: a recorded script equals softcam render and every co
     }
     XvfbServer server(xvfb);
     REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
-    const std::vector<std::string> env = {"DISPLAY=" + server.Display(), "SDL_VIDEODRIVER=x11"};
+    const std::vector<std::string> env = ViewerEnvironment(server.Display());
     const std::string dir = test::FreshDir("view-xvfb");
     const std::string script = dir + "/session.txt";
     {
@@ -225,7 +241,7 @@ TEST_CASE("view under Xvfb: real key presses (xdotool): V prints the view string
     }
     XvfbServer server(xvfb);
     REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
-    const std::vector<std::string> env = {"DISPLAY=" + server.Display(), "SDL_VIDEODRIVER=x11"};
+    const std::vector<std::string> env = ViewerEnvironment(server.Display());
     test::ProcessResult viewer;
     std::thread run([&] {
         viewer = test::RunProcess({SOFTCAM_EXE, "view", kSample, "--size", "320x180", "--view",
@@ -300,7 +316,7 @@ TEST_CASE("view under Xvfb: a soak of random scripted input at real time neither
     }
     const test::ProcessResult r = test::RunProcess(
         {SOFTCAM_EXE, "view", kSample, "--size", "320x180", "--hud", "--script", script}, 120, 0,
-        {"DISPLAY=" + server.Display(), "SDL_VIDEODRIVER=x11"});
+        ViewerEnvironment(server.Display()));
     INFO(r.output);
     CHECK(!r.timedOut);
     CHECK(r.exitCode == 0);
