@@ -48,6 +48,33 @@ ImageRGBA RenderCompleteFrame(TileCache& cache, const TexelFrameRenderer& render
     return frame;
 }
 
+ResidentSet GatherResident(TileCache& cache, const std::vector<TileKey>& touched) {
+    const PyramidInfo& info = cache.Info();
+    ResidentSet set;
+    std::vector<TileKey> absent;
+    for (const TileKey& key : touched) {
+        if (std::shared_ptr<const ImageRGBA> tile = cache.Find(key)) {
+            set.tiles.emplace(key, std::move(tile));
+            continue;
+        }
+        absent.push_back(key);
+        if (!cache.HasFailed(key)) set.missing.push_back(key);
+    }
+    // What stands in for absent tiles (failed ones too): their resident ancestors. Missing
+    // ancestors are wanted coarsest first, so that something close arrives soonest.
+    for (const TileKey& a : AncestorsOf(info, absent)) {
+        if (set.tiles.count(a)) continue;
+        if (std::shared_ptr<const ImageRGBA> tile = cache.Find(a)) {
+            set.tiles.emplace(a, std::move(tile));
+        } else if (!cache.HasFailed(a)) {
+            set.missingAncestors.push_back(a);
+        }
+    }
+    std::stable_sort(set.missingAncestors.begin(), set.missingAncestors.end(),
+                     [](const TileKey& x, const TileKey& y) { return x.level > y.level; });
+    return set;
+}
+
 ProgressiveFrame RenderProgressiveFrame(TileCache& cache, const InputMapping& mapping,
                                         const TexelFrameRenderer& render) {
     const PyramidInfo& info = cache.Info();
@@ -57,33 +84,12 @@ ProgressiveFrame RenderProgressiveFrame(TileCache& cache, const InputMapping& ma
 
     ProgressiveFrame result;
     result.tilesTouched = touched.size();
-    TileSetTexels::TileMap map;
-    std::vector<TileKey> missing;
-    for (const TileKey& key : touched) {
-        if (std::shared_ptr<const ImageRGBA> tile = cache.Find(key)) {
-            map.emplace(key, std::move(tile));
-        } else if (!cache.HasFailed(key)) {
-            missing.push_back(key);
-        }
-    }
-    // What stands in for the missing tiles: their resident ancestors (TileSetTexels takes the
-    // finest). Missing ancestors are wanted first, coarsest first, so that something close
-    // arrives soonest.
-    std::vector<TileKey> wantedAncestors;
-    for (const TileKey& a : AncestorsOf(info, missing)) {
-        if (map.count(a)) continue;
-        if (std::shared_ptr<const ImageRGBA> tile = cache.Find(a)) {
-            map.emplace(a, std::move(tile));
-        } else if (!cache.HasFailed(a)) {
-            wantedAncestors.push_back(a);
-        }
-    }
-    std::stable_sort(wantedAncestors.begin(), wantedAncestors.end(),
-                     [](const TileKey& a, const TileKey& b) { return a.level > b.level; });
+    ResidentSet set = GatherResident(cache, touched);
+    const std::vector<TileKey>& missing = set.missing;
 
     // Priority (issue 3): missing ancestors, then the visible tiles, then a ring of prefetch
     // around the visible ones at the same levels (where a pan goes next).
-    std::vector<TileKey> wanted = wantedAncestors;
+    std::vector<TileKey> wanted = set.missingAncestors;
     wanted.insert(wanted.end(), missing.begin(), missing.end());
     std::unordered_set<TileKey, TileKeyHash> visible(touched.begin(), touched.end());
     for (const TileKey& key : touched) {
@@ -98,10 +104,12 @@ ProgressiveFrame RenderProgressiveFrame(TileCache& cache, const InputMapping& ma
     }
     cache.Request(wanted);
 
-    const TileSetTexels texels(info, std::move(map));
-    result.image = render(texels);
     result.tilesMissing = missing.size();
-    result.complete = missing.empty();
+    // Done when nothing is missing: neither a touched tile nor an ancestor standing in for a
+    // failed one.
+    result.complete = missing.empty() && set.missingAncestors.empty();
+    const TileSetTexels texels(info, std::move(set.tiles));
+    result.image = render(texels);
     result.fallbacks = texels.FallbackCount();
     return result;
 }

@@ -4,6 +4,7 @@
 
 #include <cstddef>
 #include <functional>
+#include <vector>
 
 #include "core/image.h"
 #include "core/input_mapping.h"
@@ -20,6 +21,17 @@ using TexelFrameRenderer = std::function<ImageRGBA(const LevelTexels&)>;
 /// (and the ancestors of any that fail), then the frame renders from exactly that resident set.
 /// `fallbacks` (optional) receives how many texel fetches came from a coarser level.
 ImageRGBA RenderCompleteFrame(TileCache& cache, const TexelFrameRenderer& render, size_t* fallbacks = nullptr);
+
+/// What of a frame's working set is resident now, for progressive mode: never waits, never
+/// requests.
+struct ResidentSet {
+    /// The touched tiles that are resident, and for every absent one (missing or failed) its
+    /// resident ancestors: TileSetTexels samples the finest of them.
+    TileSetTexels::TileMap tiles;
+    std::vector<TileKey> missing;           ///< touched, not resident, not failed for good
+    std::vector<TileKey> missingAncestors;  ///< ancestors of absent tiles, not resident, not failed; coarsest first
+};
+ResidentSet GatherResident(TileCache& cache, const std::vector<TileKey>& touched);
 
 /// A frame drawn from whatever is resident (the viewer's mode): nothing waits for I/O.
 struct ProgressiveFrame {

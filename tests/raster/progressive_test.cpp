@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "core/error.h"
 #include "core/math.h"
 #include "core/mip.h"
 #include "core/tile_cache.h"
@@ -181,4 +182,35 @@ TEST_CASE("The rasterizer's progressive frames never wait and converge to its co
         CHECK(frame.fallbacks == 0);
         CHECK(Identical(frame.image, reference));
     }
+}
+
+namespace {
+/// A source whose level-0 tiles always fail to read.
+class FinestLevelFails final : public TileSource {
+public:
+    explicit FinestLevelFails(std::unique_ptr<TileSource> inner) : inner_(std::move(inner)) {}
+    const PyramidInfo& Info() const override { return inner_->Info(); }
+    ImageRGBA ReadTile(const TileKey& key) const override {
+        if (key.level == 0) throw IoError("tile " + key.ToString() + ": broken on purpose");
+        return inner_->ReadTile(key);
+    }
+
+private:
+    std::unique_ptr<TileSource> inner_;
+};
+}  // namespace
+
+TEST_CASE("A progressive frame draws failed tiles from their resident ancestors, as complete mode does") {
+    TileCache cache(std::make_shared<FinestLevelFails>(MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32)));
+    // Magnified: the view samples level 0 only, whose tiles all fail.
+    const View view = MakeView("lens=perspective,fov=8,yaw=10");
+    const ImageRGBA reference = RenderExactComplete(cache, kMapping, view);
+    const auto render = [&] { return RenderExactProgressive(cache, kMapping, view); };
+    int frames = 0;
+    const ProgressiveFrame frame = RenderUntilComplete(cache, render(), render, &frames);
+    CHECK(frame.complete);
+    CHECK(frame.fallbacks > 0);
+    for (int y = 0; y < frame.image.Height(); ++y)
+        for (int x = 0; x < frame.image.Width(); ++x) REQUIRE(frame.image.Pixel(x, y)[3] > 0.0f);
+    CHECK(Identical(frame.image, reference));
 }
