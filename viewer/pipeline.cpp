@@ -352,14 +352,15 @@ tonemap::FrameHistograms MeterFrame(Scene& scene, const View& view, const ImageR
     }
     if (!scene.cache) throw std::logic_error("MeterFrame: the scene holds no texels");
     // Complete mode through the renderers' own loader: a first pass over a TileRecorder learns the
-    // tiles, the second reads them resident.
+    // tiles, the second reads them resident. The plan depends on the level sizes only.
+    const TileRecorder sizes(scene.cache->Info());
+    const tonemap::StatisticsPlan plan = tonemap::PlanStatistics(scene.mapping, view, sizes, options);
     raster::RenderCompleteFrame(*scene.cache, [&](const LevelTexels& texels) {
-        tonemap::FrameHistograms pass;
-        tonemap::CollectTexelHistograms(texels, tonemap::PlanStatistics(scene.mapping, view, texels, options), luma, &pass);
-        if (dynamic_cast<const TileRecorder*>(&texels) == nullptr) {
-            histograms.context = pass.context;
-            histograms.gradient = pass.gradient;
-            histograms.plan = pass.plan;
+        if (dynamic_cast<const TileRecorder*>(&texels) != nullptr) {
+            tonemap::FrameHistograms recording;
+            tonemap::CollectTexelHistograms(texels, plan, luma, &recording);
+        } else {
+            tonemap::CollectTexelHistograms(texels, plan, luma, &histograms);
         }
         return ImageRGBA();
     });
@@ -372,39 +373,15 @@ tonemap::FrameHistograms MeterFrameResident(Scene& scene, const View& view, cons
     if (!scene.cache) throw std::logic_error("MeterFrameResident: the scene holds no texels");
     tonemap::FrameHistograms histograms;
     tonemap::CollectViewHistograms(frame, luma, options, &histograms);
-    TileCache& cache = *scene.cache;
-    const PyramidInfo& info = cache.Info();
+    // The tiles the metering reads, then what of them (or of their ancestors) is resident: the
+    // progressive frames' own gatherer (residency.h), which never waits and requests nothing.
+    const PyramidInfo& info = scene.cache->Info();
     TileRecorder recorder(info);
-    tonemap::FrameHistograms pass;
-    tonemap::CollectTexelHistograms(recorder, tonemap::PlanStatistics(scene.mapping, view, recorder, options), luma,
-                                    &pass);
-    TileSetTexels::TileMap map;
-    for (const TileKey& key : recorder.Touched()) {
-        if (std::shared_ptr<const ImageRGBA> tile = cache.Find(key)) {
-            map.emplace(key, std::move(tile));
-            continue;
-        }
-        // Missing: its resident ancestors, up to the first level that covers it whole
-        // (TileSetTexels samples the finest).
-        for (int l = key.level + 1; l < info.LevelCount(); ++l) {
-            bool whole = true;
-            for (const TileKey& a : info.CoveringTiles(key, l)) {
-                if (map.count(a)) continue;
-                if (std::shared_ptr<const ImageRGBA> tile = cache.Find(a)) {
-                    map.emplace(a, std::move(tile));
-                } else {
-                    whole = false;
-                }
-            }
-            if (whole) break;
-        }
-    }
-    const TileSetTexels texels(info, std::move(map));
-    pass = {};
-    tonemap::CollectTexelHistograms(texels, tonemap::PlanStatistics(scene.mapping, view, texels, options), luma, &pass);
-    histograms.context = pass.context;
-    histograms.gradient = pass.gradient;
-    histograms.plan = pass.plan;
+    const tonemap::StatisticsPlan plan = tonemap::PlanStatistics(scene.mapping, view, recorder, options);
+    tonemap::FrameHistograms recording;
+    tonemap::CollectTexelHistograms(recorder, plan, luma, &recording);
+    const TileSetTexels texels(info, raster::GatherResident(*scene.cache, recorder.Touched()).tiles);
+    tonemap::CollectTexelHistograms(texels, plan, luma, &histograms);
     return histograms;
 }
 
