@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
+#include <climits>
 #include <unordered_set>
 
 namespace softcam {
@@ -11,12 +13,12 @@ namespace softcam {
 namespace {
 constexpr float kBlack[4] = {0, 0, 0, 0};
 
-/// Every TileSetTexels and TileRecorder gets a process-unique id, so that a thread's memo of the
-/// last tile it looked up can never be mistaken for another object's (addresses are reused).
+/// Every TileRecorder gets a process-unique id, so that a thread's memo of the last tile it
+/// recorded can never be mistaken for another object's (addresses are reused).
 std::atomic<uint64_t> nextMemoOwner{1};
 
-/// A thread's last lookup per level: neighbouring fetches nearly always hit the same tile, and
-/// this skips the hash lookup for them. One per level, because trilinear sampling alternates
+/// A thread's last hashed record per level (levels too large for a bitmap): neighbouring fetches
+/// nearly always hit the same tile, and this skips the hash insert for them. One per level, because trilinear sampling alternates
 /// between two levels pixel by pixel (a single memo missed every time). Only a cache: the result
 /// is the same with or without it.
 struct LastTile {
@@ -29,63 +31,111 @@ struct LastTiles {
     LastTile level[kMemoLevels];
     LastTile& For(int l) { return level[l >= 0 && l < kMemoLevels ? l : kMemoLevels - 1]; }
 };
-thread_local LastTiles lastFound;
 thread_local LastTiles lastRecorded;
 }  // namespace
 
+TileAxes::TileAxes(const PyramidInfo& info) : tileWidth(std::max(1, info.tileWidth)), tileHeight(std::max(1, info.tileHeight)) {
+    if (std::has_single_bit(unsigned(tileWidth))) shiftX = std::countr_zero(unsigned(tileWidth));
+    if (std::has_single_bit(unsigned(tileHeight))) shiftY = std::countr_zero(unsigned(tileHeight));
+}
+
 TileSetTexels::TileSetTexels(const PyramidInfo& info, TileMap tiles)
-    : info_(info), tiles_(std::move(tiles)), memoOwner_(nextMemoOwner.fetch_add(1)) {}
+    : info_(info), axes_(info), tiles_(std::move(tiles)), grids_(size_t(std::max(0, info.LevelCount()))) {
+    // Each level's bounding box of keys, then its cells.
+    struct Box {
+        int x0 = INT32_MAX, y0 = INT32_MAX, x1 = INT32_MIN, y1 = INT32_MIN;
+    };
+    std::vector<Box> boxes(grids_.size());
+    for (const auto& [key, tile] : tiles_) {
+        if (key.level < 0 || size_t(key.level) >= boxes.size()) continue;
+        Box& b = boxes[size_t(key.level)];
+        b.x0 = std::min(b.x0, key.x), b.y0 = std::min(b.y0, key.y);
+        b.x1 = std::max(b.x1, key.x), b.y1 = std::max(b.y1, key.y);
+    }
+    for (size_t l = 0; l < grids_.size(); ++l) {
+        const Box& b = boxes[l];
+        if (b.x0 > b.x1) continue;  // no keys at this level
+        Grid& g = grids_[l];
+        const uint64_t columns = uint64_t(int64_t(b.x1) - b.x0 + 1), rows = uint64_t(int64_t(b.y1) - b.y0 + 1);
+        if (columns * rows > kMaxGridCells) {
+            g.hashed = true;
+            continue;
+        }
+        g.x0 = b.x0, g.y0 = b.y0;
+        g.columns = unsigned(columns), g.rows = unsigned(rows);
+        g.cells.resize(size_t(columns * rows));
+    }
+    for (const auto& [key, tile] : tiles_) {
+        if (!tile || key.level < 0 || size_t(key.level) >= grids_.size()) continue;
+        Grid& g = grids_[size_t(key.level)];
+        if (g.hashed) continue;
+        Cell& cell = g.cells[size_t(key.y - g.y0) * g.columns + size_t(key.x - g.x0)];
+        cell.tile = tile.get();
+        cell.data = tile->Data();
+        cell.width = tile->Width();
+    }
+}
 
 const ImageRGBA* TileSetTexels::Find(const TileKey& key) const {
-    LastTile& memo = lastFound.For(key.level);
-    if (memo.owner == memoOwner_ && memo.key == key) return static_cast<const ImageRGBA*>(memo.value);
-    const auto it = tiles_.find(key);
-    const ImageRGBA* tile = it == tiles_.end() || !it->second ? nullptr : it->second.get();
-    memo = {memoOwner_, key, tile};
-    return tile;
+    if (key.level < 0 || size_t(key.level) >= grids_.size()) return nullptr;
+    if (grids_[size_t(key.level)].hashed) {
+        const auto it = tiles_.find(key);
+        return it == tiles_.end() || !it->second ? nullptr : it->second.get();
+    }
+    const Cell* cell = CellAt(key.level, key.x, key.y);
+    return cell ? cell->tile : nullptr;
 }
 
 const float* TileSetTexels::Fallback(int level, int x, int y) const {
-    fallbacks_.fetch_add(1, std::memory_order_relaxed);
-    // The texel's centre in level-0 units, then the covering texel of each coarser level (D5:
-    // coordinates scale as u_l = u_0 W_l / W_0).
-    const double u0 = (x + 0.5) * double(info_.Width(0)) / info_.Width(level);
-    const double v0 = (y + 0.5) * double(info_.Height(0)) / info_.Height(level);
+    // Counted on one of a few cache lines chosen per thread: threads falling back pixel by pixel
+    // (progressive frames while tiles stream in) would otherwise contend for one counter.
+    static std::atomic<unsigned> nextStripe{0};
+    thread_local const unsigned stripe = nextStripe.fetch_add(1, std::memory_order_relaxed) % kFallbackStripes;
+    fallbacks_[stripe].count.fetch_add(1, std::memory_order_relaxed);
+    // The covering texel of each coarser level, finest first (D5: coordinates scale as
+    // u_l = u_0 W_l / W_0): floor((x + 1/2) W_l / W_level), exactly, in integers.
+    const int64_t w = info_.Width(level), h = info_.Height(level);
     for (int l = level + 1; l < info_.LevelCount(); ++l) {
-        const int xl = std::clamp(int(u0 * info_.Width(l) / info_.Width(0)), 0, info_.Width(l) - 1);
-        const int yl = std::clamp(int(v0 * info_.Height(l) / info_.Height(0)), 0, info_.Height(l) - 1);
-        const TileKey key{l, xl / info_.tileWidth, yl / info_.tileHeight};
-        if (const ImageRGBA* tile = Find(key)) {
-            return tile->Pixel(xl - key.x * info_.tileWidth, yl - key.y * info_.tileHeight);
-        }
+        const int64_t wl = info_.Width(l), hl = info_.Height(l);
+        const int xl = int(std::clamp<int64_t>((2 * int64_t(x) + 1) * wl / (2 * w), 0, wl - 1));
+        const int yl = int(std::clamp<int64_t>((2 * int64_t(y) + 1) * hl / (2 * h), 0, hl - 1));
+        if (const float* texel = ResidentTexelAnyLevel(l, xl, yl)) return texel;
     }
     return kBlack;
 }
 
+const float* TileSetTexels::ResidentTexelAnyLevel(int level, int x, int y) const {
+    if (!grids_[size_t(level)].hashed) return ResidentTexel(level, x, y);
+    const TileKey key{level, axes_.TileX(x), axes_.TileY(y)};
+    const ImageRGBA* tile = Find(key);
+    return tile ? tile->Pixel(x - key.x * axes_.tileWidth, y - key.y * axes_.tileHeight) : nullptr;
+}
+
 const float* TileSetTexels::Texel(int level, int x, int y) const {
-    const TileKey key{level, x / info_.tileWidth, y / info_.tileHeight};
-    if (const ImageRGBA* tile = Find(key)) {
-        return tile->Pixel(x - key.x * info_.tileWidth, y - key.y * info_.tileHeight);
+    if (level >= 0 && size_t(level) < grids_.size() && !grids_[size_t(level)].hashed) {
+        if (const float* texel = ResidentTexel(level, x, y)) return texel;
+        return Fallback(level, x, y);
+    }
+    const int tx = axes_.TileX(x), ty = axes_.TileY(y);
+    if (const ImageRGBA* tile = Find(TileKey{level, tx, ty})) {
+        return tile->Pixel(x - tx * axes_.tileWidth, y - ty * axes_.tileHeight);
     }
     return Fallback(level, x, y);
 }
 
 void TileSetTexels::Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
-    const int tx = x0 / info_.tileWidth, ty = y0 / info_.tileHeight;
-    if (x1 / info_.tileWidth == tx && y1 / info_.tileHeight == ty) {
-        if (const ImageRGBA* tile = Find(TileKey{level, tx, ty})) {
-            const int ox = tx * info_.tileWidth, oy = ty * info_.tileHeight;
-            out[0] = tile->Pixel(x0 - ox, y0 - oy);
-            out[1] = tile->Pixel(x1 - ox, y0 - oy);
-            out[2] = tile->Pixel(x0 - ox, y1 - oy);
-            out[3] = tile->Pixel(x1 - ox, y1 - oy);
-            return;
-        }
+    if (level >= 0 && size_t(level) < grids_.size() && !grids_[size_t(level)].hashed &&
+        FootprintInOneTile(level, x0, x1, y0, y1, out)) {
+        return;
     }
     LevelTexels::Footprint(level, x0, x1, y0, y1, out);
 }
 
-size_t TileSetTexels::FallbackCount() const { return fallbacks_.load(); }
+size_t TileSetTexels::FallbackCount() const {
+    size_t total = 0;
+    for (const FallbackStripe& s : fallbacks_) total += s.count.load(std::memory_order_relaxed);
+    return total;
+}
 
 struct TileRecorder::PerThread {
     struct KeyHash {
@@ -95,9 +145,23 @@ struct TileRecorder::PerThread {
 };
 
 TileRecorder::TileRecorder(const PyramidInfo& info)
-    : info_(info), perThread_(std::make_unique<PerThread>()), memoOwner_(nextMemoOwner.fetch_add(1)) {}
+    : info_(info),
+      axes_(info),
+      bitmaps_(size_t(std::max(0, info.LevelCount()))),
+      perThread_(std::make_unique<PerThread>()),
+      memoOwner_(nextMemoOwner.fetch_add(1)) {
+    for (int l = 0; l < info.LevelCount(); ++l) {
+        const uint64_t columns = uint64_t(std::max(0, info.TilesX(l))), rows = uint64_t(std::max(0, info.TilesY(l)));
+        if (columns * rows == 0 || columns * rows > kMaxBitmapTiles) continue;
+        Bitmap& b = bitmaps_[size_t(l)];
+        b.columns = int(columns), b.rows = int(rows);
+        const size_t words = size_t((columns * rows + 63) / 64);
+        b.words = std::make_unique<std::atomic<uint64_t>[]>(words);
+        for (size_t w = 0; w < words; ++w) b.words[w].store(0, std::memory_order_relaxed);
+    }
+}
 
-void TileRecorder::Record(const TileKey& key) const {
+void TileRecorder::RecordHashed(const TileKey& key) const {
     LastTile& memo = lastRecorded.For(key.level);
     if (memo.owner == memoOwner_ && memo.key == key) return;  // already in this thread's set
     perThread_->sets.local().insert(key);
@@ -106,19 +170,12 @@ void TileRecorder::Record(const TileKey& key) const {
 TileRecorder::~TileRecorder() = default;
 
 const float* TileRecorder::Texel(int level, int x, int y) const {
-    Record(TileKey{level, x / info_.tileWidth, y / info_.tileHeight});
+    RecordTexel(level, x, y);
     return kBlack;
 }
 
 void TileRecorder::Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
-    const int tx0 = x0 / info_.tileWidth, tx1 = x1 / info_.tileWidth;
-    const int ty0 = y0 / info_.tileHeight, ty1 = y1 / info_.tileHeight;
-    Record(TileKey{level, tx0, ty0});
-    if (tx1 != tx0) Record(TileKey{level, tx1, ty0});
-    if (ty1 != ty0) {
-        Record(TileKey{level, tx0, ty1});
-        if (tx1 != tx0) Record(TileKey{level, tx1, ty1});
-    }
+    RecordFootprint(level, x0, x1, y0, y1);
     for (int k = 0; k < 4; ++k) out[k] = kBlack;
 }
 
@@ -126,6 +183,17 @@ std::vector<TileKey> TileRecorder::Touched() const {
     std::unordered_set<TileKey, PerThread::KeyHash> all;
     for (const auto& set : perThread_->sets) all.insert(set.begin(), set.end());
     std::vector<TileKey> keys(all.begin(), all.end());
+    for (size_t l = 0; l < bitmaps_.size(); ++l) {
+        const Bitmap& b = bitmaps_[l];
+        if (b.columns == 0) continue;
+        const uint64_t bits = uint64_t(b.columns) * uint64_t(b.rows);
+        for (uint64_t w = 0; w < (bits + 63) / 64; ++w) {
+            for (uint64_t word = b.words[w].load(std::memory_order_relaxed); word != 0; word &= word - 1) {
+                const uint64_t bit = w * 64 + uint64_t(std::countr_zero(word));
+                keys.push_back(TileKey{int(l), int(bit % uint64_t(b.columns)), int(bit / uint64_t(b.columns))});
+            }
+        }
+    }
     std::sort(keys.begin(), keys.end(), [](const TileKey& a, const TileKey& b) {
         if (a.level != b.level) return a.level > b.level;  // coarse first: they are needed first
         if (a.y != b.y) return a.y < b.y;

@@ -4,6 +4,7 @@
 // sampling the same level held as one big image").
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <memory>
@@ -48,35 +49,100 @@ private:
     const MipChain& chain_;
 };
 
+/// One pyramid level's tile geometry, for turning a texel index into its tile and the offset in
+/// it: shifts when the tile side is a power of two (every pyramid softcam builds), else division.
+struct TileAxes {
+    int tileWidth = 1, tileHeight = 1;
+    int shiftX = -1, shiftY = -1;  ///< log2 of the tile side, or -1
+    explicit TileAxes(const PyramidInfo& info);
+    int TileX(int x) const { return shiftX >= 0 ? x >> shiftX : x / tileWidth; }
+    int TileY(int y) const { return shiftY >= 0 ? y >> shiftY : y / tileHeight; }
+};
+
 /// LevelTexels over a fixed set of resident tiles (a frame's working set, D1). A texel whose tile
 /// is absent (failed, or not loaded yet in progressive mode) comes from the finest resident
 /// ancestor that covers it; with none, transparent black.
+///
+/// Lookups do not hash: each level's tiles sit in a dense grid over the bounding box of the
+/// set's keys at that level (a frame touches a screenful of tiles per level, so the box is small;
+/// a level whose box would exceed kMaxGridCells falls back to the hash map). The rasterizer's
+/// sampler calls FootprintInOneTile inline, without a virtual call.
 class TileSetTexels final : public LevelTexels {
 public:
     using TileMap = std::unordered_map<TileKey, std::shared_ptr<const ImageRGBA>, TileKeyHash>;
+    static constexpr size_t kMaxGridCells = size_t(1) << 22;
     TileSetTexels(const PyramidInfo& info, TileMap tiles);
     int LevelCount() const override { return info_.LevelCount(); }
     int Width(int level) const override { return info_.Width(level); }
     int Height(int level) const override { return info_.Height(level); }
     const float* Texel(int level, int x, int y) const override;
     void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const override;
+    /// The common case of Footprint: all four texels in one resident tile. False (out untouched)
+    /// when they straddle tiles, the tile is absent, or the level has no grid; then Footprint.
+    bool FootprintInOneTile(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
+        const int tx = axes_.TileX(x0), ty = axes_.TileY(y0);
+        if (axes_.TileX(x1) != tx || axes_.TileY(y1) != ty) return false;
+        const Cell* cell = CellAt(level, tx, ty);
+        if (!cell || !cell->data) return false;
+        const int ox = tx * axes_.tileWidth, oy = ty * axes_.tileHeight;
+        const size_t row0 = size_t(y0 - oy) * size_t(cell->width), row1 = size_t(y1 - oy) * size_t(cell->width);
+        out[0] = cell->data + 4 * (row0 + size_t(x0 - ox));
+        out[1] = cell->data + 4 * (row0 + size_t(x1 - ox));
+        out[2] = cell->data + 4 * (row1 + size_t(x0 - ox));
+        out[3] = cell->data + 4 * (row1 + size_t(x1 - ox));
+        return true;
+    }
+    /// Texel's common case: the texel when its tile is resident, else null (then Texel).
+    const float* ResidentTexel(int level, int x, int y) const {
+        const int tx = axes_.TileX(x), ty = axes_.TileY(y);
+        const Cell* cell = CellAt(level, tx, ty);
+        if (!cell || !cell->data) return nullptr;
+        return cell->data + 4 * (size_t(y - ty * axes_.tileHeight) * size_t(cell->width) + size_t(x - tx * axes_.tileWidth));
+    }
     /// How many texel fetches fell back to an ancestor (or to black) so far.
     size_t FallbackCount() const;
 
 private:
+    struct Cell {
+        const ImageRGBA* tile = nullptr;
+        const float* data = nullptr;  ///< the tile's texels; null: not in the set (or failed)
+        int width = 0;                ///< the tile's row length (clipped at the level's edge)
+    };
+    struct Grid {
+        int x0 = 0, y0 = 0;
+        unsigned columns = 0, rows = 0;  ///< 0: no grid (empty level, or the box is too large)
+        bool hashed = false;             ///< the level's keys are looked up in tiles_ instead
+        std::vector<Cell> cells;
+    };
+    const Cell* CellAt(int level, int tx, int ty) const {
+        const Grid& g = grids_[size_t(level)];
+        const unsigned cx = unsigned(tx - g.x0), cy = unsigned(ty - g.y0);
+        if (cx >= g.columns || cy >= g.rows) return nullptr;
+        return &g.cells[size_t(cy) * g.columns + cx];
+    }
     const ImageRGBA* Find(const TileKey& key) const;
     const float* Fallback(int level, int x, int y) const;
+    const float* ResidentTexelAnyLevel(int level, int x, int y) const;  ///< grid or hashed level
 
     const PyramidInfo& info_;
+    TileAxes axes_;
     TileMap tiles_;
-    mutable std::atomic<size_t> fallbacks_{0};
-    uint64_t memoOwner_;  // identifies this object in each thread's last-lookup memo
+    std::vector<Grid> grids_;
+    static constexpr unsigned kFallbackStripes = 8;
+    struct alignas(64) FallbackStripe {
+        std::atomic<size_t> count{0};
+    };
+    mutable std::array<FallbackStripe, kFallbackStripes> fallbacks_{};
 };
 
 /// A LevelTexels that records which tiles (of a pyramid with this geometry) a render touches and
-/// returns black: the first pass of a complete-mode frame (D1).
+/// returns black: the first pass of a complete-mode frame (D1). Each level up to kMaxBitmapTiles
+/// tiles records into a bitmap of its tiles (set with relaxed atomic ORs; a bit already set costs
+/// one load), larger levels (beyond 4 million tiles: a terapixel pyramid's finest level) into
+/// per-thread hash sets. The sampler calls RecordFootprint inline.
 class TileRecorder final : public LevelTexels {
 public:
+    static constexpr uint64_t kMaxBitmapTiles = uint64_t(1) << 22;
     explicit TileRecorder(const PyramidInfo& info);
     ~TileRecorder() override;
     int LevelCount() const override { return info_.LevelCount(); }
@@ -84,15 +150,70 @@ public:
     int Height(int level) const override { return info_.Height(level); }
     const float* Texel(int level, int x, int y) const override;
     void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const override;
-    /// Every tile touched, in a deterministic order (level, row, column).
+    /// Footprint's recording, without the black texels.
+    void RecordFootprint(int level, int x0, int x1, int y0, int y1) const {
+        const int tx0 = axes_.TileX(x0), tx1 = axes_.TileX(x1);
+        const int ty0 = axes_.TileY(y0), ty1 = axes_.TileY(y1);
+        Record(level, tx0, ty0);
+        if (tx1 != tx0) Record(level, tx1, ty0);
+        if (ty1 != ty0) {
+            Record(level, tx0, ty1);
+            if (tx1 != tx0) Record(level, tx1, ty1);
+        }
+    }
+    /// Texel's recording, without the black texel.
+    void RecordTexel(int level, int x, int y) const { Record(level, axes_.TileX(x), axes_.TileY(y)); }
+    /// Every tile touched, in a deterministic order (coarse levels first, then row, column).
     std::vector<TileKey> Touched() const;
 
 private:
     struct PerThread;
-    void Record(const TileKey& key) const;
+    struct Bitmap {
+        int columns = 0, rows = 0;  ///< 0: the level records into the hash sets
+        std::unique_ptr<std::atomic<uint64_t>[]> words;
+    };
+    void Record(int level, int tx, int ty) const {
+        const Bitmap& b = bitmaps_[size_t(level)];
+        if (unsigned(tx) >= unsigned(b.columns) || unsigned(ty) >= unsigned(b.rows)) {
+            return RecordHashed(TileKey{level, tx, ty});  // a level without a bitmap (or a stray key)
+        }
+        const uint64_t bit = uint64_t(ty) * uint64_t(b.columns) + uint64_t(tx);
+        std::atomic<uint64_t>& word = b.words[bit >> 6];
+        const uint64_t mask = uint64_t(1) << (bit & 63);
+        if (!(word.load(std::memory_order_relaxed) & mask)) word.fetch_or(mask, std::memory_order_relaxed);
+    }
+    void RecordHashed(const TileKey& key) const;
     const PyramidInfo& info_;
+    TileAxes axes_;
+    std::vector<Bitmap> bitmaps_;
     std::unique_ptr<PerThread> perThread_;
     uint64_t memoOwner_;  // identifies this object in each thread's last-recorded memo
+};
+
+/// A TileSetTexels that also records, into a TileRecorder, every tile the render touches: one
+/// pass both draws a progressive frame from the resident tiles it was given and learns which
+/// tiles it needed (residency.h checks afterwards that it had them all). The sampler reads
+/// Tiles() and Recorder() inline.
+class RecordingTileTexels final : public LevelTexels {
+public:
+    RecordingTileTexels(const TileSetTexels& tiles, const TileRecorder& recorder) : tiles_(tiles), recorder_(recorder) {}
+    int LevelCount() const override { return tiles_.LevelCount(); }
+    int Width(int level) const override { return tiles_.Width(level); }
+    int Height(int level) const override { return tiles_.Height(level); }
+    const float* Texel(int level, int x, int y) const override {
+        recorder_.RecordTexel(level, x, y);
+        return tiles_.Texel(level, x, y);
+    }
+    void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const override {
+        recorder_.RecordFootprint(level, x0, x1, y0, y1);
+        tiles_.Footprint(level, x0, x1, y0, y1, out);
+    }
+    const TileSetTexels& Tiles() const { return tiles_; }
+    const TileRecorder& Recorder() const { return recorder_; }
+
+private:
+    const TileSetTexels& tiles_;
+    const TileRecorder& recorder_;
 };
 
 }  // namespace softcam

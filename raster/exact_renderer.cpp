@@ -240,13 +240,15 @@ ImageRGBA RenderExact(const LevelTexels& source, const InputMapping& mapping, co
 ImageRGBA RenderExactComplete(TileCache& cache, const InputMapping& mapping, const View& view,
                               const ExactOptions& options, size_t* fallbacks) {
     return RenderCompleteFrame(
-        cache, [&](const LevelTexels& texels) { return RenderExact(texels, mapping, view, options); }, fallbacks);
+        cache, [&](const LevelTexels& texels, ImageRGBA& out) { out = RenderExact(texels, mapping, view, options); },
+        fallbacks);
 }
 
 ProgressiveFrame RenderExactProgressive(TileCache& cache, const InputMapping& mapping, const View& view,
                                         const ExactOptions& options) {
     return RenderProgressiveFrame(
-        cache, mapping, [&](const LevelTexels& texels) { return RenderExact(texels, mapping, view, options); });
+        cache, mapping,
+        [&](const LevelTexels& texels, ImageRGBA& out) { out = RenderExact(texels, mapping, view, options); });
 }
 
 }  // namespace softcam::raster

@@ -420,11 +420,13 @@ namespace {
 // which tiles the frame samples, so it fills neither the debug buffers nor the stats.
 TexelFrameRenderer TileFrameRenderer(const InputMapping& mapping, const View& view, const RasterRenderOptions& options,
                                      RasterFrameStats* stats) {
-    return [&mapping, &view, options, stats](const LevelTexels& texels) {
-        if (dynamic_cast<const TileRecorder*>(&texels) == nullptr) return RenderRaster(texels, mapping, view, options, stats);
+    return [&mapping, &view, options, stats](const LevelTexels& texels, ImageRGBA& out) {
+        if (dynamic_cast<const TileRecorder*>(&texels) == nullptr) {
+            return RenderRasterInto(texels, mapping, view, options, out, stats);
+        }
         RasterRenderOptions recording = options;
         recording.debug = nullptr;
-        return RenderRaster(texels, mapping, view, recording);
+        RenderRasterInto(texels, mapping, view, recording, out);
     };
 }
 
@@ -438,6 +440,11 @@ ImageRGBA RenderRasterComplete(TileCache& cache, const InputMapping& mapping, co
 ProgressiveFrame RenderRasterProgressive(TileCache& cache, const InputMapping& mapping, const View& view,
                                          const RasterRenderOptions& options) {
     return RenderProgressiveFrame(cache, mapping, TileFrameRenderer(mapping, view, options, nullptr));
+}
+
+void RenderRasterProgressiveInto(TileCache& cache, const InputMapping& mapping, const View& view,
+                                 const RasterRenderOptions& options, ProgressiveFrame& frame, RasterFrameStats* stats) {
+    RenderProgressiveFrameInto(cache, mapping, TileFrameRenderer(mapping, view, options, stats), frame);
 }
 
 }  // namespace softcam::raster

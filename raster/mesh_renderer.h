@@ -85,5 +85,9 @@ ImageRGBA RenderRasterComplete(TileCache& cache, const InputMapping& mapping, co
 /// Progressive mode: renders from what is resident, never waits (residency.h).
 ProgressiveFrame RenderRasterProgressive(TileCache& cache, const InputMapping& mapping, const View& view,
                                          const RasterRenderOptions& options = {});
+/// The same into `frame`, reusing its memory; `stats` (optional) receives the drawing pass's.
+void RenderRasterProgressiveInto(TileCache& cache, const InputMapping& mapping, const View& view,
+                                 const RasterRenderOptions& options, ProgressiveFrame& frame,
+                                 RasterFrameStats* stats = nullptr);
 
 }  // namespace softcam::raster

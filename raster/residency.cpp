@@ -1,6 +1,7 @@
 #include "raster/residency.h"
 
 #include <algorithm>
+#include <optional>
 #include <unordered_set>
 #include <vector>
 
@@ -27,7 +28,8 @@ std::vector<TileKey> AncestorsOf(const PyramidInfo& info, const std::vector<Tile
 ImageRGBA RenderCompleteFrame(TileCache& cache, const TexelFrameRenderer& render, size_t* fallbacks) {
     const PyramidInfo& info = cache.Info();
     TileRecorder recorder(info);
-    render(recorder);
+    ImageRGBA frame;
+    render(recorder, frame);
     const std::vector<TileKey> keys = recorder.Touched();
     const std::vector<std::shared_ptr<const ImageRGBA>> tiles = cache.LoadNow(keys);
     TileSetTexels::TileMap map;
@@ -43,7 +45,7 @@ ImageRGBA RenderCompleteFrame(TileCache& cache, const TexelFrameRenderer& render
         for (size_t i = 0; i < ancestors.size(); ++i) map.emplace(ancestors[i], loaded[i]);
     }
     const TileSetTexels texels(info, std::move(map));
-    ImageRGBA frame = render(texels);
+    render(texels, frame);  // the recording's frame memory, reused
     if (fallbacks) *fallbacks = texels.FallbackCount();
     return frame;
 }
@@ -77,14 +79,73 @@ ResidentSet GatherResident(TileCache& cache, const std::vector<TileKey>& touched
 
 ProgressiveFrame RenderProgressiveFrame(TileCache& cache, const InputMapping& mapping,
                                         const TexelFrameRenderer& render) {
+    ProgressiveFrame frame;
+    RenderProgressiveFrameInto(cache, mapping, render, frame);
+    frame.recording = ImageRGBA();
+    return frame;
+}
+
+namespace {
+
+/// Where the next frame's tiles probably are, from this frame's: the tiles themselves, the ring
+/// around them (a pan), their children one level finer (a zoom in) and their parents (a zoom
+/// out). Deduplicated, in no particular order.
+std::vector<TileKey> PredictTiles(const PyramidInfo& info, const InputMapping& mapping,
+                                  const std::vector<TileKey>& touched) {
+    std::unordered_set<TileKey, TileKeyHash> seen;
+    std::vector<TileKey> predicted;
+    auto add = [&](const TileKey& k) {
+        if (info.Contains(k) && seen.insert(k).second) predicted.push_back(k);
+    };
+    for (const TileKey& key : touched) {
+        for (int dy = -1; dy <= 1; ++dy) {
+            for (int dx = -1; dx <= 1; ++dx) {
+                TileKey n{key.level, key.x + dx, key.y + dy};
+                if (mapping.WrapU()) n.x = (n.x + info.TilesX(n.level)) % info.TilesX(n.level);
+                add(n);
+            }
+        }
+        if (key.level > 0) {
+            for (const TileKey& c : info.CoveringTiles(key, key.level - 1)) add(c);
+        }
+        if (key.level + 1 < info.LevelCount()) {
+            for (const TileKey& p : info.CoveringTiles(key, key.level + 1)) add(p);
+        }
+    }
+    return predicted;
+}
+
+}  // namespace
+
+void RenderProgressiveFrameInto(TileCache& cache, const InputMapping& mapping, const TexelFrameRenderer& render,
+                                ProgressiveFrame& result) {
     const PyramidInfo& info = cache.Info();
     TileRecorder recorder(info);
-    render(recorder);
-    const std::vector<TileKey> touched = recorder.Touched();
-
-    ProgressiveFrame result;
-    result.tilesTouched = touched.size();
-    ResidentSet set = GatherResident(cache, touched);
+    std::vector<TileKey> touched;
+    std::optional<ResidentSet> needed;
+    bool drawn = false;
+    if (!result.touched.empty()) {
+        // One pass, where the last frame's tiles predict this one's: draw from what of the
+        // prediction is resident (and its ancestors) while recording what the frame touches.
+        ResidentSet predicted = GatherResident(cache, PredictTiles(info, mapping, result.touched));
+        const TileSetTexels texels(info, predicted.tiles);
+        render(RecordingTileTexels(texels, recorder), result.image);
+        touched = recorder.Touched();
+        needed = GatherResident(cache, touched);
+        // The frame is the one a recording pass would have drawn when the prediction held every
+        // tile that is resident and needed (touched tiles, and ancestors standing in for absent
+        // ones); otherwise it is drawn again from exactly those.
+        drawn = std::all_of(needed->tiles.begin(), needed->tiles.end(),
+                            [&](const auto& entry) { return predicted.tiles.count(entry.first) != 0; });
+        if (drawn) result.fallbacks = texels.FallbackCount();
+        ++(drawn ? result.predictedFrames : result.redrawnFrames);
+    } else {
+        // No earlier frame: a recording pass (cheap: no texel is read) learns the tiles first.
+        render(recorder, result.recording);
+        touched = recorder.Touched();
+        needed = GatherResident(cache, touched);
+    }
+    ResidentSet& set = *needed;
     const std::vector<TileKey>& missing = set.missing;
 
     // Priority (issue 3): missing ancestors, then the visible tiles, then a ring of prefetch
@@ -104,14 +165,17 @@ ProgressiveFrame RenderProgressiveFrame(TileCache& cache, const InputMapping& ma
     }
     cache.Request(wanted);
 
+    result.tilesTouched = touched.size();
     result.tilesMissing = missing.size();
     // Done when nothing is missing: neither a touched tile nor an ancestor standing in for a
     // failed one.
     result.complete = missing.empty() && set.missingAncestors.empty();
-    const TileSetTexels texels(info, std::move(set.tiles));
-    result.image = render(texels);
-    result.fallbacks = texels.FallbackCount();
-    return result;
+    if (!drawn) {
+        const TileSetTexels texels(info, std::move(set.tiles));
+        render(texels, result.image);
+        result.fallbacks = texels.FallbackCount();
+    }
+    result.touched = std::move(touched);
 }
 
 }  // namespace softcam::raster

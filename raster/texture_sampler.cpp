@@ -325,8 +325,27 @@ std::array<float, 4> SampleTrilinearFixed(const DirectLevels& texels, const Leve
     return Trilinear(texels, levels, t, wrapU);
 }
 
+namespace {
+
+const TileSetTexels* TileSetOf(const LevelTexels& texels) {
+    if (const auto* recording = dynamic_cast<const RecordingTileTexels*>(&texels)) return &recording->Tiles();
+    return dynamic_cast<const TileSetTexels*>(&texels);
+}
+
+const TileRecorder* RecorderOf(const LevelTexels& texels) {
+    if (const auto* recording = dynamic_cast<const RecordingTileTexels*>(&texels)) return &recording->Recorder();
+    return dynamic_cast<const TileRecorder*>(&texels);
+}
+
+}  // namespace
+
 FrameSampler::FrameSampler(const LevelTexels& texels, bool wrapU, bool trilinear)
-    : texels_(texels), direct_(DirectLevels::From(texels)), count_(texels.LevelCount()), wrapU_(wrapU),
+    : texels_(texels),
+      direct_(DirectLevels::From(texels)),
+      tiles_(TileSetOf(texels)),
+      recorder_(RecorderOf(texels)),
+      count_(texels.LevelCount()),
+      wrapU_(wrapU),
       trilinear_(trilinear) {
     levels_.resize(size_t(std::max(count_, 0)));
     const int width0 = count_ > 0 ? texels.Width(0) : 0, height0 = count_ > 0 ? texels.Height(0) : 0;
@@ -341,12 +360,26 @@ FrameSampler::FrameSampler(const LevelTexels& texels, bool wrapU, bool trilinear
 
 namespace {
 
-// Footprint over the in-memory arrays when there are any, else through the LevelTexels.
+constexpr float kBlackTexel[4] = {0, 0, 0, 0};
+
+// Footprint over the in-memory arrays when there are any; over a tile set's grid, inline, when
+// the four texels share a resident tile; else through the LevelTexels (a virtual call).
 struct SamplerTexels {
     const LevelTexels& texels;
     const std::optional<DirectLevels>& direct;
+    const TileSetTexels* tiles;
+    const TileRecorder* recorder;
     void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
         if (direct) return direct->Footprint(level, x0, x1, y0, y1, out);
+        if (recorder) recorder->RecordFootprint(level, x0, x1, y0, y1);
+        if (tiles) {
+            if (!tiles->FootprintInOneTile(level, x0, x1, y0, y1, out)) tiles->Footprint(level, x0, x1, y0, y1, out);
+            return;
+        }
+        if (recorder) {
+            for (int k = 0; k < 4; ++k) out[k] = kBlackTexel;
+            return;
+        }
         texels.Footprint(level, x0, x1, y0, y1, out);
     }
 };
@@ -378,7 +411,7 @@ inline TexelFootprint FootprintAt(const TexelAddresses& a, size_t k) {
 
 void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
     if (count_ <= 0 || batch.quads == 0) return;
-    const SamplerTexels texels{texels_, direct_};
+    const SamplerTexels texels{texels_, direct_, tiles_, recorder_};
     const Level& zero = levels_[0];
     const float derivativeScale = std::ldexp(1.0f, batch.offsetLevel - kSubtexelBits);
     thread_local std::vector<LevelSelection> selections;
@@ -447,6 +480,24 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                 }
             }
             q0 = q1;
+            continue;
+        }
+        if (fast && recorder_ && !tiles_) {
+            // A recording pass (complete and progressive mode's first): only which tiles the
+            // footprints touch matters; the black it returns is never shown.
+            for (int pass = 0; pass < (anyBlended ? 2 : 1); ++pass) {
+                const TexelAddresses& a = scratch.level[pass];
+                for (size_t q = q0; q < q1; ++q) {
+                    if (pass == 1 && !blended(q)) continue;
+                    const unsigned mask = batch.masks[q];
+                    for (int p = 0; p < 4; ++p) {
+                        if (!(mask & (1u << p))) continue;
+                        const size_t k = 4 * (q - q0) + size_t(p);
+                        recorder_->RecordFootprint(l + pass, a.i0[k], a.i1[k], a.j0[k], a.j1[k]);
+                    }
+                }
+            }
+            q0 = q1;  // the pass's frame is discarded: nothing to write
             continue;
         }
         for (size_t q = q0; q < q1; ++q) {

@@ -163,6 +163,8 @@ private:
     };
     const LevelTexels& texels_;
     const std::optional<DirectLevels> direct_;  ///< the arrays of an in-memory chain
+    const TileSetTexels* tiles_;                ///< a tile set's grids, read inline; or null
+    const TileRecorder* recorder_;              ///< a recording pass, recorded inline; or null
     std::vector<Level> levels_;
     int count_ = 0;
     bool wrapU_, trilinear_;

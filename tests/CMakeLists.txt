@@ -29,6 +29,7 @@ softcam_add_test_executable(softcam_core_tests
     core/icc_profile_test.cpp
     core/image_io_test.cpp
     core/input_mapping_test.cpp
+    core/level_texels_test.cpp
     core/lens_test.cpp
     core/math_test.cpp
     core/mip_test.cpp

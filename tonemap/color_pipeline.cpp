@@ -359,6 +359,27 @@ void TransformRow(const ColorPipeline::Impl& impl, bool icc, const float* in, si
 
 }  // namespace
 
+void ColorPipeline::EncodeRow(const ImageRGBA& toned, int y, uint16_t* out) const {
+    const size_t width = size_t(toned.Width());
+    if (path_ == Path::Kernel) {
+        EncodeRowCodes(impl_->kernel, toned.Row(y), width, 0, uint32_t(y), out);
+        return;
+    }
+    // OCIO and ICC: the transform, then the kernel's clip, dither and quantiser.
+    const int maxCode = (1 << bits_) - 1;
+    const bool icc = path_ == Path::Icc;
+    std::vector<float> encoded, alpha;
+    TransformRow(*impl_, icc, toned.Row(y), width, &encoded, &alpha);
+    const size_t stride = icc ? 3 : 4;
+    for (size_t x = 0; x < width; ++x) {
+        const float* v = encoded.data() + stride * x;
+        const bool dither = dither_ && alpha[x] > 0.0f;
+        for (size_t c = 0; c < 3; ++c)
+            out[4 * x + c] = QuantiseEncoded(v[c], maxCode, dither, uint32_t(x), uint32_t(y), uint32_t(c));
+        out[4 * x + 3] = QuantiseEncoded(alpha[x], maxCode, false, 0, 0, 0);
+    }
+}
+
 PngImage ColorPipeline::Encode(const ImageRGBA& toned) const {
     PngImage png;
     png.width = toned.Width();
@@ -368,29 +389,30 @@ PngImage ColorPipeline::Encode(const ImageRGBA& toned) const {
     png.colorSpace = tag_;
     png.iccProfile = icc_;
     png.pixels.resize(toned.PixelCount() * 4);
-    if (path_ == Path::Kernel) {
-        EncodeImageCodes(impl_->kernel, toned, png.pixels.data());
-        return png;
-    }
-    // OCIO and ICC: the transform, then the kernel's clip, dither and quantiser.
-    const int maxCode = (1 << bits_) - 1;
     const size_t width = size_t(toned.Width());
-    const bool icc = path_ == Path::Icc;
     tbb::parallel_for(0, toned.Height(), [&](int y) {
         ScopedFpEnvironment fp;
-        std::vector<float> encoded, alpha;
-        TransformRow(*impl_, icc, toned.Row(y), width, &encoded, &alpha);
-        const size_t stride = icc ? 3 : 4;
-        uint16_t* out = png.pixels.data() + size_t(y) * width * 4;
-        for (size_t x = 0; x < width; ++x) {
-            const float* v = encoded.data() + stride * x;
-            const bool dither = dither_ && alpha[x] > 0.0f;
-            for (size_t c = 0; c < 3; ++c)
-                out[4 * x + c] = QuantiseEncoded(v[c], maxCode, dither, uint32_t(x), uint32_t(y), uint32_t(c));
-            out[4 * x + 3] = QuantiseEncoded(alpha[x], maxCode, false, 0, 0, 0);
-        }
+        EncodeRow(toned, y, png.pixels.data() + size_t(y) * width * 4);
     });
     return png;
+}
+
+void ColorPipeline::EncodeRgba8(const ImageRGBA& toned, uint8_t* rgba) const {
+    const size_t width = size_t(toned.Width());
+    const int shift = std::max(0, bits_ - 8);
+    tbb::parallel_for(0, toned.Height(), [&](int y) {
+        ScopedFpEnvironment fp;
+        thread_local std::vector<uint16_t> codes;
+        codes.resize(width * 4);
+        EncodeRow(toned, y, codes.data());
+        uint8_t* out = rgba + size_t(y) * width * 4;
+        for (size_t x = 0; x < width; ++x) {
+            out[4 * x] = uint8_t(codes[4 * x] >> shift);
+            out[4 * x + 1] = uint8_t(codes[4 * x + 1] >> shift);
+            out[4 * x + 2] = uint8_t(codes[4 * x + 2] >> shift);
+            out[4 * x + 3] = 255;
+        }
+    });
 }
 
 ImageRGBA ColorPipeline::EncodeFloat(const ImageRGBA& toned) const {

@@ -70,6 +70,11 @@ public:
     /// Tagged with the display's colour space (or the monitor profile). Multithreaded;
     /// the same bits for any thread count and every Highway target. Thread-safe.
     PngImage Encode(const ImageRGBA& toned) const;
+    /// Encode's codes for a window: 8 bits a channel (a deeper display's codes shifted down to
+    /// their top 8 bits) and alpha 255 (an opaque window: background pixels, alpha 0, have colour
+    /// codes 0), into `rgba` (width * height * 4 bytes). Encode's colour codes without its
+    /// 16-bit image.
+    void EncodeRgba8(const ImageRGBA& toned, uint8_t* rgba) const;
     /// Display-encoded float values in [0, 1], straight alpha, no dither.
     ImageRGBA EncodeFloat(const ImageRGBA& toned) const;
 
@@ -97,6 +102,9 @@ public:
     struct Impl;  // OCIO and lcms2 state (shared, immutable after Create)
 
 private:
+    /// Row y's codes (Encode's), width * 4 of them.
+    void EncodeRow(const ImageRGBA& toned, int y, uint16_t* out) const;
+
     Path path_ = Path::Kernel;
     std::string description_;
     std::string tag_;

@@ -59,6 +59,8 @@ public:
     RowReader(const LevelTexels& texels, int level, std::vector<int> columns)
         : texels_(texels), level_(level), columns_(std::move(columns)) {
         if (const auto* chain = dynamic_cast<const MipChainTexels*>(&texels)) direct_ = &chain->Chain().Level(level);
+        tiles_ = dynamic_cast<const TileSetTexels*>(&texels);
+        recorder_ = dynamic_cast<const TileRecorder*>(&texels);
         contiguous_ = !columns_.empty() && columns_[0] >= 0;
         for (size_t i = 1; contiguous_ && i < columns_.size(); ++i) contiguous_ = columns_[i] == columns_[0] + int(i);
     }
@@ -76,9 +78,23 @@ public:
             }
             return buffer;
         }
+        if (recorder_) {
+            // A recording pass: which tiles the row reads; the black it would return is read as
+            // zeros.
+            for (size_t i = 0; i < n; ++i) {
+                if (columns_[i] >= 0) recorder_->RecordTexel(level_, columns_[i], y);
+            }
+            std::memset(buffer, 0, 4 * sizeof(float) * n);
+            return buffer;
+        }
         for (size_t i = 0; i < n; ++i) {
             const int x = columns_[i];
-            if (x >= 0) std::memcpy(buffer + 4 * i, texels_.Texel(level_, x, y), 4 * sizeof(float));
+            const float* texel = nullptr;
+            if (x >= 0) {
+                texel = tiles_ ? tiles_->ResidentTexel(level_, x, y) : nullptr;
+                if (!texel) texel = texels_.Texel(level_, x, y);  // not resident: its ancestor
+            }
+            if (texel) std::memcpy(buffer + 4 * i, texel, 4 * sizeof(float));
             else std::memset(buffer + 4 * i, 0, 4 * sizeof(float));
         }
         return buffer;
@@ -89,6 +105,8 @@ private:
     int level_;
     std::vector<int> columns_;
     const ImageRGBA* direct_ = nullptr;
+    const TileSetTexels* tiles_ = nullptr;   // resident texels read inline
+    const TileRecorder* recorder_ = nullptr;  // recorded inline
     bool contiguous_ = false;
 };
 

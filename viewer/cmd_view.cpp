@@ -162,20 +162,21 @@ public:
         options_.threads = threads;
     }
 
-    FrameResult Render(const FrameRequest& r) {
+    /// `spare`: a presented frame's buffer to reuse (or empty).
+    FrameResult Render(const FrameRequest& r, std::vector<uint8_t> spare) {
         FrameResult result;
         const auto start = Clock::now();
         if (r.toneChanged) controller_.SetSettings(r.tone);
         controller_.SetLocked(r.locked);
         const View view = ResolveView(r.spec, r.width, r.height, scene_.mapping.projection);
-        ImageRGBA frame;
+        // The frames live across calls: rendering into last frame's memory faults in no new pages.
+        ImageRGBA& frame = progressive_.image;
         if (scene_.cache) {
-            raster::ProgressiveFrame p = raster::RenderRasterProgressive(*scene_.cache, scene_.mapping, view, options_);
-            frame = std::move(p.image);
-            result.complete = p.complete;
-            tilesMissing_ = p.tilesMissing;
+            raster::RenderRasterProgressiveInto(*scene_.cache, scene_.mapping, view, options_, progressive_);
+            result.complete = progressive_.complete;
+            tilesMissing_ = progressive_.tilesMissing;
         } else {
-            frame = RenderScene(scene_, view, options_);
+            raster::RenderRasterInto(MipChainTexels(*scene_.mips), scene_.mapping, view, options_, frame);
         }
         result.renderMs = MsSince(start);
         auto t = Clock::now();
@@ -201,24 +202,20 @@ public:
         if (r.help) DrawHelp(frame, r.uiScale);
         result.toneMs = MsSince(t);
         t = Clock::now();
-        PngImage png = colour_.Encode(frame);
-        result.width = png.width;
-        result.height = png.height;
-        result.rgba.resize(size_t(png.width) * size_t(png.height) * 4);
-        const int shift = std::max(0, png.bits - 8);
-        const size_t n = size_t(png.width) * size_t(png.height);
-        const int ch = png.channels;
-        for (size_t i = 0; i < n; ++i) {
-            const uint16_t* s = &png.pixels[i * size_t(ch)];
-            uint8_t* d = &result.rgba[i * 4];
-            if (ch >= 3) {
-                d[0] = uint8_t(s[0] >> shift), d[1] = uint8_t(s[1] >> shift), d[2] = uint8_t(s[2] >> shift);
-            } else {
-                d[0] = d[1] = d[2] = uint8_t(s[0] >> shift);
+        result.width = frame.Width();
+        result.height = frame.Height();
+        result.rgba = std::move(spare);
+        result.rgba.resize(frame.PixelCount() * 4);
+        if (r.keepPng) {
+            // --record: the PNG's own codes, and the window's narrowed from them.
+            result.png = colour_.Encode(frame);
+            const int shift = std::max(0, result.png.bits - 8);
+            for (size_t i = 0; i < result.rgba.size(); ++i) {
+                result.rgba[i] = (i & 3) == 3 ? 255 : uint8_t(result.png.pixels[i] >> shift);
             }
-            d[3] = 255;
+        } else {
+            colour_.EncodeRgba8(frame, result.rgba.data());
         }
-        if (r.keepPng) result.png = std::move(png);
         result.encodeMs = MsSince(t);
         result.totalMs = MsSince(start);
         last_ = result;
@@ -272,6 +269,7 @@ private:
     tonemap::LumaWeights luma_;
     tonemap::ExposureController controller_;
     raster::RasterRenderOptions options_;
+    raster::ProgressiveFrame progressive_;  // the frame (and its recording pass), kept across calls
     FrameResult last_;
     size_t tilesMissing_ = 0;
 };
@@ -282,6 +280,7 @@ struct Mailbox {
     std::condition_variable cv;
     std::optional<FrameRequest> request;
     std::optional<FrameResult> result;
+    std::vector<uint8_t> spare;  ///< a presented frame's pixels, handed back for reuse
     bool quit = false;
     std::string error;
 };
@@ -425,14 +424,16 @@ void RunView(const ViewArgs& a) {
             FrameRenderer renderer(scene, colour, tone, a.threads);
             for (;;) {
                 FrameRequest request;
+                std::vector<uint8_t> spare;
                 {
                     std::unique_lock lock(box.mutex);
                     box.cv.wait(lock, [&] { return box.quit || box.request.has_value(); });
                     if (box.quit) break;
                     request = std::move(*box.request);
                     box.request.reset();
+                    spare = std::move(box.spare);
                 }
-                FrameResult result = renderer.Render(request);
+                FrameResult result = renderer.Render(request, std::move(spare));
                 {
                     std::lock_guard lock(box.mutex);
                     box.result = std::move(result);
@@ -615,6 +616,8 @@ void RunView(const ViewArgs& a) {
         stageMs[0] += f.renderMs, stageMs[1] += f.meterMs, stageMs[2] += f.toneMs, stageMs[3] += f.encodeMs;
         lastPresent = now;
         ++presented;
+        std::lock_guard lock(box.mutex);
+        box.spare = std::move(f.rgba);
     };
 
     // Record mode: frame k shows the script at k / fps, each frame drawn until its tiles are in.

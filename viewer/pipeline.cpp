@@ -355,14 +355,13 @@ tonemap::FrameHistograms MeterFrame(Scene& scene, const View& view, const ImageR
     // tiles, the second reads them resident. The plan depends on the level sizes only.
     const TileRecorder sizes(scene.cache->Info());
     const tonemap::StatisticsPlan plan = tonemap::PlanStatistics(scene.mapping, view, sizes, options);
-    raster::RenderCompleteFrame(*scene.cache, [&](const LevelTexels& texels) {
+    raster::RenderCompleteFrame(*scene.cache, [&](const LevelTexels& texels, ImageRGBA&) {
         if (dynamic_cast<const TileRecorder*>(&texels) != nullptr) {
             tonemap::FrameHistograms recording;
             tonemap::CollectTexelHistograms(texels, plan, luma, &recording);
         } else {
             tonemap::CollectTexelHistograms(texels, plan, luma, &histograms);
         }
-        return ImageRGBA();
     });
     return histograms;
 }

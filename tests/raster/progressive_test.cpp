@@ -214,3 +214,67 @@ TEST_CASE("A progressive frame draws failed tiles from their resident ancestors,
         for (int x = 0; x < frame.image.Width(); ++x) REQUIRE(frame.image.Pixel(x, y)[3] > 0.0f);
     CHECK(Identical(frame.image, reference));
 }
+
+namespace {
+/// Draws `view` into `frame` (which keeps what earlier frames touched) until it is complete, at
+/// most 20 frames, letting the cache finish its loads between them.
+void DrawUntilComplete(TileCache& cache, const View& view, ProgressiveFrame& frame) {
+    for (int i = 0; i < 20; ++i) {
+        RenderRasterProgressiveInto(cache, kMapping, view, RasterRenderOptions{}, frame);
+        if (frame.complete) return;
+        cache.WaitIdle();
+    }
+}
+}  // namespace
+
+TEST_CASE("Frames drawn into one ProgressiveFrame are predicted from the last one, drawn in one pass, and equal complete mode") {
+    const MipChain chain(Gradient(512, 256));
+    TileCache cache(MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32));
+    ProgressiveFrame frame;
+    // A pan in small steps, a zoom in and out (other levels), then a jump to the far side.
+    const char* views[] = {"lens=perspective,fov=30,yaw=40",  "lens=perspective,fov=30,yaw=42",
+                           "lens=perspective,fov=30,yaw=44",  "lens=perspective,fov=30,yaw=46,pitch=2",
+                           "lens=perspective,fov=20,yaw=46",  "lens=perspective,fov=45,yaw=46",
+                           "lens=perspective,fov=30,yaw=-150", "lens=spherical,fov=360"};
+    uint64_t predicted = 0;
+    for (const char* text : views) {
+        CAPTURE(text);
+        const View view = MakeView(text);
+        DrawUntilComplete(cache, view, frame);
+        REQUIRE(frame.complete);
+        CHECK(frame.fallbacks == 0);
+        CHECK(Identical(frame.image, RenderRaster(chain, kMapping, view)));
+        // Drawing the same view again, with everything resident: predicted, one pass.
+        const uint64_t before = frame.predictedFrames;
+        RenderRasterProgressiveInto(cache, kMapping, view, RasterRenderOptions{}, frame);
+        CHECK(frame.complete);
+        CHECK(frame.predictedFrames == before + 1);
+        CHECK(Identical(frame.image, RenderRaster(chain, kMapping, view)));
+        predicted = frame.predictedFrames;
+    }
+    CHECK(predicted >= 8);
+    // Back from the far side to where the pan began: every tile is resident, none of them was
+    // in the prediction (the finest level, eight tiles away), so the frame is drawn again at once
+    // from the needed set, and is complete in one call.
+    DrawUntilComplete(cache, MakeView("lens=perspective,fov=30,yaw=-150"), frame);
+    const uint64_t redrawn = frame.redrawnFrames;
+    const View back = MakeView("lens=perspective,fov=30,yaw=40");
+    RenderRasterProgressiveInto(cache, kMapping, back, RasterRenderOptions{}, frame);
+    CHECK(frame.complete);
+    CHECK(frame.redrawnFrames == redrawn + 1);
+    CHECK(Identical(frame.image, RenderRaster(chain, kMapping, back)));
+}
+
+TEST_CASE("Predicted progressive frames draw failed tiles from their resident ancestors, as complete mode does") {
+    TileCache cache(std::make_shared<FinestLevelFails>(MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32)));
+    ProgressiveFrame frame;
+    for (const char* text : {"lens=perspective,fov=8,yaw=10", "lens=perspective,fov=8,yaw=11", "lens=perspective,fov=8,yaw=12"}) {
+        CAPTURE(text);
+        const View view = MakeView(text);
+        DrawUntilComplete(cache, view, frame);
+        REQUIRE(frame.complete);
+        CHECK(frame.fallbacks > 0);
+        CHECK(Identical(frame.image, RenderRasterComplete(cache, kMapping, view)));
+    }
+    CHECK(frame.predictedFrames >= 1);
+}

@@ -350,6 +350,29 @@ TEST_CASE("ColorPipeline::Encode gives the same bits for any thread count and ev
     }
 }
 
+TEST_CASE("ColorPipeline::EncodeRgba8 gives Encode's codes, narrowed to 8 bits, alpha 255, for every path") {
+    ScopedOcio noOcio(nullptr);
+    const std::vector<float> pixels = HostilePixels(211 * 37, 5);
+    ImageRGBA image(211, 37);
+    std::memcpy(image.Row(0), pixels.data(), pixels.size() * sizeof(float));
+    const std::string iccPath = WriteProfile(cmsCreate_sRGBProfile(), "rgba8-monitor.icc");
+    for (const DisplaySpec& spec : {DisplaySpec{}, DisplaySpec{.display = "p3", .bits = 10}, DisplaySpec{.bits = 16},
+                                    DisplaySpec{.iccPath = iccPath}}) {
+        const ColorPipeline p = ColorPipeline::Create(color::Rec709(), spec);
+        CAPTURE(p.Describe());
+        const PngImage png = p.Encode(image);
+        std::vector<uint8_t> rgba(image.PixelCount() * 4, 7);
+        p.EncodeRgba8(image, rgba.data());
+        const int shift = png.bits - 8;
+        size_t differ = 0;
+        for (size_t i = 0; i < rgba.size(); ++i) {
+            const uint8_t want = i % 4 == 3 ? 255 : uint8_t(png.pixels[i] >> shift);
+            differ += rgba[i] != want;
+        }
+        CHECK(differ == 0);
+    }
+}
+
 TEST_CASE("ColorPipeline: D15 dither, NaN and Inf, alpha, bit depths and the 0.18 grey check value") {
     ScopedOcio noOcio(nullptr);
     auto constant = [](float r, float g, float b, float a) {

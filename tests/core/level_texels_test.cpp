@@ -1,0 +1,177 @@
+// TileSetTexels and TileRecorder (core/level_texels.h): the dense per-level grids and bitmaps
+// that replace hashing answer exactly as the hashed paths do, for power-of-two and other tile
+// sizes, for levels too large for a grid or a bitmap (a terapixel pyramid), and a missing
+// tile's texel comes from the covering texel of its finest resident ancestor.
+#include <doctest/doctest.h>
+
+#include <cstring>
+#include <memory>
+#include <set>
+#include <tuple>
+#include <vector>
+
+#include "core/level_texels.h"
+#include "core/mip.h"
+#include "core/tile_source.h"
+
+using namespace softcam;
+
+namespace {
+
+ImageRGBA Numbered(int w, int h) {
+    ImageRGBA image(w, h);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            float* p = image.Pixel(x, y);
+            p[0] = float(x), p[1] = float(y), p[2] = float(x * 3 + y), p[3] = 1.0f;
+        }
+    return image;
+}
+
+bool SameTexel(const float* a, const float* b) { return std::memcmp(a, b, 4 * sizeof(float)) == 0; }
+
+TileSetTexels::TileMap AllTiles(const TileSource& source, bool (*keep)(const TileKey&)) {
+    const PyramidInfo& info = source.Info();
+    TileSetTexels::TileMap map;
+    for (int l = 0; l < info.LevelCount(); ++l)
+        for (int ty = 0; ty < info.TilesY(l); ++ty)
+            for (int tx = 0; tx < info.TilesX(l); ++tx) {
+                const TileKey key{l, tx, ty};
+                if (keep(key)) map.emplace(key, std::make_shared<const ImageRGBA>(source.ReadTile(key)));
+            }
+    return map;
+}
+
+void ProceduralTexel(int level, int64_t x, int64_t y, float rgba[4]) {
+    rgba[0] = float(level), rgba[1] = float(x % 4096), rgba[2] = float(y % 4096), rgba[3] = 1.0f;
+}
+
+}  // namespace
+
+TEST_CASE("TileSetTexels reads every texel and footprint of a level as the level itself holds them") {
+    for (int tile : {32, 24}) {  // a power of two (shifts) and not (division)
+        CAPTURE(tile);
+        const MipChain chain(Numbered(200, 90));
+        const auto source = MakeMemoryPyramid(MipChain(Numbered(200, 90)), tile);
+        const TileSetTexels texels(source->Info(), AllTiles(*source, [](const TileKey&) { return true; }));
+        for (int l = 0; l < chain.LevelCount(); ++l) {
+            const ImageRGBA& level = chain.Level(l);
+            for (int y = 0; y < level.Height(); ++y)
+                for (int x = 0; x < level.Width(); ++x) {
+                    REQUIRE(SameTexel(texels.Texel(l, x, y), level.Pixel(x, y)));
+                    // A footprint to the right and below, straddling tile edges where x or y ends one.
+                    const int x1 = std::min(x + 1, level.Width() - 1), y1 = std::min(y + 1, level.Height() - 1);
+                    const float* f[4];
+                    texels.Footprint(l, x, x1, y, y1, f);
+                    REQUIRE(SameTexel(f[0], level.Pixel(x, y)));
+                    REQUIRE(SameTexel(f[1], level.Pixel(x1, y)));
+                    REQUIRE(SameTexel(f[2], level.Pixel(x, y1)));
+                    REQUIRE(SameTexel(f[3], level.Pixel(x1, y1)));
+                    const float* g[4];
+                    const bool one = texels.FootprintInOneTile(l, x, x1, y, y1, g);
+                    REQUIRE(one == (x / tile == x1 / tile && y / tile == y1 / tile));
+                    if (one) REQUIRE(std::equal(g, g + 4, f));
+                }
+        }
+        CHECK(texels.FallbackCount() == 0);
+    }
+}
+
+TEST_CASE("A texel of a tile not in the set comes from the covering texel of its finest ancestor in the set") {
+    for (int tile : {32, 24}) {
+        CAPTURE(tile);
+        // Odd level sizes (a floor chain: 201, 100, 50, ...), where coarser texels do not nest.
+        const MipChain chain(Numbered(201, 93));
+        const auto source = MakeMemoryPyramid(MipChain(Numbered(201, 93)), tile);
+        // Level 0 and level 1 hold only their first tile column; levels 2 and up are whole.
+        const TileSetTexels texels(source->Info(), AllTiles(*source, [](const TileKey& k) { return k.level >= 2 || k.x == 0; }));
+        size_t expectedFallbacks = 0;
+        for (int l = 0; l < 2; ++l) {
+            const ImageRGBA& level = chain.Level(l);
+            for (int y = 0; y < level.Height(); ++y)
+                for (int x = 0; x < level.Width(); ++x) {
+                    if (x < tile) {
+                        REQUIRE(SameTexel(texels.Texel(l, x, y), level.Pixel(x, y)));
+                        continue;
+                    }
+                    // The finest ancestor holding the covering texel: level 1's first column, else level 2.
+                    ++expectedFallbacks;
+                    int al = l + 1;
+                    int64_t ax = (2 * int64_t(x) + 1) * chain.Width(al) / (2 * int64_t(chain.Width(l)));
+                    if (al == 1 && ax >= tile) al = 2, ax = (2 * int64_t(x) + 1) * chain.Width(2) / (2 * int64_t(chain.Width(l)));
+                    const int64_t ay = (2 * int64_t(y) + 1) * chain.Height(al) / (2 * int64_t(chain.Height(l)));
+                    CAPTURE(l);
+                    CAPTURE(x);
+                    CAPTURE(y);
+                    REQUIRE(SameTexel(texels.Texel(l, x, y), chain.Level(al).Pixel(int(ax), int(ay))));
+                }
+        }
+        CHECK(texels.FallbackCount() == expectedFallbacks);
+    }
+}
+
+TEST_CASE("A level whose tiles span more than a grid holds is looked up by hashing, with the same answers") {
+    // A terapixel procedural pyramid: level 0 has 4096 x 4096 tiles of 256.
+    const auto source = MakeProceduralPyramid(int64_t(1) << 20, int64_t(1) << 20, 256, ProceduralTexel);
+    const PyramidInfo& info = source->Info();
+    TileSetTexels::TileMap map;
+    const TileKey corners[] = {{0, 0, 0}, {0, 4095, 4095}};  // their box: 16.7 million cells
+    for (const TileKey& k : corners) map.emplace(k, std::make_shared<const ImageRGBA>(source->ReadTile(k)));
+    const TileKey coarse{12, 0, 0};  // 256 x 256 texels: the whole level
+    REQUIRE(info.Width(12) == 256);
+    map.emplace(coarse, std::make_shared<const ImageRGBA>(source->ReadTile(coarse)));
+    const TileSetTexels texels(info, std::move(map));
+    float expected[4];
+    for (const auto& [x, y] : {std::pair{0, 0}, std::pair{255, 17}, std::pair{1048575, 1048575}, std::pair{1048320, 1048400}}) {
+        CAPTURE(x);
+        CAPTURE(y);
+        ProceduralTexel(0, x, y, expected);
+        CHECK(SameTexel(texels.Texel(0, x, y), expected));
+    }
+    CHECK(texels.FallbackCount() == 0);
+    // A texel between them falls back to level 12 (levels 1 to 11 hold nothing).
+    ProceduralTexel(12, 128, 64, expected);
+    CHECK(SameTexel(texels.Texel(0, 524288, 262144), expected));
+    CHECK(texels.FallbackCount() == 1);
+}
+
+TEST_CASE("TileRecorder records each tile once, in bitmaps and in hashed levels alike, in a fixed order") {
+    const auto source = MakeProceduralPyramid(int64_t(1) << 20, int64_t(1) << 20, 256, ProceduralTexel);
+    const PyramidInfo& info = source->Info();
+    REQUIRE(uint64_t(info.TilesX(0)) * uint64_t(info.TilesY(0)) > TileRecorder::kMaxBitmapTiles);  // hashed
+    REQUIRE(uint64_t(info.TilesX(1)) * uint64_t(info.TilesY(1)) <= TileRecorder::kMaxBitmapTiles);  // a bitmap
+    const TileRecorder recorder(info);
+    std::set<std::tuple<int, int, int>> expected;  // (-level, y, x): Touched's order
+    auto expect = [&](int l, int x, int y) { expected.insert({-l, y / 256, x / 256}); };
+    for (int l : {0, 1, 5}) {
+        for (const auto& [x, y] : {std::pair{0, 0}, std::pair{300, 10}, std::pair{255, 256}, std::pair{info.Width(l) - 1, 7}}) {
+            recorder.Texel(l, x, y);
+            recorder.Texel(l, x, y);  // twice: still one key
+            expect(l, x, y);
+        }
+        // A footprint across a tile corner touches four tiles.
+        const float* out[4];
+        recorder.Footprint(l, 511, 512, 767, 768, out);
+        for (int x : {511, 512})
+            for (int y : {767, 768}) expect(l, x, y);
+        for (const float* t : out) CHECK(t[0] == 0.0f);
+    }
+    std::vector<TileKey> want;
+    for (const auto& [nl, ty, tx] : expected) want.push_back(TileKey{-nl, tx, ty});
+    CHECK(recorder.Touched() == want);
+}
+
+TEST_CASE("RecordingTileTexels reads as its tile set does and records what it reads") {
+    const auto source = MakeMemoryPyramid(MipChain(Numbered(200, 90)), 32);
+    const TileSetTexels texels(source->Info(), AllTiles(*source, [](const TileKey& k) { return k.x != 1; }));
+    const TileRecorder recorder(source->Info());
+    const RecordingTileTexels recording(texels, recorder);
+    CHECK(SameTexel(recording.Texel(0, 5, 6), texels.Texel(0, 5, 6)));
+    CHECK(SameTexel(recording.Texel(0, 40, 6), texels.Texel(0, 40, 6)));  // absent: the same ancestor
+    const float* a[4];
+    const float* b[4];
+    recording.Footprint(1, 31, 32, 3, 4, a);
+    texels.Footprint(1, 31, 32, 3, 4, b);
+    for (int k = 0; k < 4; ++k) CHECK(SameTexel(a[k], b[k]));
+    CHECK(recorder.Touched() == std::vector<TileKey>{{1, 0, 0}, {1, 1, 0}, {0, 0, 0}, {0, 1, 0}});
+}
