@@ -278,4 +278,51 @@ ImageRGBA LuminanceRamp(int width, int height, double stops, double minValue) {
     return image;
 }
 
+namespace {
+
+constexpr int64_t kMicro = 1000000;
+constexpr int64_t kLineSpacings[] = {30 * kMicro, 10 * kMicro, kMicro, kMicro / 10, kMicro / 100, kMicro / 1000,
+                                     kMicro / 10000};
+constexpr float kLineShade[] = {0.02f, 0.1f, 0.3f, 0.5f, 0.65f, 0.8f, 0.9f};
+
+/// The finest-first index of the coarsest line class crossing texel `i` of an axis of `size`
+/// texels spanning `span` micro-degrees, or -1: a line at every multiple of the spacing S from the
+/// axis start lies in texel i when [i span / size, (i + 1) span / size) holds a multiple of S.
+int LineClass(int64_t i, int64_t size, int64_t span) {
+    for (int c = 0; c < int(std::size(kLineSpacings)); ++c) {
+        const int64_t step = kLineSpacings[c] * size;  // S, in units of 1/size micro-degree
+        if (kLineSpacings[c] * size < 8 * span) return -1;  // closer than 8 texels: finer ones too
+        const int64_t a = i * span, b = (i + 1) * span;
+        if ((a + step - 1) / step != (b + step - 1) / step) return c;
+    }
+    return -1;
+}
+
+}  // namespace
+
+void PanoramaTexel(int64_t width, int64_t height, int64_t x, int64_t y, float rgba[4]) {
+    const int64_t lonSpan = 360 * kMicro, latSpan = 180 * kMicro;
+    // The texel centre in micro-degrees: longitude from -180 at x = 0, latitude from +90 at y = 0.
+    const int64_t lon = (2 * x + 1) * lonSpan / (2 * width) - 180 * kMicro;
+    const int64_t lat = 90 * kMicro - (2 * y + 1) * latSpan / (2 * height);
+    const int sector = int(std::clamp<int64_t>((lon + 180 * kMicro) / (30 * kMicro), 0, 11));
+    const font::Rgba bg = Background(sector, lat > 0);
+    float r = bg[0], g = bg[1], b = bg[2];
+    // Distances to the sun and the shadow in degrees, longitude scaled by the cosine of the
+    // feature's latitude (constants: no libm per texel).
+    auto inside = [&](int64_t lon0, int64_t lat0, double cosLat, int64_t radius) {
+        const double dx = double(lon - lon0) * cosLat, dy = double(lat - lat0);
+        return dx * dx + dy * dy <= double(radius) * double(radius);
+    };
+    if (inside(40 * kMicro, 25 * kMicro, 0.9063077870366499, 2 * kMicro)) {
+        r = 64.0f, g = 60.8f, b = 54.4f;
+    } else if (inside(-100 * kMicro, -20 * kMicro, 0.9396926207859083, 12 * kMicro)) {
+        r *= 1.0f / 32, g *= 1.0f / 32, b *= 1.0f / 32;
+    }
+    const int cx = LineClass(x, width, lonSpan), cy = LineClass(y, height, latSpan);
+    const int line = cx < 0 ? cy : (cy < 0 ? cx : std::min(cx, cy));
+    if (line >= 0) r *= kLineShade[line], g *= kLineShade[line], b *= kLineShade[line];
+    rgba[0] = r, rgba[1] = g, rgba[2] = b, rgba[3] = 1.0f;
+}
+
 }  // namespace softcam::patterns

@@ -9,6 +9,7 @@
 // -90° at v = H.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -111,5 +112,19 @@ double LuminanceRampValue(int x, int width, double stops, double minValue);
 /// (the largest half float, beyond which images are clamped, D6).
 ImageRGBA LuminanceRamp(int width, int height, double stops = kRampDefaultStops,
                         double minValue = kRampDefaultMinValue);
+
+// ---------------------------------------------------------------------------------------------
+// Procedural panorama (a source of any size, for gigapixel viewing and benchmarks without a file).
+
+/// Texel (x, y) of a W x H level of an equirectangular procedural panorama, linear RGBA, alpha 1:
+/// the grid's 30° hue sectors, light north of the equator and dark south of it; grid lines every
+/// 30°, 10°, 1°, 0.1°, 0.01°, 0.001° and 0.0001° in longitude and latitude, each drawn (one
+/// texel wide, darkening the background by a factor from 0.02 for 30° to 0.9 for 0.0001°) only at
+/// levels where its spacing is at least 8 texels, so every zoom shows lines and none is a blur;
+/// a sun at longitude 40°, latitude 25° (radius 2°, radiance 64: six stops above the sky) and a
+/// shadow at longitude -100°, latitude -20° (radius 12°, 1/32 of the background), for the
+/// exposure. Positions are texel centres, computed in integer micro-degrees, so the pixels are the
+/// same bits everywhere. W and H: 1 to 2^24.
+void PanoramaTexel(int64_t width, int64_t height, int64_t x, int64_t y, float rgba[4]);
 
 }  // namespace softcam::patterns

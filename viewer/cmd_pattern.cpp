@@ -64,14 +64,15 @@ void AddPatternCommand(CLI::App& app) {
     cmd->add_option("NAME", options->name,
                     "grid: numbered equirectangular latitude/longitude grid; checker: grey "
                     "checkerboard (0.8 / 0.05); ramp: horizontal luminance ramp, "
-                    "value = min * 2^(stops * (x + 0.5) / width)")
+                    "value = min * 2^(stops * (x + 0.5) / width); panorama: level 0 of the "
+                    "procedural:WxH input (HDR sun and shadow, grid lines at every scale)")
         ->required()
-        ->check(CLI::IsMember({"grid", "checker", "ramp"}));
+        ->check(CLI::IsMember({"grid", "checker", "ramp", "panorama"}));
     cmd->add_option("-o,--output", options->output,
                     "Output file: .exr (scene-referred float, linear) or .png (8-bit sRGB)")
         ->required();
     cmd->add_option("--size", options->size,
-                    "WIDTHxHEIGHT (default: grid 2048x1024, checker 1024x1024, ramp 2048x256)");
+                    "WIDTHxHEIGHT (default: grid and panorama 2048x1024, checker 1024x1024, ramp 2048x256)");
     cmd->add_option("--cell", options->cell, "checker: cell size in pixels")->capture_default_str();
     cmd->add_option("--stops", options->stops, "ramp: stops from the left edge to the right edge")
         ->capture_default_str();
@@ -79,13 +80,14 @@ void AddPatternCommand(CLI::App& app) {
         ->capture_default_str();
     cmd->add_flag("--half", options->half, "EXR: write half floats instead of 32-bit floats");
     cmd->footer(
-        "The grid follows ALGORITHMS §1: longitude -180 at the left edge to +180 at the right, "
-        "latitude +90 at the top; EXR output is tagged softcam:projection=spherical.\n"
+        "The grid and the panorama follow ALGORITHMS §1: longitude -180 at the left edge to +180 at the "
+        "right, latitude +90 at the top; their EXR output is tagged softcam:projection=spherical.\n"
         "Patterns are computed exactly (integer arithmetic and softcam's deterministic math), "
         "so the same command writes the same pixels on every machine.\n");
     cmd->callback([options] {
-        int width = options->name == "grid" || options->name == "ramp" ? 2048 : 1024;
-        int height = options->name == "grid" ? 1024 : options->name == "checker" ? 1024 : 256;
+        const bool spherical = options->name == "grid" || options->name == "panorama";
+        int width = spherical || options->name == "ramp" ? 2048 : 1024;
+        int height = spherical || options->name == "checker" ? 1024 : 256;
         if (!options->size.empty()) ParseSize(options->size, "--size", &width, &height);
         const std::string ext = LowerExtension(options->output);
         if (ext != "exr" && ext != "png") {
@@ -94,6 +96,10 @@ void AddPatternCommand(CLI::App& app) {
         ImageRGBA image;
         if (options->name == "grid") {
             image = patterns::LatLongGrid(width, height);
+        } else if (options->name == "panorama") {
+            image = ImageRGBA(width, height);
+            for (int y = 0; y < height; ++y)
+                for (int x = 0; x < width; ++x) patterns::PanoramaTexel(width, height, x, y, image.Pixel(x, y));
         } else if (options->name == "checker") {
             image = patterns::Checkerboard(width, height, options->cell);
         } else {
@@ -106,7 +112,7 @@ void AddPatternCommand(CLI::App& app) {
         ExrWriteOptions exr;
         exr.halfFloat = options->half;
         exr.attributes["softcam:pattern"] = options->name;
-        if (options->name == "grid") exr.attributes["softcam:projection"] = "spherical";
+        if (spherical) exr.attributes["softcam:projection"] = "spherical";
         WriteExr(options->output, image, exr);
     });
 }

@@ -16,6 +16,8 @@
 #include "core/exr_pyramid.h"
 #include "core/icc_profile.h"
 #include "core/math.h"
+#include "core/patterns.h"
+#include "core/tile_source.h"
 #include "raster/residency.h"
 #include "tonemap/color_pipeline.h"
 
@@ -274,6 +276,35 @@ Scene LoadScene(const std::string& path, const InputMappingOptions& options, con
     cacheOptions.loaderThreads = sceneOptions.loaderThreads;
 
     Scene scene;
+    if (path.rfind(kProceduralPrefix, 0) == 0) {
+        // procedural:WxH, a spherical panorama of any size computed tile by tile (no file).
+        const std::string size = path.substr(std::strlen(kProceduralPrefix));
+        int64_t w = 0, h = 0;
+        char x = 0, rest = 0;
+        std::istringstream in(size);
+        if (!(in >> w >> x >> h) || x != 'x' || (in >> rest) || w < 1 || h < 1 || w > kMaxProceduralSide ||
+            h > kMaxProceduralSide) {
+            throw UsageError(path + ": a procedural input is procedural:WIDTHxHEIGHT, each side 1 to " +
+                             std::to_string(kMaxProceduralSide) + " texels (e.g. procedural:65536x32768)");
+        }
+        // The pattern at each level's own size: the procedural pyramid's floor chain.
+        const int levels = PyramidInfo::FullChainLength(int(w), int(h));
+        const std::vector<int> widths = PyramidInfo::FloorChain(int(w), levels);
+        const std::vector<int> heights = PyramidInfo::FloorChain(int(h), levels);
+        auto source = MakeProceduralPyramid(
+            w, h, 256,
+            [widths, heights](int level, int64_t tx, int64_t ty, float rgba[4]) {
+                patterns::PanoramaTexel(widths[size_t(level)], heights[size_t(level)], tx, ty, rgba);
+            },
+            path);
+        scene.info = source->Info().metadata;
+        if (!options.projection) scene.info.attributes["softcam:projection"] = "spherical";
+        scene.mapping = ResolveInputMapping(scene.info, options, &scene.notes);
+        scene.primaries = ResolveInputPrimaries(scene.info, options, &scene.notes);
+        scene.storage = "procedural pyramid";
+        scene.cache = std::make_shared<TileCache>(std::move(source), cacheOptions);
+        return scene;
+    }
     if (std::unique_ptr<TileSource> pyramid = OpenPyramid(path)) {
         scene.info = pyramid->Info().metadata;
         scene.mapping = ResolveInputMapping(scene.info, options, &scene.notes);

@@ -157,3 +157,30 @@ TEST_CASE("A DZI made by vips dzsave renders as the image it was made from (test
     REQUIRE_MESSAGE(r.exitCode == 0, r.output);
     CHECK(r.output.find("pyramid:        dzi, 10 levels of 128x128 tiles: 300x200 150x100") != std::string::npos);
 }
+
+TEST_CASE("procedural:WxH renders as softcam pattern panorama's image of the same size where level 0 is sampled") {
+    const std::string image = Out("panorama-2048.exr");
+    REQUIRE(RunSoftcam({"pattern", "panorama", "--size", "2048x1024", "-o", image}).exitCode == 0);
+    // Magnified views sample level 0 only, where the procedural pyramid is the pattern's image.
+    for (const std::string view : {"lens=perspective,fov=20,yaw=40,pitch=25", "lens=perspective,fov=30,yaw=-100,pitch=-20"}) {
+        CAPTURE(view);
+        const std::string a = Out("procedural-a.exr"), b = Out("procedural-b.exr");
+        test::ProcessResult r = RunSoftcam({"render", "procedural:2048x1024", "-o", a, "--view", view, "--size", "320x180",
+                                            "--float", "-q"});
+        REQUIRE_MESSAGE(r.exitCode == 0, r.output);
+        REQUIRE(RunSoftcam({"render", image, "-o", b, "--view", view, "--size", "320x180", "--float", "-q"}).exitCode == 0);
+        CHECK(CompareImages(ReadImage(a).pixels, ReadImage(b).pixels).Identical());
+    }
+    // A gigapixel and a 140-terapixel one render too; bad sizes are refused, naming the input.
+    REQUIRE(RunSoftcam({"render", "procedural:65536x32768", "-o", Out("giga.png"), "--size", "160x90", "-q"}).exitCode == 0);
+    REQUIRE(RunSoftcam({"render", "procedural:16777216x8388608", "-o", Out("tera.png"), "--size", "160x90", "--view",
+                        "lens=perspective,fov=0.001,yaw=40,pitch=25", "-q"})
+                .exitCode == 0);
+    for (const std::string bad : {"procedural:", "procedural:0x10", "procedural:100", "procedural:16777217x10",
+                                  "procedural:10x10x", "procedural:-5x10"}) {
+        CAPTURE(bad);
+        const test::ProcessResult r = RunSoftcam({"render", bad, "-o", Out("bad.png"), "-q"});
+        CHECK(r.exitCode == 2);
+        CHECK(r.output.find(bad + ": a procedural input is procedural:WIDTHxHEIGHT") != std::string::npos);
+    }
+}

@@ -270,3 +270,37 @@ TEST_CASE("LuminanceRamp pattern follows value = min * 2^(stops * (x + 0.5) / wi
 }
 
 }  // namespace softcam
+
+TEST_CASE("PanoramaTexel: sectors, hemispheres, the sun, the shadow, and lines only where 8 texels apart") {
+    float p[4];
+    // 3600 x 1800: 10 texels a degree. Texel (1855, 649) is longitude 5.55, latitude 25.05:
+    // the cyan sector (0..30), north, no line (lines every 1 degree: columns 1800, 1810, ...).
+    softcam::patterns::PanoramaTexel(3600, 1800, 1855, 649, p);
+    const softcam::font::Rgba north = {0.30f, 0.30f + 0.40f, 0.30f + 0.40f, 1.0f};
+    CHECK(p[0] == north[0]);
+    CHECK(p[1] == north[1]);
+    CHECK(p[2] == north[2]);
+    CHECK(p[3] == 1.0f);
+    // Column 1810 holds the line at longitude 1 (a 1-degree line: 10 texels apart, drawn).
+    softcam::patterns::PanoramaTexel(3600, 1800, 1810, 649, p);
+    CHECK(p[1] == north[1] * 0.3f);
+    // Column 1800 holds the 0 meridian (30-degree class), darker.
+    softcam::patterns::PanoramaTexel(3600, 1800, 1800, 649, p);
+    CHECK(p[1] == north[1] * 0.02f);
+    // 0.1-degree lines are 1 texel apart here: not drawn. At 36000 x 18000 (10 texels apart) they are.
+    softcam::patterns::PanoramaTexel(3600, 1800, 1801, 649, p);
+    CHECK(p[1] == north[1]);
+    softcam::patterns::PanoramaTexel(36000, 18000, 18010, 6495, p);  // column 18010: longitude 0.1
+    CHECK(p[1] != north[1]);
+    // The sun at (40, 25) and the shadow at (-100, -20), of the south's dark background.
+    softcam::patterns::PanoramaTexel(3600, 1800, 2200 + 3, 650 + 3, p);
+    CHECK(p[0] == 64.0f);
+    softcam::patterns::PanoramaTexel(3600, 1800, 800 + 3, 1100 + 3, p);
+    const softcam::font::Rgba southYellow = {0.04f + 0.16f, 0.04f + 0.16f, 0.04f, 1.0f};  // sector -120..-90
+    CHECK(p[0] == southYellow[0] / 32);
+    CHECK(p[2] == southYellow[2] / 32);
+    // The same bits at any level size up to 2^24, and no texel of a huge level is out of range.
+    softcam::patterns::PanoramaTexel(int64_t(1) << 24, int64_t(1) << 23, (int64_t(1) << 24) - 1, (int64_t(1) << 23) - 1, p);
+    CHECK(p[3] == 1.0f);
+    CHECK(std::isfinite(p[0]));
+}
