@@ -465,9 +465,16 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // fine < levelCount - 1).
         const bool fast = kernelAddress(l, k0, n, scratch.level[0]) &&
                           (!anyBlended || kernelAddress(l + 1, k0, n, scratch.level[1]));
-        if (fast && !anyBlended && direct_) {
+        // The footprints of an in-memory chain or a tile set, inline (the tight loops below).
+        const auto fetch = [&](int level, const TexelAddresses& t, size_t k, const float* c[4]) {
+            if (direct_) return direct_->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
+            if (!tiles_->FootprintInOneTile(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c))
+                tiles_->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
+        };
+        const bool inlineTexels = direct_ || (tiles_ && !recorder_);
+        if (fast && !anyBlended && inlineTexels) {
             // The common case (every magnified pixel, and bilinear sampling) as a tight loop:
-            // the same filter as BilinearInto over the level's array.
+            // the same filter as BilinearInto.
             const TexelAddresses& a = scratch.level[0];
             for (size_t q = q0; q < q1; ++q) {
                 const unsigned mask = batch.masks[q];
@@ -475,8 +482,35 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                     if (!(mask & (1u << p))) continue;
                     const size_t k = 4 * (q - q0) + size_t(p);
                     const float* c[4];
-                    direct_->Footprint(l, a.i0[k], a.i1[k], a.j0[k], a.j1[k], c);
+                    fetch(l, a, k, c);
                     StoreRgba(batch.out[4 * q + size_t(p)], BilinearTexels(c[0], c[1], c[2], c[3], a.alpha[k], a.beta[k]));
+                }
+            }
+            q0 = q1;
+            continue;
+        }
+        if (fast && inlineTexels) {
+            // Minification (trilinear: anyBlended implies trilinear_) as a tight loop: the same
+            // filter as the general loop below (BilinearRgba twice, then the level lerp).
+            const TexelAddresses& a = scratch.level[0];
+            const TexelAddresses& b = scratch.level[1];
+            for (size_t q = q0; q < q1; ++q) {
+                const unsigned mask = batch.masks[q];
+                const int delta = selections[q].delta;
+                const float weight = static_cast<float>(delta) * (1.0f / 256.0f);
+                for (int p = 0; p < 4; ++p) {
+                    if (!(mask & (1u << p))) continue;
+                    const size_t k = 4 * (q - q0) + size_t(p);
+                    const float* c[4];
+                    fetch(l, a, k, c);
+                    const Rgba f = BilinearTexels(c[0], c[1], c[2], c[3], a.alpha[k], a.beta[k]);
+                    if (delta == 0) {
+                        StoreRgba(batch.out[4 * q + size_t(p)], f);
+                        continue;
+                    }
+                    fetch(l + 1, b, k, c);
+                    const Rgba g = BilinearTexels(c[0], c[1], c[2], c[3], b.alpha[k], b.beta[k]);
+                    StoreRgba(batch.out[4 * q + size_t(p)], Lerp(f, g, weight));
                 }
             }
             q0 = q1;

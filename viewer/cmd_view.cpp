@@ -88,6 +88,8 @@ struct FrameResult {
     bool complete = true;       ///< every tile the frame samples was resident
     bool gliding = false;       ///< the exposure is still more than 1/64 stop from its target
     double renderMs = 0, meterMs = 0, toneMs = 0, encodeMs = 0, totalMs = 0;
+    /// Progressive frames so far drawn in one pass (their tiles predicted) and drawn twice.
+    uint64_t predictedFrames = 0, redrawnFrames = 0;
 };
 
 double MsSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
@@ -175,6 +177,8 @@ public:
             raster::RenderRasterProgressiveInto(*scene_.cache, scene_.mapping, view, options_, progressive_);
             result.complete = progressive_.complete;
             tilesMissing_ = progressive_.tilesMissing;
+            result.predictedFrames = progressive_.predictedFrames;
+            result.redrawnFrames = progressive_.redrawnFrames;
         } else {
             raster::RenderRasterInto(MipChainTexels(*scene_.mips), scene_.mapping, view, options_, frame);
         }
@@ -482,6 +486,7 @@ void RunView(const ViewArgs& a) {
     double busySeconds = 0;  // intervals between consecutive presents while drawing continuously
     uint64_t busyFrames = 0;
     double renderMsSum = 0;
+    uint64_t predictedFrames = 0, redrawnFrames = 0;
     double stageMs[4] = {0, 0, 0, 0};  // render, meter, tone, encode
     std::optional<FrameRequest> lastRequest;
 
@@ -613,6 +618,7 @@ void RunView(const ViewArgs& a) {
         // Frames that follow another within 0.25 s count as continuous drawing.
         if (presented > 0 && interval < 0.25) busySeconds += interval, ++busyFrames;
         renderMsSum += f.totalMs;
+        predictedFrames = f.predictedFrames, redrawnFrames = f.redrawnFrames;
         stageMs[0] += f.renderMs, stageMs[1] += f.meterMs, stageMs[2] += f.toneMs, stageMs[3] += f.encodeMs;
         lastPresent = now;
         ++presented;
@@ -700,10 +706,12 @@ void RunView(const ViewArgs& a) {
     if (!a.quiet && presented > 0) {
         std::fprintf(stderr,
                      "softcam: view: %llu frames presented in %.2f s; %.1f fps while drawing; mean frame %.2f ms on the "
-                     "render thread (render %.2f, meter %.2f, tone %.2f, encode %.2f)\n",
+                     "render thread (render %.2f, meter %.2f, tone %.2f, encode %.2f); %llu frames predicted, %llu "
+                     "redrawn\n",
                      (unsigned long long)presented, wall, busySeconds > 0 ? double(busyFrames) / busySeconds : 0.0,
                      renderMsSum / double(presented), stageMs[0] / double(presented), stageMs[1] / double(presented),
-                     stageMs[2] / double(presented), stageMs[3] / double(presented));
+                     stageMs[2] / double(presented), stageMs[3] / double(presented), (unsigned long long)predictedFrames,
+                     (unsigned long long)redrawnFrames);
     }
 }
 
