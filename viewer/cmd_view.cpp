@@ -5,6 +5,7 @@
 // back to the event thread, which uploads them into a streaming texture and presents.
 #define SDL_MAIN_HANDLED
 #include <SDL.h>
+#include <sys/resource.h>
 
 #include <algorithm>
 #include <atomic>
@@ -44,6 +45,9 @@ namespace softcam::cli {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+/// How long a finished script waits for the view to come to rest and its tiles to arrive.
+constexpr double kScriptSettleSeconds = 10;
 
 struct ViewArgs {
     std::string input;
@@ -521,10 +525,13 @@ void RunView(const ViewArgs& a) {
         if (e.type == SDL_QUIT) {
             done = true;
         } else if (e.type == SDL_WINDOWEVENT) {
-            if (e.window.event == SDL_WINDOWEVENT_SIZE_CHANGED) {
-                int dw = 1, dh = 1;
+            if (e.window.event == SDL_WINDOWEVENT_SIZE_CHANGED || e.window.event == SDL_WINDOWEVENT_DISPLAY_CHANGED) {
+                // A resize, or a move to a screen of another pixel density (hi-DPI): the
+                // drawable size and its pixels per window unit, which scale the icons and text.
+                int dw = 1, dh = 1, ww = 1, wh = 1;
                 SDL_GetRendererOutputSize(sdl.renderer, &dw, &dh);
-                apply(viewer::Resize{dw, dh});
+                SDL_GetWindowSize(sdl.window, &ww, &wh);
+                apply(viewer::Resize{dw, dh, ww > 0 ? std::max(1.0, double(dw) / double(ww)) : 1.0});
             } else if (e.window.event == SDL_WINDOWEVENT_FOCUS_LOST) {
                 leftDown = false;
                 apply(viewer::FocusLost{});
@@ -583,7 +590,7 @@ void RunView(const ViewArgs& a) {
         r.hud = state.HudVisible();
         r.help = state.HelpVisible();
         r.icons = state.Icons();
-        r.uiScale = config.uiScale;
+        r.uiScale = state.UiScale();
         r.time = time;
         r.keepPng = recording;
         r.fps = fpsShown;
@@ -654,7 +661,17 @@ void RunView(const ViewArgs& a) {
             if (!player) apply(viewer::Tick{dt});
             if (player) {
                 handleEffects(player->AdvanceTo(state, seconds(now)));
-                if (player->Finished() && !inFlight && lastComplete && !state.NeedsRedraw() && !state.Animating()) done = true;
+                if (player->Finished()) {
+                    if (!inFlight && lastComplete && !state.NeedsRedraw() && !state.Animating()) {
+                        done = true;
+                    } else if (seconds(now) > player->GetScript().EndTime() + kScriptSettleSeconds) {
+                        // A view that never settles (a camera-pan drag or an arrow held at the
+                        // end, tiles that cannot all fit the cache) must not keep a script alive.
+                        Notice("the view was still " + std::string(lastComplete ? "moving" : "loading") + " " +
+                               std::to_string(int(kScriptSettleSeconds)) + " s after the script's end; quitting");
+                        done = true;
+                    }
+                }
             }
         }
         std::optional<FrameResult> result;
@@ -703,6 +720,20 @@ void RunView(const ViewArgs& a) {
         }
     }
     const double wall = seconds(Clock::now());
+    if (!a.quiet) {
+        // Memory, for the soak test and for users sizing --cache-mb: the process's peak resident
+        // set and the cache's peak against its budget.
+        rusage usage{};
+        getrusage(RUSAGE_SELF, &usage);
+        std::string line = "softcam: view: peak memory " + std::to_string(usage.ru_maxrss / 1024) + " MiB";
+        if (scene.cache) {
+            const TileCacheStats s = scene.cache->Stats();
+            line += "; tile cache peak " + std::to_string(s.peakBytesResident >> 20) + " MiB of a " +
+                    std::to_string(s.bytesBudget >> 20) + " MiB budget, " + std::to_string(s.loads) + " tiles loaded, " +
+                    std::to_string(s.evictions) + " evicted";
+        }
+        std::fprintf(stderr, "%s\n", line.c_str());
+    }
     if (!a.quiet && presented > 0) {
         std::fprintf(stderr,
                      "softcam: view: %llu frames presented in %.2f s; %.1f fps while drawing; mean frame %.2f ms on the "

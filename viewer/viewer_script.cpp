@@ -155,7 +155,7 @@ std::vector<Action> ParseAction(const LineParser& p) {
         return {IconClick{*icon}};
     }
     if (verb == "resize") {
-        p.ExpectCount(4, "resize W H");
+        if (p.Size() != 5) p.ExpectCount(4, "resize W H [SCALE]");
         int size[2] = {0, 0};
         for (int i = 0; i < 2; ++i) {
             const std::string& token = p.Token(2 + i);
@@ -163,7 +163,14 @@ std::vector<Action> ParseAction(const LineParser& p) {
             if (result.ec != std::errc() || result.ptr != token.data() + token.size() || size[i] < 1 || size[i] > 65536)
                 throw LineError{"size '" + token + "' is not an integer in 1..65536"};
         }
-        return {Resize{size[0], size[1]}};
+        double scale = 0;
+        if (p.Size() == 5) {
+            const std::string& token = p.Token(4);
+            const auto result = std::from_chars(token.data(), token.data() + token.size(), scale);
+            if (result.ec != std::errc() || result.ptr != token.data() + token.size() || !(scale >= 1 && scale <= 8))
+                throw LineError{"scale '" + token + "' is not a number in 1..8"};
+        }
+        return {Resize{size[0], size[1], scale}};
     }
     if (verb == "tick" || verb == "focuslost") {
         p.ExpectCount(2, verb.c_str());

@@ -132,7 +132,9 @@ std::string ToString(const Action& action) {
         std::string operator()(const KeyUp& a) const { return "keyup " + ToString(a.key); }
         std::string operator()(const IconClick& a) const { return "icon " + ToString(a.icon); }
         std::string operator()(const Resize& a) const {
-            return "resize " + std::to_string(a.width) + " " + std::to_string(a.height);
+            std::string text = "resize " + std::to_string(a.width) + " " + std::to_string(a.height);
+            if (a.uiScale > 0) text += " " + Number(a.uiScale);
+            return text;
         }
         std::string operator()(const Tick&) const { return "tick"; }
         std::string operator()(const FocusLost&) const { return "focuslost"; }
@@ -416,6 +418,10 @@ Effects ViewerState::Apply(const Action& action) {
             } else if constexpr (std::is_same_v<T, IconClick>) {
                 effects = OnIcon(a.icon);
             } else if constexpr (std::is_same_v<T, Resize>) {
+                if (Finite(a.uiScale) && a.uiScale > 0) {
+                    const double scale = std::clamp(a.uiScale, 1.0, 8.0);
+                    if (scale != config_.uiScale) config_.uiScale = scale, redraw_ = true;
+                }
                 const int w = std::clamp(a.width, 1, 65536), h = std::clamp(a.height, 1, 65536);
                 if (w != width_ || h != height_) {
                     width_ = w;

@@ -76,7 +76,9 @@ struct KeyUp { Key key = Key::Escape; };
 /// A click on an icon, as if its key was pressed.
 struct IconClick { Icon icon = Icon::PanMode; };
 /// The drawable size changed (pixels, clamped to 1..65536).
-struct Resize { int width = 0, height = 0; };
+/// The window's drawable size changed; uiScale > 0: also its drawable pixels per window unit
+/// (hi-DPI: a move to a screen of another scale), which sizes the icons and the text (1 to 8).
+struct Resize { int width = 0, height = 0; double uiScale = 0; };
 /// Time passes: dt seconds (negative, NaN and infinite dt are ignored).
 struct Tick { double dt = 0; };
 /// The window lost the keyboard or mouse: ends drags and key holds.
@@ -177,6 +179,8 @@ public:
     std::string ViewString() const { return current_.ToString(); }
 
     int Width() const { return width_; }
+    /// Drawable pixels per window unit: the icons' and the HUD text's scale.
+    double UiScale() const { return config_.uiScale; }
     int Height() const { return height_; }
     PanMode Pan() const { return panMode_; }
     /// Mode, exposureEv (fixed), evBias (auto modes) as the keys left them; the rest from the config.

@@ -276,6 +276,48 @@ TEST_CASE("view under Xvfb: real key presses (xdotool): V prints the view string
     CHECK(printed[3].lens == LensChoice::Cylindrical);
 }
 
+namespace {
+
+/// A script of `count` random actions, one every 0.02 s, over a 320 x 180 window (some of them
+/// outside it), then a focus loss and a last tick; returns the script's length in seconds.
+double WriteRandomScript(const std::string& path, int count, uint64_t seed) {
+    std::ofstream out(path);
+    auto next = [&seed](int n) {
+        seed ^= seed << 13, seed ^= seed >> 7, seed ^= seed << 17;
+        return int(seed % uint64_t(n));
+    };
+    const char* keys[] = {"Left", "Right", "Up", "Down", "+", "-", "KP+", "KP-", "Home", "T", "E", "shift+E",
+                          "K", "L", "H", "I", "?", "V"};
+    double t = 0;
+    for (int i = 0; i < count; ++i) {
+        t += 0.02;
+        out << t << " ";
+        const int x = next(360) - 20, y = next(220) - 20;
+        switch (next(9)) {
+            case 0: out << "drag " << x << " " << y << " -> " << next(320) << " " << next(180) << "\n"; break;
+            case 1: out << "wheel " << x << " " << y << " " << (next(9) - 4) * 0.5 << "\n"; break;
+            case 2: out << "dblclick " << (next(2) ? "left " : "right ") << x << " " << y << "\n"; break;
+            case 3: out << "press " << x << " " << y << "\n" << t << " move " << next(320) << " " << next(180) << "\n"; break;
+            case 4: out << "release " << x << " " << y << "\n"; break;
+            case 5: out << "icon " << (next(3) == 0 ? "pan" : next(2) ? "tone" : "lens") << "\n"; break;
+            case 6: out << "keydown " << keys[next(4)] << "\n"; break;
+            case 7: out << "keyup " << keys[next(4)] << "\n"; break;
+            default: out << "key " << keys[next(18)] << "\n"; break;
+        }
+    }
+    out << t + 0.5 << " focuslost\n" << t + 1 << " tick\n";
+    return t + 1;
+}
+
+/// The number after `label` in the viewer's summary, or -1.
+long long SummaryNumber(const std::string& output, const std::string& label) {
+    const size_t at = output.find(label);
+    if (at == std::string::npos) return -1;
+    return std::atoll(output.c_str() + at + label.size());
+}
+
+}  // namespace
+
 TEST_CASE("view under Xvfb: a soak of random scripted input at real time neither crashes nor hangs") {
     const std::string xvfb = FindOnPath("Xvfb");
     if (xvfb.empty()) {
@@ -286,34 +328,7 @@ TEST_CASE("view under Xvfb: a soak of random scripted input at real time neither
     REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
     const std::string dir = test::FreshDir("view-soak");
     const std::string script = dir + "/random.txt";
-    {
-        std::ofstream out(script);
-        uint64_t seed = 0x9E3779B97F4A7C15ULL;
-        auto next = [&seed](int n) {
-            seed ^= seed << 13, seed ^= seed >> 7, seed ^= seed << 17;
-            return int(seed % uint64_t(n));
-        };
-        const char* keys[] = {"Left", "Right", "Up", "Down", "+", "-", "KP+", "KP-", "Home", "T", "E", "shift+E",
-                              "K", "L", "H", "I", "?", "V"};
-        double t = 0;
-        for (int i = 0; i < 400; ++i) {
-            t += 0.02;
-            out << t << " ";
-            const int x = next(360) - 20, y = next(220) - 20;
-            switch (next(9)) {
-                case 0: out << "drag " << x << " " << y << " -> " << next(320) << " " << next(180) << "\n"; break;
-                case 1: out << "wheel " << x << " " << y << " " << (next(9) - 4) * 0.5 << "\n"; break;
-                case 2: out << "dblclick " << (next(2) ? "left " : "right ") << x << " " << y << "\n"; break;
-                case 3: out << "press " << x << " " << y << "\n" << t << " move " << next(320) << " " << next(180) << "\n"; break;
-                case 4: out << "release " << x << " " << y << "\n"; break;
-                case 5: out << "icon " << (next(3) == 0 ? "pan" : next(2) ? "tone" : "lens") << "\n"; break;
-                case 6: out << "keydown " << keys[next(4)] << "\n"; break;
-                case 7: out << "keyup " << keys[next(4)] << "\n"; break;
-                default: out << "key " << keys[next(18)] << "\n"; break;
-            }
-        }
-        out << t + 0.5 << " focuslost\n" << t + 1 << " tick\n";
-    }
+    WriteRandomScript(script, 400, 0x9E3779B97F4A7C15ULL);
     const test::ProcessResult r = test::RunProcess(
         {SOFTCAM_EXE, "view", kSample, "--size", "320x180", "--hud", "--script", script}, 120, 0,
         ViewerEnvironment(server.Display()));
@@ -321,4 +336,79 @@ TEST_CASE("view under Xvfb: a soak of random scripted input at real time neither
     CHECK(!r.timedOut);
     CHECK(r.exitCode == 0);
     CHECK(r.output.find("frames presented") != std::string::npos);
+}
+
+TEST_CASE("view under Xvfb: a script that ends mid-motion quits 10 s after its end instead of running forever") {
+    const std::string xvfb = FindOnPath("Xvfb");
+    if (xvfb.empty()) {
+        MESSAGE("Xvfb is not on PATH: skipping");
+        return;
+    }
+    XvfbServer server(xvfb);
+    REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
+    const std::string script = test::FreshDir("view-held") + "/held.txt";
+    {
+        std::ofstream out(script);
+        // A camera-pan drag that is never released: the view turns for ever.
+        out << "0 icon pan\n0.1 press 100 100\n0.2 move 150 100\n1 tick\n";
+    }
+    const auto start = std::chrono::steady_clock::now();
+    const test::ProcessResult r = test::RunProcess({SOFTCAM_EXE, "view", kSample, "--size", "320x180", "--script", script},
+                                                   60, 0, ViewerEnvironment(server.Display()));
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    INFO(r.output);
+    CHECK(!r.timedOut);
+    CHECK(r.exitCode == 0);
+    CHECK(r.output.find("still moving 10 s after the script's end") != std::string::npos);
+    CHECK(seconds >= 11);
+}
+
+TEST_CASE("view under Xvfb: a minute of random input on a gigapixel source stays within the cache budget") {
+    const std::string xvfb = FindOnPath("Xvfb");
+    if (xvfb.empty()) {
+        MESSAGE("Xvfb is not on PATH: skipping the viewer's minute-long soak");
+        return;
+    }
+    XvfbServer server(xvfb);
+    REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
+    const std::vector<std::string> env = ViewerEnvironment(server.Display());
+    const std::string dir = test::FreshDir("view-soak-minute");
+    // A 2-gigapixel procedural panorama (its tiles computed as they are needed) through a
+    // 128 MiB cache: a minute of panning and zooming streams far more tiles than that.
+    const std::vector<std::string> common = {SOFTCAM_EXE, "view", "procedural:65536x32768", "--size", "320x180", "--hud",
+                                             "--cache-mb", "128"};
+    auto run = [&](const std::string& script, int timeout) {
+        std::vector<std::string> argv = common;
+        argv.push_back("--script");
+        argv.push_back(script);
+        return test::RunProcess(argv, timeout, 0, env);
+    };
+    const std::string brief = dir + "/brief.txt", minute = dir + "/minute.txt";
+    WriteRandomScript(brief, 100, 0x243F6A8885A308D3ULL);  // 2 s: the memory of a short session
+    const double length = WriteRandomScript(minute, 3000, 0x13198A2E03707344ULL);
+    REQUIRE(length >= 60);
+    const test::ProcessResult shortRun = run(brief, 60);
+    REQUIRE_MESSAGE(shortRun.exitCode == 0, shortRun.output);
+    const test::ProcessResult r = run(minute, 240);
+    INFO(r.output);
+    CHECK(!r.timedOut);
+    REQUIRE(r.exitCode == 0);
+    CHECK(r.output.find("frames presented") != std::string::npos);
+    const long long cachePeak = SummaryNumber(r.output, "tile cache peak ");
+    const long long loaded = SummaryNumber(r.output, "MiB budget, ");
+    const long long evicted = SummaryNumber(r.output, "tiles loaded, ");
+    MESSAGE("tile cache peak " << cachePeak << " MiB of 128, " << loaded << " tiles loaded, " << evicted << " evicted");
+    CHECK(cachePeak >= 0);
+    CHECK(cachePeak <= 128);
+    CHECK(loaded > 128);  // more 1 MiB tiles than the budget holds: the budget was exercised
+    CHECK(evicted > 0);
+    // The process: at most the short session's peak plus the budget again (fragmentation
+    // slack); a leak of a frame or a tile per frame would pass that within seconds. ASan's
+    // quarantine and shadow memory make the figure meaningless under the sanitizer build.
+    const long long peak = SummaryNumber(r.output, "peak memory "), shortPeak = SummaryNumber(shortRun.output, "peak memory ");
+    MESSAGE("peak memory " << peak << " MiB after a minute, " << shortPeak << " MiB after 2 s");
+    if (std::getenv("ASAN_OPTIONS") == nullptr) {
+        CHECK(peak > 0);
+        CHECK(peak <= shortPeak + 128);
+    }
 }

@@ -206,3 +206,15 @@ TEST_CASE("ScriptPlayer ticks the state to each action's time") {
     CHECK(player.Finished());
     CHECK(player.AdvanceTo(state, 0.2).printed.empty());  // the past: nothing
 }
+
+TEST_CASE("resize takes an optional pixel density, 1 to 8") {
+    const Script script = ParseScript("0 resize 640 360\n1 resize 640 360 2\n2 resize 800 600 1.5\n");
+    REQUIRE(script.entries.size() == 3);
+    CHECK(std::get<Resize>(script.entries[0].action).uiScale == 0);
+    CHECK(std::get<Resize>(script.entries[1].action).uiScale == 2);
+    CHECK(std::get<Resize>(script.entries[2].action).uiScale == 1.5);
+    for (const char* bad : {"0 resize 640 360 0.5", "0 resize 640 360 9", "0 resize 640 360 x", "0 resize 640 360 2 3"}) {
+        CAPTURE(bad);
+        CHECK_THROWS_AS(ParseScript(bad), UsageError);
+    }
+}

@@ -500,6 +500,31 @@ TEST_CASE("Resize keeps the fov and re-applies the limits") {
     CHECK(s.Height() == 1);
 }
 
+TEST_CASE("A resize with a pixel density (hi-DPI) rescales the icons and asks for a redraw; 0 keeps it") {
+    ViewerState s(Config("lens=perspective,fov=60,yaw=0,pitch=0"));
+    const double before = s.UiScale();
+    const auto icons1 = s.Icons();
+    s.ClearRedraw();
+    s.Apply(Resize{s.Width(), s.Height(), 2});  // the same drawable size on a 2x screen
+    CHECK(s.UiScale() == 2);
+    CHECK(s.NeedsRedraw());
+    const auto icons2 = s.Icons();
+    REQUIRE(icons1.size() == icons2.size());
+    CHECK(icons2[0].rect.w == doctest::Approx(2 * icons1[0].rect.w / before));
+    CHECK(icons2[0].rect.h == doctest::Approx(2 * icons1[0].rect.h / before));
+    s.ClearRedraw();
+    s.Apply(Resize{s.Width(), s.Height()});  // no density: unchanged
+    CHECK(s.UiScale() == 2);
+    CHECK_FALSE(s.NeedsRedraw());
+    for (const double bad : {std::nan(""), -1.0, 1e9}) {
+        s.Apply(Resize{s.Width(), s.Height(), bad});
+        CHECK(s.UiScale() >= 1);
+        CHECK(s.UiScale() <= 8);
+    }
+    CHECK(ToString(Action{Resize{640, 360, 2}}) == "resize 640 360 2");
+    CHECK(ToString(Action{Resize{640, 360}}) == "resize 640 360");
+}
+
 TEST_CASE("Random and hostile actions never throw and keep the view finite and within the limits") {
     std::mt19937_64 rng(11);
     std::uniform_real_distribution<double> pos(-200, 1500), unit(0, 1);
