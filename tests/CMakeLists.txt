@@ -55,6 +55,16 @@ softcam_add_test_executable(softcam_cli_tests
   SOURCES cli/cli_test.cpp cli/pyramid_cli_test.cpp cli/tone_cli_test.cpp cli/view_cli_test.cpp
   DEPS softcam::raster OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json)
 
+# softcam-xshot: a PNG of an X11 window, for the viewer's Xvfb tests and scripts/screenshot.sh.
+find_package(X11)
+if(X11_FOUND)
+  add_executable(softcam_xshot tools/xshot.cpp)
+  set_target_properties(softcam_xshot PROPERTIES OUTPUT_NAME softcam-xshot)
+  target_link_libraries(softcam_xshot PRIVATE softcam::core softcam_flags X11::X11)
+  add_dependencies(softcam_cli_tests softcam_xshot)
+  target_compile_definitions(softcam_cli_tests PRIVATE SOFTCAM_XSHOT_EXE="$<TARGET_FILE:softcam_xshot>")
+endif()
+
 softcam_add_test_executable(softcam_pipeline_tests
   SOURCES pipeline/exposure_pipeline_test.cpp
   DEPS softcam::pipeline OpenImageIO::OpenImageIO)

@@ -233,6 +233,52 @@ TEST_CASE("view under Xvfb: a recorded script equals softcam render and every co
     CHECK(MaxDifference(f[22], f[21]) > 0);  // T: compressive
 }
 
+#ifdef SOFTCAM_XSHOT_EXE
+TEST_CASE("view under Xvfb: a screenshot of the window (X11) equals softcam render of the same view within 1 LSB") {
+    const std::string xvfb = FindOnPath("Xvfb");
+    if (xvfb.empty()) {
+        MESSAGE("Xvfb is not on PATH: skipping the viewer's screenshot test");
+        return;
+    }
+    XvfbServer server(xvfb);
+    REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
+    const std::vector<std::string> env = ViewerEnvironment(server.Display());
+    const std::string dir = test::FreshDir("view-xshot");
+    const std::string script = dir + "/hold.txt";
+    {
+        std::ofstream out(script);
+        out << "0 tick\n6 tick\n";  // six seconds of the initial view
+    }
+    const std::string view = "lens=perspective,fov=75,yaw=-40,pitch=10,roll=0";
+    test::ProcessResult viewer;
+    std::thread run([&] {
+        viewer = test::RunProcess({SOFTCAM_EXE, "view", kSample, "--size", "320x180", "--view", view, "--tonemap",
+                                   "fixed", "--no-icons", "--script", script},
+                                  60, 0, env);
+    });
+    // The window appears (the first call waits for it), then its first frames are presented.
+    const std::string shot = dir + "/window.png";
+    const test::ProcessResult first = test::RunProcess({SOFTCAM_XSHOT_EXE, "softcam view", shot, "--wait", "30"}, 40, 0, env);
+    std::this_thread::sleep_for(std::chrono::seconds(2));
+    const test::ProcessResult second = test::RunProcess({SOFTCAM_XSHOT_EXE, "softcam view", shot}, 20, 0, env);
+    run.join();
+    INFO(first.output);
+    INFO(second.output);
+    INFO(viewer.output);
+    REQUIRE(first.exitCode == 0);
+    REQUIRE(second.exitCode == 0);
+    CHECK(viewer.exitCode == 0);
+    const std::string rendered = dir + "/render.png";
+    REQUIRE(test::RunSoftcam({"render", kSample, "-o", rendered, "--size", "320x180", "--view", view, "--tonemap", "fixed",
+                              "-q"})
+                .exitCode == 0);
+    const Rgb8 window = ReadRgb8(shot), reference = ReadRgb8(rendered);
+    CHECK(window.width == 320);
+    CHECK(window.height == 180);
+    CHECK(MaxDifference(window, reference) <= 1);
+}
+#endif
+
 TEST_CASE("view under Xvfb: real key presses (xdotool): V prints the view string, Escape quits") {
     const std::string xvfb = FindOnPath("Xvfb"), xdotool = FindOnPath("xdotool");
     if (xvfb.empty() || xdotool.empty()) {
@@ -402,13 +448,16 @@ TEST_CASE("view under Xvfb: a minute of random input on a gigapixel source stays
     CHECK(cachePeak <= 128);
     CHECK(loaded > 128);  // more 1 MiB tiles than the budget holds: the budget was exercised
     CHECK(evicted > 0);
-    // The process: at most the short session's peak plus the budget again (fragmentation
-    // slack); a leak of a frame or a tile per frame would pass that within seconds. ASan's
-    // quarantine and shadow memory make the figure meaningless under the sanitizer build.
+    // The process: at most the short session's peak plus twice the budget: the cache grows from
+    // its short-session size to the budget, and the allocator's per-thread arenas keep freed
+    // tiles' memory for reuse (measured here: 325 MiB after 2 s, 388 after 30 s, 490 after 60 s,
+    // 461 after 150 s: a plateau, not a growth). A leak of one frame (0.9 MiB) or one tile per
+    // frame would pass the bound within seconds. ASan's quarantine and shadow memory make the
+    // figure meaningless under the sanitizer build.
     const long long peak = SummaryNumber(r.output, "peak memory "), shortPeak = SummaryNumber(shortRun.output, "peak memory ");
     MESSAGE("peak memory " << peak << " MiB after a minute, " << shortPeak << " MiB after 2 s");
     if (std::getenv("ASAN_OPTIONS") == nullptr) {
         CHECK(peak > 0);
-        CHECK(peak <= shortPeak + 128);
+        CHECK(peak <= shortPeak + 2 * 128);
     }
 }
