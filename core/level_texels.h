@@ -72,6 +72,7 @@ public:
     using TileMap = std::unordered_map<TileKey, std::shared_ptr<const ImageRGBA>, TileKeyHash>;
     static constexpr size_t kMaxGridCells = size_t(1) << 22;
     TileSetTexels(const PyramidInfo& info, TileMap tiles);
+    const PyramidInfo& Info() const { return info_; }
     int LevelCount() const override { return info_.LevelCount(); }
     int Width(int level) const override { return info_.Width(level); }
     int Height(int level) const override { return info_.Height(level); }
@@ -145,6 +146,7 @@ public:
     static constexpr uint64_t kMaxBitmapTiles = uint64_t(1) << 22;
     explicit TileRecorder(const PyramidInfo& info);
     ~TileRecorder() override;
+    const PyramidInfo& Info() const { return info_; }
     int LevelCount() const override { return info_.LevelCount(); }
     int Width(int level) const override { return info_.Width(level); }
     int Height(int level) const override { return info_.Height(level); }

@@ -63,6 +63,16 @@ public:
         recorder_ = dynamic_cast<const TileRecorder*>(&texels);
         contiguous_ = !columns_.empty() && columns_[0] >= 0;
         for (size_t i = 1; contiguous_ && i < columns_.size(); ++i) contiguous_ = columns_[i] == columns_[0] + int(i);
+        if (tiles_ || recorder_) {
+            // Runs of samples in one tile column: a row reads (or records) each tile once.
+            const TileAxes axes(tiles_ ? tiles_->Info() : recorder_->Info());
+            for (size_t i = 0; i < columns_.size(); ++i) {
+                if (columns_[i] < 0) continue;
+                const int tx = axes.TileX(columns_[i]);
+                if (runs_.empty() || runs_.back().tileX != tx || runs_.back().end != i) runs_.push_back({i, i, tx});
+                runs_.back().end = i + 1;
+            }
+        }
     }
     size_t Size() const { return columns_.size(); }
     /// Row y's texels as float RGBA, in `buffer` (4 Size() floats) or in the level itself.
@@ -79,34 +89,44 @@ public:
             return buffer;
         }
         if (recorder_) {
-            // A recording pass: which tiles the row reads; the black it would return is read as
-            // zeros.
-            for (size_t i = 0; i < n; ++i) {
-                if (columns_[i] >= 0) recorder_->RecordTexel(level_, columns_[i], y);
-            }
+            // A recording pass: which tiles the row reads, one record per run; the black it
+            // would return is read as zeros.
+            for (const Run& run : runs_) recorder_->RecordTexel(level_, columns_[run.begin], y);
             std::memset(buffer, 0, 4 * sizeof(float) * n);
             return buffer;
         }
-        for (size_t i = 0; i < n; ++i) {
-            const int x = columns_[i];
-            const float* texel = nullptr;
-            if (x >= 0) {
-                texel = tiles_ ? tiles_->ResidentTexel(level_, x, y) : nullptr;
-                if (!texel) texel = texels_.Texel(level_, x, y);  // not resident: its ancestor
+        std::memset(buffer, 0, 4 * sizeof(float) * n);  // columns < 0 read as zeros
+        if (tiles_) {
+            for (const Run& run : runs_) {
+                // The run's first texel tells whether its tile is resident; then its row in the
+                // tile holds them all.
+                const float* first = tiles_->ResidentTexel(level_, columns_[run.begin], y);
+                for (size_t i = run.begin; i < run.end; ++i) {
+                    const float* texel = first ? first + 4 * size_t(columns_[i] - columns_[run.begin])
+                                               : texels_.Texel(level_, columns_[i], y);  // its ancestor
+                    std::memcpy(buffer + 4 * i, texel, 4 * sizeof(float));
+                }
             }
-            if (texel) std::memcpy(buffer + 4 * i, texel, 4 * sizeof(float));
-            else std::memset(buffer + 4 * i, 0, 4 * sizeof(float));
+            return buffer;
+        }
+        for (size_t i = 0; i < n; ++i) {
+            if (columns_[i] >= 0) std::memcpy(buffer + 4 * i, texels_.Texel(level_, columns_[i], y), 4 * sizeof(float));
         }
         return buffer;
     }
 
 private:
+    struct Run {
+        size_t begin = 0, end = 0;  ///< samples [begin, end), ascending columns of one tile column
+        int tileX = 0;
+    };
     const LevelTexels& texels_;
     int level_;
     std::vector<int> columns_;
+    std::vector<Run> runs_;
     const ImageRGBA* direct_ = nullptr;
-    const TileSetTexels* tiles_ = nullptr;   // resident texels read inline
-    const TileRecorder* recorder_ = nullptr;  // recorded inline
+    const TileSetTexels* tiles_ = nullptr;   // resident texels read a run at a time
+    const TileRecorder* recorder_ = nullptr;  // recorded a run at a time
     bool contiguous_ = false;
 };
 

@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Frames per second of softcam view under Xvfb at 1280x720, while it turns and zooms
+# (bench/view-pan-zoom.txt at real time), one JSON line per input:
+#
+#   bench/view_fps.sh [BUILD_DIR] [INPUT...]   (default: build, the sample and procedural:65536x32768)
+#
+# "fps" counts frames presented back to back (within 0.25 s of the one before) over the time
+# they took; the render thread's stage times are means over all presented frames.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+build="${1:-build}"
+shift || true
+inputs=("$@")
+[ ${#inputs[@]} -gt 0 ] || inputs=(data/sample-courtyard.exr procedural:65536x32768)
+command -v Xvfb >/dev/null || { echo "view_fps.sh: Xvfb is not installed (scripts/install-deps.sh --ci)" >&2; exit 1; }
+display=""
+for n in $(seq 150 250); do
+  [ -e "/tmp/.X$n-lock" ] || [ -e "/tmp/.X11-unix/X$n" ] || { display=":$n"; break; }
+done
+Xvfb "$display" -screen 0 1920x1080x24 -nolisten tcp >/dev/null 2>&1 &
+xvfb=$!
+trap 'kill $xvfb 2>/dev/null; wait 2>/dev/null || true' EXIT
+for _ in $(seq 50); do [ -e "/tmp/.X11-unix/X${display#:}" ] && break; sleep 0.1; done
+for input in "${inputs[@]}"; do
+  log=$(DISPLAY="$display" SDL_VIDEODRIVER=x11 "$build/viewer/softcam" view "$input" --size 1280x720 \
+          --script bench/view-pan-zoom.txt 2>&1 >/dev/null)
+  python3 - "$input" "$log" <<'PY'
+import json, re, sys
+name, log = sys.argv[1], sys.argv[2]
+m = re.search(r"(\d+) frames presented in ([\d.]+) s; ([\d.]+) fps while drawing; mean frame ([\d.]+) ms on the "
+              r"render thread \(render ([\d.]+), meter ([\d.]+), tone ([\d.]+), encode ([\d.]+)\); (\d+) frames "
+              r"predicted, (\d+) redrawn", log)
+mem = re.search(r"peak memory (\d+) MiB(?:; tile cache peak (\d+) MiB of a (\d+) MiB budget, (\d+) tiles loaded)?", log)
+if not m:
+    sys.exit("view_fps.sh: no summary from softcam view on " + name + ":\n" + log)
+out = {"bench": "softcam view", "input": name, "size": "1280x720", "frames": int(m[1]), "seconds": float(m[2]),
+       "fps": float(m[3]), "frame_ms": float(m[4]),
+       "stages_ms": {"render": float(m[5]), "meter": float(m[6]), "tone": float(m[7]), "encode": float(m[8])},
+       "predicted_frames": int(m[9]), "redrawn_frames": int(m[10])}
+if mem:
+    out["peak_memory_mib"] = int(mem[1])
+    if mem[4]: out["tiles_loaded"] = int(mem[4])
+print(json.dumps(out))
+PY
+done
