@@ -176,7 +176,7 @@ std::vector<std::string> ViewerEnvironment(const std::string& display) {
 
 }  // namespace
 
-TEST_CASE("view under Xvfb: a recorded script equals softcam render and every control changes the picture") {
+TEST_CASE("view under Xvfb: a recorded script equals softcam render and every control changes the picture, on the sample and a gigapixel source") {
     const std::string xvfb = FindOnPath("Xvfb");
     if (xvfb.empty()) {
         MESSAGE("Xvfb is not on PATH: skipping the viewer's end-to-end test (scripts/install-deps.sh --ci installs it)");
@@ -200,37 +200,41 @@ TEST_CASE("view under Xvfb: a recorded script equals softcam render and every co
                "2.4 key V\n"
                "2.5 tick\n";
     }
-    const std::string frames = dir + "/frames";
-    const std::string view = "lens=auto,fov=90,yaw=20,pitch=5,roll=0";
-    const test::ProcessResult r =
-        test::RunProcess({SOFTCAM_EXE, "view", kSample, "--size", "320x180", "--view", view, "--tonemap", "fixed",
-                          "--no-icons", "--script", script, "--record", frames, "--fps", "10"},
-                         120, 0, env);
-    INFO(r.output);
-    REQUIRE(r.exitCode == 0);
-    CHECK(r.output.find("lens=cylindrical") != std::string::npos);  // V's view string
-    for (int k = 0; k <= 25; ++k) REQUIRE_MESSAGE(std::filesystem::exists(FramePath(frames, k)), "frame " << k);
-    CHECK(!std::filesystem::exists(FramePath(frames, 26)));
+    // The sample (held in memory) and a 2-gigapixel procedural panorama streamed tile by tile.
+    for (const std::string input : {std::string(kSample), std::string("procedural:65536x32768")}) {
+        CAPTURE(input);
+        const std::string frames = dir + "/frames-" + std::to_string(input.size());
+        const std::string view = "lens=auto,fov=90,yaw=20,pitch=5,roll=0";
+        const test::ProcessResult r =
+            test::RunProcess({SOFTCAM_EXE, "view", input, "--size", "320x180", "--view", view, "--tonemap", "fixed",
+                              "--no-icons", "--script", script, "--record", frames, "--fps", "10"},
+                             120, 0, env);
+        INFO(r.output);
+        REQUIRE(r.exitCode == 0);
+        CHECK(r.output.find("lens=cylindrical") != std::string::npos);  // V's view string
+        for (int k = 0; k <= 25; ++k) REQUIRE_MESSAGE(std::filesystem::exists(FramePath(frames, k)), "frame " << k);
+        CHECK(!std::filesystem::exists(FramePath(frames, 26)));
 
-    const std::string rendered = dir + "/render.png";
-    const test::ProcessResult render = test::RunSoftcam(
-        {"render", kSample, "-o", rendered, "--size", "320x180", "--view", view, "--tonemap", "fixed", "-q"});
-    INFO(render.output);
-    REQUIRE(render.exitCode == 0);
-    const Rgb8 reference = ReadRgb8(rendered);
-    std::vector<Rgb8> f;
-    for (int k = 0; k <= 25; ++k) f.push_back(ReadRgb8(FramePath(frames, k)));
-    CHECK(f[0].width == 320);
-    CHECK(f[0].height == 180);
-    CHECK(MaxDifference(f[0], reference) <= 1);
-    CHECK(MaxDifference(f[1], f[0]) == 0);   // nothing changed: the same frame
-    CHECK(MaxDifference(f[2], f[1]) == 0);
-    CHECK(MaxDifference(f[3], f[2]) > 8);    // the pan
-    CHECK(MaxDifference(f[6], f[5]) > 8);    // L: perspective
-    CHECK(MaxDifference(f[9], f[8]) > 8);    // L: cylindrical
-    CHECK(MaxDifference(f[15], f[11]) > 8);  // the zoom
-    CHECK(MaxDifference(f[19], f[18]) > 0);  // T: auto
-    CHECK(MaxDifference(f[22], f[21]) > 0);  // T: compressive
+        const std::string rendered = dir + "/render.png";
+        const test::ProcessResult render = test::RunSoftcam(
+            {"render", input, "-o", rendered, "--size", "320x180", "--view", view, "--tonemap", "fixed", "-q"});
+        INFO(render.output);
+        REQUIRE(render.exitCode == 0);
+        const Rgb8 reference = ReadRgb8(rendered);
+        std::vector<Rgb8> f;
+        for (int k = 0; k <= 25; ++k) f.push_back(ReadRgb8(FramePath(frames, k)));
+        CHECK(f[0].width == 320);
+        CHECK(f[0].height == 180);
+        CHECK(MaxDifference(f[0], reference) <= 1);
+        CHECK(MaxDifference(f[1], f[0]) == 0);   // nothing changed: the same frame
+        CHECK(MaxDifference(f[2], f[1]) == 0);
+        CHECK(MaxDifference(f[3], f[2]) > 8);    // the pan
+        CHECK(MaxDifference(f[6], f[5]) > 8);    // L: perspective
+        CHECK(MaxDifference(f[9], f[8]) > 8);    // L: cylindrical
+        CHECK(MaxDifference(f[15], f[11]) > 8);  // the zoom
+        CHECK(MaxDifference(f[19], f[18]) > 0);  // T: auto
+        CHECK(MaxDifference(f[22], f[21]) > 0);  // T: compressive
+    }
 }
 
 #ifdef SOFTCAM_XSHOT_EXE
