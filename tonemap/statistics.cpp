@@ -69,8 +69,10 @@ public:
             for (size_t i = 0; i < columns_.size(); ++i) {
                 if (columns_[i] < 0) continue;
                 const int tx = axes.TileX(columns_[i]);
-                if (runs_.empty() || runs_.back().tileX != tx || runs_.back().end != i) runs_.push_back({i, i, tx});
-                runs_.back().end = i + 1;
+                if (runs_.empty() || runs_.back().tileX != tx || runs_.back().end != i) runs_.push_back({i, i, tx, true});
+                Run& run = runs_.back();
+                run.contiguous = run.contiguous && columns_[i] - columns_[run.begin] == int(i - run.begin);
+                run.end = i + 1;
             }
         }
     }
@@ -101,6 +103,10 @@ public:
                 // The run's first texel tells whether its tile is resident; then its row in the
                 // tile holds them all.
                 const float* first = tiles_->ResidentTexel(level_, columns_[run.begin], y);
+                if (first && run.contiguous) {
+                    std::memcpy(buffer + 4 * run.begin, first, 4 * sizeof(float) * (run.end - run.begin));
+                    continue;
+                }
                 for (size_t i = run.begin; i < run.end; ++i) {
                     const float* texel = first ? first + 4 * size_t(columns_[i] - columns_[run.begin])
                                                : texels_.Texel(level_, columns_[i], y);  // its ancestor
@@ -117,8 +123,9 @@ public:
 
 private:
     struct Run {
-        size_t begin = 0, end = 0;  ///< samples [begin, end), ascending columns of one tile column
+        size_t begin = 0, end = 0;  ///< samples [begin, end), all in one tile column
         int tileX = 0;
+        bool contiguous = true;  ///< consecutive columns: one copy from the tile's row
     };
     const LevelTexels& texels_;
     int level_;

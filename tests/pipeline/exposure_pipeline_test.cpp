@@ -191,3 +191,36 @@ TEST_CASE("a tiled pyramid meters exactly as the same image held in memory (comp
         CHECK(a.gradient == b.gradient);
     }
 }
+
+TEST_CASE("the viewer's metering reads resident tiles only, and meters as complete mode once they are all in") {
+    const std::string source = test::SharedData("hdri/sunset.exr");
+    const std::string pyramid = test::FreshDir("meter-resident") + "/sunset-pyramid.exr";
+    BuildOptions build;
+    build.halfFloat = false;
+    build.compression = "zip";
+    build.tileSize = 64;  // many tiles, so that runs of samples cross tile edges
+    BuildExrPyramid(source, pyramid, build);
+    Scene memory = LoadScene(source, {});
+    for (const ViewSpec& spec : {Spec(30, 10, 40), Spec(-170, -20, 120), Spec(175, 0, 60)}) {
+        Scene tiled = LoadScene(pyramid, {});  // a cold cache for each view
+        REQUIRE(tiled.cache);
+        const View view = ResolveView(spec, 320, 180, Projection::Spherical);
+        const ImageRGBA frame = RenderScene(memory, view, raster::RasterRenderOptions{});
+        const LumaWeights luma = WorkingSpaceLuma(memory.primaries);
+        // Cold: nothing resident but the pinned coarse levels the cache holds from the start;
+        // it never loads or asks for a tile.
+        const uint64_t loadsBefore = tiled.cache->Stats().loads;
+        (void)MeterFrameResident(tiled, view, frame, luma);
+        CHECK(tiled.cache->Stats().loads == loadsBefore);
+        CHECK(tiled.cache->Stats().queued == 0);
+        // Warm: complete mode loads what the metering reads; the resident metering then equals it.
+        const FrameHistograms complete = MeterFrame(tiled, view, frame, luma);
+        const FrameHistograms resident = MeterFrameResident(tiled, view, frame, luma);
+        const FrameHistograms inMemory = MeterFrame(memory, view, frame, luma);
+        CHECK_FALSE(complete.context.Empty());
+        CHECK(resident.context == complete.context);
+        CHECK(resident.gradient == complete.gradient);
+        CHECK(resident.context == inMemory.context);
+        CHECK(resident.gradient == inMemory.gradient);
+    }
+}
