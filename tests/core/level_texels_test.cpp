@@ -122,7 +122,8 @@ TEST_CASE("A level whose tiles span more than a grid holds is looked up by hashi
     map.emplace(coarse, std::make_shared<const ImageRGBA>(source->ReadTile(coarse)));
     const TileSetTexels texels(info, std::move(map));
     float expected[4];
-    for (const auto& [x, y] : {std::pair{0, 0}, std::pair{255, 17}, std::pair{1048575, 1048575}, std::pair{1048320, 1048400}}) {
+    for (const auto& at : {std::pair{0, 0}, std::pair{255, 17}, std::pair{1048575, 1048575}, std::pair{1048320, 1048400}}) {
+        const int x = at.first, y = at.second;
         CAPTURE(x);
         CAPTURE(y);
         ProceduralTexel(0, x, y, expected);
