@@ -168,6 +168,19 @@ namespace {
 /// stack frames have no name any suppression could match. softcam's own code stays leak-checked
 /// by every other test, the viewer's logic included (softcam_viewer_tests); ASan and UBSan's other
 /// checks stay on here.
+/// An Xvfb server for one test, or null (after a message naming `what`) when Xvfb is not
+/// installed, so that the test skips. Fails the test when Xvfb is there but does not start.
+std::unique_ptr<XvfbServer> StartXvfbOrSkip(const std::string& what) {
+    const std::string xvfb = FindOnPath("Xvfb");
+    if (xvfb.empty()) {
+        MESSAGE("Xvfb is not on PATH: skipping " << what << " (scripts/install-deps.sh --ci installs it)");
+        return nullptr;
+    }
+    auto server = std::make_unique<XvfbServer>(xvfb);
+    REQUIRE_MESSAGE(!server->Display().empty(), "could not start Xvfb");
+    return server;
+}
+
 std::vector<std::string> ViewerEnvironment(const std::string& display) {
     std::vector<std::string> env = {"DISPLAY=" + display, "SDL_VIDEODRIVER=x11"};
     if (const char* asan = std::getenv("ASAN_OPTIONS")) env.push_back(std::string("ASAN_OPTIONS=") + asan + ":detect_leaks=0");
@@ -177,13 +190,9 @@ std::vector<std::string> ViewerEnvironment(const std::string& display) {
 }  // namespace
 
 TEST_CASE("view under Xvfb: a recorded script equals softcam render and every control changes the picture, on the sample and a gigapixel source") {
-    const std::string xvfb = FindOnPath("Xvfb");
-    if (xvfb.empty()) {
-        MESSAGE("Xvfb is not on PATH: skipping the viewer's end-to-end test (scripts/install-deps.sh --ci installs it)");
-        return;
-    }
-    XvfbServer server(xvfb);
-    REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
+    const std::unique_ptr<XvfbServer> xvfb = StartXvfbOrSkip("the viewer's end-to-end test");
+    if (!xvfb) return;
+    const XvfbServer& server = *xvfb;
     const std::vector<std::string> env = ViewerEnvironment(server.Display());
     const std::string dir = test::FreshDir("view-xvfb");
     const std::string script = dir + "/session.txt";
@@ -239,13 +248,9 @@ TEST_CASE("view under Xvfb: a recorded script equals softcam render and every co
 
 #ifdef SOFTCAM_XSHOT_EXE
 TEST_CASE("view under Xvfb: a screenshot of the window (X11) equals softcam render of the same view within 1 LSB") {
-    const std::string xvfb = FindOnPath("Xvfb");
-    if (xvfb.empty()) {
-        MESSAGE("Xvfb is not on PATH: skipping the viewer's screenshot test");
-        return;
-    }
-    XvfbServer server(xvfb);
-    REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
+    const std::unique_ptr<XvfbServer> xvfb = StartXvfbOrSkip("the viewer's screenshot test");
+    if (!xvfb) return;
+    const XvfbServer& server = *xvfb;
     const std::vector<std::string> env = ViewerEnvironment(server.Display());
     const std::string dir = test::FreshDir("view-xshot");
     const std::string script = dir + "/hold.txt";
@@ -369,13 +374,9 @@ long long SummaryNumber(const std::string& output, const std::string& label) {
 }  // namespace
 
 TEST_CASE("view under Xvfb: a soak of random scripted input at real time neither crashes nor hangs") {
-    const std::string xvfb = FindOnPath("Xvfb");
-    if (xvfb.empty()) {
-        MESSAGE("Xvfb is not on PATH: skipping the viewer's soak test");
-        return;
-    }
-    XvfbServer server(xvfb);
-    REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
+    const std::unique_ptr<XvfbServer> xvfb = StartXvfbOrSkip("the viewer's soak test");
+    if (!xvfb) return;
+    const XvfbServer& server = *xvfb;
     const std::string dir = test::FreshDir("view-soak");
     const std::string script = dir + "/random.txt";
     WriteRandomScript(script, 400, 0x9E3779B97F4A7C15ULL);
@@ -389,13 +390,9 @@ TEST_CASE("view under Xvfb: a soak of random scripted input at real time neither
 }
 
 TEST_CASE("view under Xvfb: a script that ends mid-motion quits 10 s after its end instead of running forever") {
-    const std::string xvfb = FindOnPath("Xvfb");
-    if (xvfb.empty()) {
-        MESSAGE("Xvfb is not on PATH: skipping");
-        return;
-    }
-    XvfbServer server(xvfb);
-    REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
+    const std::unique_ptr<XvfbServer> xvfb = StartXvfbOrSkip("this viewer test");
+    if (!xvfb) return;
+    const XvfbServer& server = *xvfb;
     const std::string script = test::FreshDir("view-held") + "/held.txt";
     {
         std::ofstream out(script);
@@ -414,13 +411,9 @@ TEST_CASE("view under Xvfb: a script that ends mid-motion quits 10 s after its e
 }
 
 TEST_CASE("view under Xvfb: a minute of random input on a gigapixel source stays within the cache budget") {
-    const std::string xvfb = FindOnPath("Xvfb");
-    if (xvfb.empty()) {
-        MESSAGE("Xvfb is not on PATH: skipping the viewer's minute-long soak");
-        return;
-    }
-    XvfbServer server(xvfb);
-    REQUIRE_MESSAGE(!server.Display().empty(), "could not start Xvfb");
+    const std::unique_ptr<XvfbServer> xvfb = StartXvfbOrSkip("the viewer's minute-long soak");
+    if (!xvfb) return;
+    const XvfbServer& server = *xvfb;
     const std::vector<std::string> env = ViewerEnvironment(server.Display());
     const std::string dir = test::FreshDir("view-soak-minute");
     // A 2-gigapixel procedural panorama (its tiles computed as they are needed) through a
