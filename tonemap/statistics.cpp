@@ -5,6 +5,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cstddef>
 #include <cmath>
 #include <cstring>
 
@@ -108,7 +109,7 @@ public:
                     continue;
                 }
                 for (size_t i = run.begin; i < run.end; ++i) {
-                    const float* texel = first ? first + 4 * size_t(columns_[i] - columns_[run.begin])
+                    const float* texel = first ? first + 4 * std::ptrdiff_t(columns_[i] - columns_[run.begin])
                                                : texels_.Texel(level_, columns_[i], y);  // its ancestor
                     std::memcpy(buffer + 4 * i, texel, 4 * sizeof(float));
                 }
