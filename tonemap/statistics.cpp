@@ -24,12 +24,6 @@ uint32_t CoverageWeight(float alpha) {
     return uint32_t(alpha * float(kWeightOne) + 0.5f);
 }
 
-/// Luminance of a premultiplied texel's straight colour; alpha > 0.
-float StraightLuminance(const LumaWeights& luma, const float* p) {
-    const float y = Luminance(luma, p[0], p[1], p[2]);
-    return p[3] == 1.0f ? y : y / p[3];
-}
-
 /// A histogram while it is filled: slot 0 is the underflow counter, slot b + 1 bin b, so that a
 /// sample is one add at HistogramBin + 1 without a branch.
 struct Accumulator {

@@ -480,7 +480,7 @@ TEST_CASE("the tone kernel gives the scalar reference's bits on every compiled S
         const float a = i % 7 == 0 ? 0.0f : i % 5 == 0 ? unit(rng) : 1.0f;
         for (int c = 0; c < 3; ++c) {
             float v = float(dmath::Exp2(e(rng)));
-            if (i % 11 == c) v = -v;  // negative radiance (scRGB)
+            if (i % 11 == size_t(c)) v = -v;  // negative radiance (scRGB)
             if (i % 13 == 0) v = 0;
             input[4 * i + size_t(c)] = a > 0 ? v * a : v;
         }
