@@ -379,6 +379,8 @@ void CollectTexelHistograms(const LevelTexels& texels, const StatisticsPlan& pla
                             FrameHistograms* out) {
     out->plan = plan;
     if (!plan.visible) return;
+    // A recording pass only learns which tiles the reads touch: no luminance, no bins.
+    const bool recording = dynamic_cast<const TileRecorder*>(&texels) != nullptr;
     auto column = [](const TexelRegion& r, int64_t x, int width) {
         return int(r.wrap ? ((x % width) + width) % width : x);
     };
@@ -392,6 +394,7 @@ void CollectTexelHistograms(const LevelTexels& texels, const StatisticsPlan& pla
         const size_t n = reader.Size();
         const auto merged = ParallelHistograms<1>(rows, n, [&](int row, RowScratch& scratch, std::array<Accumulator, 1>& acc) {
             const float* p = reader.Read(c.y0 + row * c.stride, scratch.rgba[0].data());
+            if (recording) return;
             float* luminance = scratch.luminance[0].data();
             int32_t* bins = scratch.bins[0].data();
             LuminanceRow(luma, p, n, luminance);
@@ -428,6 +431,11 @@ void CollectTexelHistograms(const LevelTexels& texels, const StatisticsPlan& pla
         const auto merged = ParallelHistograms<1>(rows, n + 1, [&](int row, RowScratch& scratch, std::array<Accumulator, 1>& acc) {
             const int y = g.y0 + row * g.stride;
             const float* p = baseReader.Read(y, scratch.rgba[0].data());
+            if (recording) {  // the same reads as below
+                if (!shared) rightReader.Read(y, scratch.rgba[1].data());
+                if (y + 1 < height) downReader.Read(y + 1, scratch.rgba[2].data());
+                return;
+            }
             float* lp = scratch.luminance[0].data();
             LuminanceRow(luma, p, baseReader.Size(), lp);
             const float* q = p + 4;
