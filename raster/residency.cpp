@@ -87,6 +87,19 @@ ProgressiveFrame RenderProgressiveFrame(TileCache& cache, const InputMapping& ma
 
 namespace {
 
+/// The tile and its eight neighbours at its level, the ring wrapping across the 360-degree seam
+/// of full panoramas (keys outside the level are passed too: `f` checks).
+template <class F>
+void ForEachInRing(const PyramidInfo& info, const InputMapping& mapping, const TileKey& key, const F& f) {
+    for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+            TileKey n{key.level, key.x + dx, key.y + dy};
+            if (mapping.WrapU()) n.x = (n.x + info.TilesX(n.level)) % info.TilesX(n.level);
+            f(n);
+        }
+    }
+}
+
 /// Where the next frame's tiles probably are, from this frame's: the tiles themselves, the ring
 /// around them (a pan), their children one level finer (a zoom in) and their parents (a zoom
 /// out). Deduplicated, in no particular order.
@@ -98,13 +111,7 @@ std::vector<TileKey> PredictTiles(const PyramidInfo& info, const InputMapping& m
         if (info.Contains(k) && seen.insert(k).second) predicted.push_back(k);
     };
     for (const TileKey& key : touched) {
-        for (int dy = -1; dy <= 1; ++dy) {
-            for (int dx = -1; dx <= 1; ++dx) {
-                TileKey n{key.level, key.x + dx, key.y + dy};
-                if (mapping.WrapU()) n.x = (n.x + info.TilesX(n.level)) % info.TilesX(n.level);
-                add(n);
-            }
-        }
+        ForEachInRing(info, mapping, key, add);
         if (key.level > 0) {
             for (const TileKey& c : info.CoveringTiles(key, key.level - 1)) add(c);
         }
@@ -154,14 +161,9 @@ void RenderProgressiveFrameInto(TileCache& cache, const InputMapping& mapping, c
     wanted.insert(wanted.end(), missing.begin(), missing.end());
     std::unordered_set<TileKey, TileKeyHash> visible(touched.begin(), touched.end());
     for (const TileKey& key : touched) {
-        for (int dy = -1; dy <= 1; ++dy) {
-            for (int dx = -1; dx <= 1; ++dx) {
-                TileKey n{key.level, key.x + dx, key.y + dy};
-                // The ring wraps across the 360-degree seam of full panoramas.
-                if (mapping.WrapU()) n.x = (n.x + info.TilesX(n.level)) % info.TilesX(n.level);
-                if (info.Contains(n) && visible.insert(n).second) wanted.push_back(n);
-            }
-        }
+        ForEachInRing(info, mapping, key, [&](const TileKey& n) {
+            if (info.Contains(n) && visible.insert(n).second) wanted.push_back(n);
+        });
     }
     cache.Request(wanted);
 
