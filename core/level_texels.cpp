@@ -94,11 +94,16 @@ const float* TileSetTexels::Fallback(int level, int x, int y) const {
     fallbacks_[stripe].count.fetch_add(1, std::memory_order_relaxed);
     // The covering texel of each coarser level, finest first (D5: coordinates scale as
     // u_l = u_0 W_l / W_0): floor((x + 1/2) W_l / W_level), exactly, in integers.
+    // Where a coarser size is this one halved k times exactly (power-of-two floor chains), that
+    // is x >> k: (2x + 1) / 2^(k+1) lies in [x >> k, (x >> k) + 1).
     const int64_t w = info_.Width(level), h = info_.Height(level);
+    auto covering = [](int64_t i, int64_t size, int64_t coarse, int k) {
+        if (k < 31 && (coarse << k) == size) return int(i >> k);
+        return int(std::clamp<int64_t>((2 * i + 1) * coarse / (2 * size), 0, coarse - 1));
+    };
     for (int l = level + 1; l < info_.LevelCount(); ++l) {
-        const int64_t wl = info_.Width(l), hl = info_.Height(l);
-        const int xl = int(std::clamp<int64_t>((2 * int64_t(x) + 1) * wl / (2 * w), 0, wl - 1));
-        const int yl = int(std::clamp<int64_t>((2 * int64_t(y) + 1) * hl / (2 * h), 0, hl - 1));
+        const int xl = covering(x, w, info_.Width(l), l - level);
+        const int yl = covering(y, h, info_.Height(l), l - level);
         if (const float* texel = ResidentTexelAnyLevel(l, xl, yl)) return texel;
     }
     return kBlack;
