@@ -18,9 +18,9 @@ constexpr float kBlack[4] = {0, 0, 0, 0};
 std::atomic<uint64_t> nextMemoOwner{1};
 
 /// A thread's last hashed record per level (levels too large for a bitmap): neighbouring fetches
-/// nearly always hit the same tile, and this skips the hash insert for them. One per level, because trilinear sampling alternates
-/// between two levels pixel by pixel (a single memo missed every time). Only a cache: the result
-/// is the same with or without it.
+/// nearly always hit the same tile, and this skips the hash insert for them. One per level,
+/// because trilinear sampling alternates between two levels pixel by pixel (a single memo missed
+/// every time). Only a cache: the result is the same with or without it.
 struct LastTile {
     uint64_t owner = 0;
     TileKey key;
@@ -117,22 +117,14 @@ const float* TileSetTexels::ResidentTexelAnyLevel(int level, int x, int y) const
 }
 
 const float* TileSetTexels::Texel(int level, int x, int y) const {
-    if (level >= 0 && size_t(level) < grids_.size() && !grids_[size_t(level)].hashed) {
-        if (const float* texel = ResidentTexel(level, x, y)) return texel;
-        return Fallback(level, x, y);
-    }
-    const int tx = axes_.TileX(x), ty = axes_.TileY(y);
-    if (const ImageRGBA* tile = Find(TileKey{level, tx, ty})) {
-        return tile->Pixel(x - tx * axes_.tileWidth, y - ty * axes_.tileHeight);
-    }
+    if (level < 0 || size_t(level) >= grids_.size()) return kBlack;
+    if (const float* texel = ResidentTexelAnyLevel(level, x, y)) return texel;
     return Fallback(level, x, y);
 }
 
 void TileSetTexels::Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
-    if (level >= 0 && size_t(level) < grids_.size() && !grids_[size_t(level)].hashed &&
-        FootprintInOneTile(level, x0, x1, y0, y1, out)) {
-        return;
-    }
+    // A hashed level has no grid cells: FootprintInOneTile declines and Texel looks it up.
+    if (level >= 0 && size_t(level) < grids_.size() && FootprintInOneTile(level, x0, x1, y0, y1, out)) return;
     LevelTexels::Footprint(level, x0, x1, y0, y1, out);
 }
 

@@ -373,7 +373,9 @@ struct SamplerTexels {
         if (direct) return direct->Footprint(level, x0, x1, y0, y1, out);
         if (recorder) recorder->RecordFootprint(level, x0, x1, y0, y1);
         if (tiles) {
-            if (!tiles->FootprintInOneTile(level, x0, x1, y0, y1, out)) tiles->Footprint(level, x0, x1, y0, y1, out);
+            // Straddling tiles or absent (an ancestor): texel by texel.
+            if (!tiles->FootprintInOneTile(level, x0, x1, y0, y1, out))
+                tiles->LevelTexels::Footprint(level, x0, x1, y0, y1, out);
             return;
         }
         if (recorder) {
@@ -465,11 +467,10 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // fine < levelCount - 1).
         const bool fast = kernelAddress(l, k0, n, scratch.level[0]) &&
                           (!anyBlended || kernelAddress(l + 1, k0, n, scratch.level[1]));
-        // The footprints of an in-memory chain or a tile set, inline (the tight loops below).
+        // The addressed footprint k of a level, through SamplerTexels (inline for an in-memory
+        // chain or a tile set: the tight loops below).
         const auto fetch = [&](int level, const TexelAddresses& t, size_t k, const float* c[4]) {
-            if (direct_) return direct_->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
-            if (!tiles_->FootprintInOneTile(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c))
-                tiles_->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
+            texels.Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
         };
         const bool inlineTexels = direct_ || (tiles_ && !recorder_);
         if (fast && !anyBlended && inlineTexels) {
