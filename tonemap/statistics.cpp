@@ -72,7 +72,8 @@ public:
         }
     }
     size_t Size() const { return columns_.size(); }
-    /// Row y's texels as float RGBA, in `buffer` (4 Size() floats) or in the level itself.
+    /// Row y's texels as float RGBA, in `buffer` (4 Size() floats) or in the level itself; null
+    /// for a TileRecorder, which only records the tiles.
     const float* Read(int y, float* buffer) const {
         const size_t n = columns_.size();
         if (direct_) {
@@ -86,11 +87,10 @@ public:
             return buffer;
         }
         if (recorder_) {
-            // A recording pass: which tiles the row reads, one record per run; the black it
-            // would return is read as zeros.
+            // A recording pass: which tiles the row reads, one record per run. Nothing is read
+            // (CollectTexelHistograms stops there): null.
             for (const Run& run : runs_) recorder_->RecordTexel(level_, columns_[run.begin], y);
-            std::memset(buffer, 0, 4 * sizeof(float) * n);
-            return buffer;
+            return nullptr;
         }
         std::memset(buffer, 0, 4 * sizeof(float) * n);  // columns < 0 read as zeros
         if (tiles_) {

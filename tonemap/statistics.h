@@ -87,8 +87,9 @@ struct FrameHistograms {
 void CollectViewHistograms(const ImageRGBA& frame, const LumaWeights& luma, const StatisticsOptions& options,
                            FrameHistograms* out);
 /// Fills the context and gradient histograms from input texels. Reads only through `texels`, so a
-/// TileRecorder pass finds the tiles they need (complete mode) and a TileSetTexels reads what is
-/// resident (progressive mode, coarser ancestors standing in for missing tiles).
+/// TileRecorder pass finds the tiles they need (complete mode; it only records, leaving `out`'s
+/// histograms untouched) and a TileSetTexels reads what is resident (progressive mode, coarser
+/// ancestors standing in for missing tiles).
 void CollectTexelHistograms(const LevelTexels& texels, const StatisticsPlan& plan, const LumaWeights& luma,
                             FrameHistograms* out);
 
