@@ -214,16 +214,8 @@ public:
         result.height = frame.Height();
         result.rgba = std::move(spare);
         result.rgba.resize(frame.PixelCount() * 4);
-        if (r.keepPng) {
-            // --record: the PNG's own codes, and the window's narrowed from them.
-            result.png = colour_.Encode(frame);
-            const int shift = std::max(0, result.png.bits - 8);
-            for (size_t i = 0; i < result.rgba.size(); ++i) {
-                result.rgba[i] = (i & 3) == 3 ? 255 : uint8_t(result.png.pixels[i] >> shift);
-            }
-        } else {
-            colour_.EncodeRgba8(frame, result.rgba.data());
-        }
+        colour_.EncodeRgba8(frame, result.rgba.data());
+        if (r.keepPng) result.png = colour_.Encode(frame);  // --record: the same codes, at full depth
         result.encodeMs = MsSince(t);
         result.totalMs = MsSince(start);
         last_ = result;
