@@ -165,10 +165,9 @@ std::vector<Action> ParseAction(const LineParser& p) {
         }
         double scale = 0;
         if (p.Size() == 5) {
-            const std::string& token = p.Token(4);
-            const auto result = std::from_chars(token.data(), token.data() + token.size(), scale);
-            if (result.ec != std::errc() || result.ptr != token.data() + token.size() || !(scale >= 1 && scale <= 8))
-                throw LineError{"scale '" + token + "' is not a number in 1..8"};
+            const auto v = ParseDouble(p.Token(4));
+            if (!v || !(*v >= 1 && *v <= 8)) throw LineError{"scale '" + p.Token(4) + "' is not a number in 1..8"};
+            scale = *v;
         }
         return {Resize{size[0], size[1], scale}};
     }
