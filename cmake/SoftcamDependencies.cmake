@@ -57,3 +57,21 @@ pkg_check_modules(LCMS2 REQUIRED IMPORTED_TARGET lcms2)
 if(SOFTCAM_BUILD_TESTS)
   find_package(doctest CONFIG REQUIRED)
 endif()
+
+# Optional (issues 4 and 7): EGL and OpenGL ES 3 for the GL path (raster/gl_renderer.h) and the
+# llvmpipe peer benchmark. apt: libegl-dev libgles-dev; at run time libegl-mesa0 libgl1-mesa-dri
+# (Mesa's llvmpipe where there is no GPU). Without them the build goes on and the GL path
+# reports that it was not built.
+find_path(SOFTCAM_EGL_INCLUDE_DIR EGL/egl.h)
+find_path(SOFTCAM_GLES3_INCLUDE_DIR GLES3/gl3.h)
+find_library(SOFTCAM_EGL_LIBRARY EGL)
+find_library(SOFTCAM_GLESV2_LIBRARY GLESv2)
+if(SOFTCAM_EGL_INCLUDE_DIR AND SOFTCAM_GLES3_INCLUDE_DIR AND SOFTCAM_EGL_LIBRARY AND SOFTCAM_GLESV2_LIBRARY)
+  set(SOFTCAM_HAVE_GL ON)
+  add_library(softcam_egl_gles INTERFACE)
+  target_include_directories(softcam_egl_gles SYSTEM INTERFACE "${SOFTCAM_EGL_INCLUDE_DIR}" "${SOFTCAM_GLES3_INCLUDE_DIR}")
+  target_link_libraries(softcam_egl_gles INTERFACE "${SOFTCAM_EGL_LIBRARY}" "${SOFTCAM_GLESV2_LIBRARY}")
+else()
+  set(SOFTCAM_HAVE_GL OFF)
+  message(STATUS "EGL or GLESv2 not found: the GL path and the llvmpipe peer are not built (apt: libegl-dev libgles-dev)")
+endif()

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -195,6 +197,169 @@ ImageRGBA EncodeSrgbForCompare(const ImageRGBA& linearPremultiplied) {
         }
         q[3] = static_cast<float>(alpha);
     }
+    return out;
+}
+
+ToleranceRule ParseToleranceRule(const std::string& name) {
+    if (name == "r26") return ToleranceRule::kR26;
+    if (name == "exact") return ToleranceRule::kExact;
+    if (name == "relative") return ToleranceRule::kRelative;
+    throw UsageError("unknown tolerance rule '" + name + "' (r26, exact or relative)");
+}
+
+const char* ToleranceRuleName(ToleranceRule rule) {
+    switch (rule) {
+        case ToleranceRule::kR26: return "r26";
+        case ToleranceRule::kExact: return "exact";
+        case ToleranceRule::kRelative: return "relative";
+    }
+    return "?";
+}
+
+const std::array<const char*, kRelativeBuckets> kRelativeBucketLabels = {
+    "0", "<=2^-12", "<=2^-10", "<=2^-8", "<=2^-6", "<=2^-4", "<=2^-2", ">2^-2"};
+
+namespace {
+
+int RelativeBucket(double e) {
+    if (e == 0.0) return 0;
+    for (int k = 1; k < kRelativeBuckets - 1; ++k) {
+        if (e <= std::ldexp(1.0, -14 + 2 * k)) return k;
+    }
+    return kRelativeBuckets - 1;
+}
+
+std::string Percent(uint64_t part, uint64_t whole) {
+    char buffer[32];
+    std::snprintf(buffer, sizeof buffer, "%.4f%%", whole == 0 ? 0.0 : 100.0 * double(part) / double(whole));
+    return buffer;
+}
+
+}  // namespace
+
+ToleranceVerdict CheckTolerance(const ImageRGBA& a, const ImageRGBA& b, const ImageComparison& comparison,
+                                const Tolerance& tolerance, const ChannelExcuse& excuse) {
+    ToleranceVerdict v;
+    if (comparison.coverageMismatchCount != 0) {
+        v.broken.push_back(std::to_string(comparison.coverageMismatchCount) +
+                           " pixels are covered in only one image (coverage must match exactly)");
+    }
+    if (tolerance.rule == ToleranceRule::kExact) {
+        if (comparison.alphaMismatchCount != 0) {
+            v.broken.push_back(std::to_string(comparison.alphaMismatchCount) + " pixels differ in alpha");
+        }
+        if (comparison.maxAbsDelta != 0.0) {
+            v.broken.push_back("colour differs: max |d| " + std::to_string(comparison.maxAbsDelta) + " (" +
+                               std::to_string(MaxLsb(comparison.colorLsbHistogram)) + " LSB)");
+        }
+        v.channels = 3 * comparison.coveredBoth;
+        v.pass = v.broken.empty() && comparison.Identical();
+        return v;
+    }
+    const bool relative = tolerance.rule == ToleranceRule::kRelative;
+    // Serial in scan order: the counts and the first unexcused channel do not depend on threads.
+    for (int y = 0; y < a.Height(); ++y) {
+        const float* rowA = a.Row(y);
+        const float* rowB = b.Row(y);
+        for (int x = 0; x < a.Width(); ++x) {
+            const float* pa = rowA + size_t(x) * ImageRGBA::kChannels;
+            const float* pb = rowB + size_t(x) * ImageRGBA::kChannels;
+            if (!(pa[3] > 0.0f && pb[3] > 0.0f)) continue;
+            for (int c = 0; c < 3; ++c) {
+                ++v.channels;
+                bool most = false, all = false;
+                double delta = 0.0;
+                if (relative) {
+                    const double va = pa[c], vb = pb[c];
+                    double e = std::numeric_limits<double>::infinity();
+                    if (std::isfinite(va) && std::isfinite(vb)) {
+                        delta = std::fabs(va - vb);
+                        e = delta / std::max({std::fabs(va), std::fabs(vb), tolerance.relativeFloor});
+                    }
+                    ++v.relativeHistogram[size_t(RelativeBucket(e))];
+                    v.worstRelative = std::max(v.worstRelative, e);
+                    most = e <= tolerance.maxRelative;
+                    all = e <= tolerance.maxRelativeAll;
+                } else {
+                    const int lsb = LsbDelta(pa[c], pb[c]);
+                    delta = lsb;
+                    most = lsb <= tolerance.mostLsb;
+                    all = lsb <= tolerance.allLsb;
+                }
+                if (most) ++v.withinMost;
+                if (all) continue;
+                if (excuse && excuse(x, y, c)) {
+                    ++v.excused;
+                    continue;
+                }
+                if (v.beyondAll++ == 0) v.worstBeyond = {x, y, c, pa[c], pb[c], delta};
+            }
+        }
+    }
+    const double needed = tolerance.fraction * double(v.channels);
+    char buffer[256];
+    if (double(v.withinMost) < needed) {
+        if (relative) {
+            std::snprintf(buffer, sizeof buffer, "only %s of the channels have relative error <= %g (%s needed)",
+                          Percent(v.withinMost, v.channels).c_str(), tolerance.maxRelative,
+                          Percent(uint64_t(std::ceil(needed)), v.channels).c_str());
+        } else {
+            std::snprintf(buffer, sizeof buffer, "only %s of the channels are within %d LSB (%s needed)",
+                          Percent(v.withinMost, v.channels).c_str(), tolerance.mostLsb,
+                          Percent(uint64_t(std::ceil(needed)), v.channels).c_str());
+        }
+        v.broken.push_back(buffer);
+    }
+    if (v.beyondAll != 0) {
+        const ValueLocation& w = v.worstBeyond;
+        if (relative) {
+            std::snprintf(buffer, sizeof buffer,
+                          "%llu channels have relative error > %g; the first at x=%d y=%d %s: %.9g vs %.9g",
+                          static_cast<unsigned long long>(v.beyondAll), tolerance.maxRelativeAll, w.x, w.y,
+                          ChannelName(w.channel), w.a, w.b);
+        } else {
+            std::snprintf(buffer, sizeof buffer, "%llu channels differ by more than %d LSB; the first at x=%d y=%d %s: %.0f LSB",
+                          static_cast<unsigned long long>(v.beyondAll), tolerance.allLsb, w.x, w.y,
+                          ChannelName(w.channel), w.absDelta);
+        }
+        v.broken.push_back(buffer);
+    }
+    v.pass = v.broken.empty();
+    return v;
+}
+
+ImageRGBA DifferenceHeatMap(const ImageRGBA& a, const ImageRGBA& b) {
+    if (a.Width() != b.Width() || a.Height() != b.Height()) {
+        throw Error("image sizes differ: " + std::to_string(a.Width()) + "x" + std::to_string(a.Height()) + " and " +
+                    std::to_string(b.Width()) + "x" + std::to_string(b.Height()));
+    }
+    ImageRGBA out(a.Width(), a.Height());
+    struct Colour { float r, g, b; };
+    const auto ramp = [](int lsb) -> Colour {
+        if (lsb == 0) return {0, 0, 0};
+        if (lsb == 1) return {0.15f, 0.3f, 1.0f};
+        if (lsb <= 3) return {0.1f, 0.85f, 0.2f};
+        if (lsb <= 7) return {1.0f, 0.95f, 0.1f};
+        if (lsb <= 31) return {1.0f, 0.55f, 0.0f};
+        return {1.0f, 0.0f, 0.0f};
+    };
+    tbb::parallel_for(0, a.Height(), [&](int y) {
+        for (int x = 0; x < a.Width(); ++x) {
+            const float* pa = a.Pixel(x, y);
+            const float* pb = b.Pixel(x, y);
+            const bool ca = pa[3] > 0.0f, cb = pb[3] > 0.0f;
+            Colour colour{0.2f, 0.2f, 0.2f};
+            if (ca != cb) {
+                colour = {1.0f, 0.0f, 1.0f};
+            } else if (ca) {
+                int worst = 0;
+                for (int c = 0; c < 4; ++c) worst = std::max(worst, LsbDelta(pa[c], pb[c]));
+                colour = ramp(worst);
+            }
+            float* o = out.Pixel(x, y);
+            o[0] = colour.r, o[1] = colour.g, o[2] = colour.b, o[3] = 1.0f;
+        }
+    });
     return out;
 }
 

@@ -35,8 +35,10 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include "core/image.h"
 
@@ -111,6 +113,55 @@ ImageComparison CompareImages(const ImageRGBA& a, const ImageRGBA& b);
 /// un-premultiplied (0 where alpha is 0), clamped to [0, 1] and sRGB-encoded with
 /// color::SrgbEncode; alpha is clamped to [0, 1] and kept straight. Not quantised.
 ImageRGBA EncodeSrgbForCompare(const ImageRGBA& linearPremultiplied);
+
+/// Tolerance rules: whether B is A within a stated error (`softcam compare --tolerance`,
+/// `softcam validate`). Every rule first demands exact coverage (no pixel covered in only one),
+/// then looks at R, G, B of the pixels covered in both, counted over channels:
+///  - kR26 (RASTER_RULES R26): |Δ| in LSB of 8 bits (as above) <= mostLsb on at least `fraction`
+///    of the channels, and <= allLsb on every one;
+///  - kExact: every value equal (alpha too): ImageComparison::Identical;
+///  - kRelative, for float images: e = |a - b| / max(|a|, |b|, relativeFloor) (unclamped values;
+///    relativeFloor keeps values near 0 absolute) <= maxRelative on at least `fraction` of the
+///    channels and <= maxRelativeAll on every one. A NaN or Inf on either side fails the channel.
+/// A caller may excuse a channel beyond the every-channel bound with its own, finer check
+/// (`softcam validate`'s interval check); excused channels are counted.
+enum class ToleranceRule { kR26, kExact, kRelative };
+struct Tolerance {
+    ToleranceRule rule = ToleranceRule::kR26;
+    double fraction = 0.995;
+    int mostLsb = 1, allLsb = 3;
+    double maxRelative = 1.0 / 32, maxRelativeAll = 1.0 / 8, relativeFloor = 1.0 / 1024;
+};
+/// "r26", "exact", "relative" (UsageError otherwise) and back.
+ToleranceRule ParseToleranceRule(const std::string& name);
+const char* ToleranceRuleName(ToleranceRule rule);
+
+/// Relative-error buckets of kRelative: e == 0, <= 2^-12, 2^-10, 2^-8, 2^-6, 2^-4, 2^-2, > 2^-2.
+inline constexpr int kRelativeBuckets = 8;
+extern const std::array<const char*, kRelativeBuckets> kRelativeBucketLabels;
+
+struct ToleranceVerdict {
+    bool pass = true;
+    std::vector<std::string> broken;  ///< one sentence per broken clause, with its numbers
+    uint64_t channels = 0;            ///< R, G, B values compared (3 per pixel covered in both)
+    uint64_t withinMost = 0;          ///< within mostLsb / maxRelative
+    uint64_t beyondAll = 0;           ///< beyond allLsb / maxRelativeAll, not excused
+    uint64_t excused = 0;             ///< beyond it, but excused by the caller's check
+    double worstRelative = 0.0;       ///< kRelative: the largest e
+    ValueLocation worstBeyond;        ///< the first channel beyond the every-channel bound, unexcused
+    std::array<uint64_t, kRelativeBuckets> relativeHistogram{};  ///< kRelative
+};
+/// Accepts (x, y, channel) beyond the every-channel bound when it returns true.
+using ChannelExcuse = std::function<bool(int x, int y, int channel)>;
+/// Applies `tolerance` to A and B, whose comparison is `comparison` (CompareImages(a, b)).
+ToleranceVerdict CheckTolerance(const ImageRGBA& a, const ImageRGBA& b, const ImageComparison& comparison,
+                                const Tolerance& tolerance, const ChannelExcuse& excuse = {});
+
+/// A heat map of B against A for `--diff`: per pixel its largest channel |Δ| in LSB of 8 bits
+/// (values clamped to [0, 1]): 0 black, 1 blue, 2-3 green, 4-7 yellow, 8-31 orange, 32+ red;
+/// covered in only one image magenta; covered in neither dark grey. Straight sRGB code values / 255
+/// with alpha 1, ready for an 8-bit PNG.
+ImageRGBA DifferenceHeatMap(const ImageRGBA& a, const ImageRGBA& b);
 
 /// Name of a channel index for reports: "R", "G", "B", "A".
 const char* ChannelName(int channel);

@@ -1,7 +1,11 @@
 #include "core/mip.h"
 
+#include "core/error.h"
+
 #include <algorithm>
 #include <cmath>
+#include <half.h>
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 namespace softcam {
@@ -41,6 +45,43 @@ void FilterRow(const float* const rows[], const AxisFootprint& fy, const std::ve
         }
         for (int c = 0; c < 4; ++c) out[4 * x + c] = static_cast<float>(sum[c]);
     }
+}
+
+MipChain MipChain::FromLevels(std::vector<ImageRGBA> levels) {
+    if (levels.empty()) throw UsageError("a mip chain needs at least one level");
+    const int w0 = levels[0].Width(), h0 = levels[0].Height();
+    int expected = 1;
+    while (LevelSize(w0, expected - 1) > 1 || LevelSize(h0, expected - 1) > 1) ++expected;
+    bool ok = int(levels.size()) == expected;
+    for (int l = 0; ok && l < expected; ++l) {
+        ok = levels[size_t(l)].Width() == LevelSize(w0, l) && levels[size_t(l)].Height() == LevelSize(h0, l);
+    }
+    if (!ok) {
+        throw UsageError("the levels are not the floor chain of a " + std::to_string(w0) + "x" + std::to_string(h0) +
+                         " level 0 (" + std::to_string(expected) + " levels, D5)");
+    }
+    MipChain out;
+    out.levels_ = std::move(levels);
+    return out;
+}
+
+MipChain MipChain::RoundedToHalf() const {
+    MipChain out;
+    out.levels_.reserve(levels_.size());
+    for (const ImageRGBA& level : levels_) {
+        ImageRGBA rounded(level.Width(), level.Height());
+        tbb::parallel_for(tbb::blocked_range<int>(0, level.Height(), 16), [&](const tbb::blocked_range<int>& rows) {
+            for (int y = rows.begin(); y < rows.end(); ++y) {
+                const float* in = level.Row(y);
+                float* o = rounded.Row(y);
+                for (size_t k = 0; k < size_t(level.Width()) * 4; ++k) {
+                    o[k] = float(Imath::half(std::clamp(in[k], -65504.0f, 65504.0f)));
+                }
+            }
+        });
+        out.levels_.push_back(std::move(rounded));
+    }
+    return out;
 }
 
 int MipChain::LevelSize(int size0, int level) { return std::max(1, size0 >> level); }

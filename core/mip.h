@@ -38,10 +38,20 @@ public:
     /// Builds every level from level 0 (taken over). Multithreaded (oneTBB), deterministic.
     explicit MipChain(ImageRGBA level0);
 
+    /// A chain from given levels (tests and probes: e.g. levels of constant value l, so that a
+    /// trilinear sample reads back its LOD). Throws UsageError unless the sizes are exactly the
+    /// floor chain of level 0 down to 1x1.
+    static MipChain FromLevels(std::vector<ImageRGBA> levels);
+
     int LevelCount() const { return static_cast<int>(levels_.size()); }
     const ImageRGBA& Level(int l) const { return levels_[static_cast<size_t>(l)]; }
     int Width(int l = 0) const { return levels_[static_cast<size_t>(l)].Width(); }
     int Height(int l = 0) const { return levels_[static_cast<size_t>(l)].Height(); }
+
+    /// The same chain with every texel rounded to half float (IEEE binary16, nearest even; beyond
+    /// +-65504 to +-65504 as D6 clamps at load), each level on its own: the levels a GPU samples
+    /// from an RGBA16F texture (issue 7's GL path uploads exactly these).
+    MipChain RoundedToHalf() const;
 
     /// The floor-chain size of level l for a level-0 size.
     static int LevelSize(int size0, int level);

@@ -80,8 +80,8 @@ struct TriangleShading {
 class TriangleAssembler {
 public:
     TriangleAssembler(const ProxyMesh& mesh, const View& view, const RasterRenderOptions& options,
-                      RasterFrameStats& stats)
-        : mesh_(mesh), view_(view), stats_(stats) {
+                      RasterFrameStats& stats, bool keepCorners = false)
+        : mesh_(mesh), view_(view), stats_(stats), keepCorners_(keepCorners) {
         const double g = options.guardBandPixels;
         // The guard band, kept inside the 16.8 range (R3, D10): |x|, |y| <= 2^15 after snapping
         // (a vertex on the plane 2^15 is exact in float and snaps to 2^23, which is allowed).
@@ -100,6 +100,8 @@ public:
 
     std::vector<TriangleSetup> setups;
     std::vector<TriangleShading> shading;
+    /// With keepCorners: each set-up triangle's corners for BuildSnappedMesh.
+    std::vector<std::array<SnappedVertex, 3>> keptCorners;
 
 private:
     void Assemble(const std::array<uint32_t, 3>& tri) {
@@ -196,6 +198,14 @@ private:
             s.shift = EdgeShiftFor(MaxEdgeMagnitude(setup));
             setups.push_back(setup);
             shading.push_back(s);
+            if (keepCorners_) {
+                std::array<SnappedVertex, 3>& out = keptCorners.emplace_back();
+                for (int i = 0; i < 3; ++i) {
+                    const ClipVertex& p = *fan[setup.sourceCorner[i]];
+                    out[i] = {setup.vertex[i], double(originU) / 256.0 + p.du, double(originV) / 256.0 + p.dv,
+                              mesh_.perspective ? p.w : 1.0};
+                }
+            }
         }
     }
 
@@ -213,6 +223,7 @@ private:
     const ProxyMesh& mesh_;
     const View& view_;
     RasterFrameStats& stats_;
+    bool keepCorners_;
     ClipPlane planes_[4];
     int planeCount_ = 0;
 };
@@ -220,13 +231,14 @@ private:
 struct AssembledTriangles {
     std::vector<TriangleSetup> setups;
     std::vector<TriangleShading> shading;
+    std::vector<std::array<SnappedVertex, 3>> corners;  // only with keepCorners
 };
 
 // Clipping and setup of the whole mesh, in parallel over chunks of triangles that are then
 // joined in mesh order with their ids renumbered: the same triangles in the same order (R7) for
 // any thread count.
 AssembledTriangles AssembleTriangles(const ProxyMesh& mesh, const View& view, const RasterRenderOptions& options,
-                                     RasterFrameStats& stats) {
+                                     RasterFrameStats& stats, bool keepCorners = false) {
     constexpr size_t kChunk = 1024;
     const size_t chunks = (mesh.triangles.size() + kChunk - 1) / kChunk;
     std::vector<RasterFrameStats> chunkStats(chunks);
@@ -234,7 +246,7 @@ AssembledTriangles AssembleTriangles(const ProxyMesh& mesh, const View& view, co
     tbb::parallel_for(tbb::blocked_range<size_t>(0, chunks, 1), [&](const tbb::blocked_range<size_t>& r) {
         ScopedFpEnvironment fp;  // R23 on every worker
         for (size_t c = r.begin(); c < r.end(); ++c) {
-            assemblers[c].emplace(mesh, view, options, chunkStats[c]);
+            assemblers[c].emplace(mesh, view, options, chunkStats[c], keepCorners);
             assemblers[c]->Run(c * kChunk, std::min(mesh.triangles.size(), (c + 1) * kChunk));
         }
     });
@@ -250,6 +262,7 @@ AssembledTriangles AssembleTriangles(const ProxyMesh& mesh, const View& view, co
             all.setups.push_back(t);
         }
         all.shading.insert(all.shading.end(), a.shading.begin(), a.shading.end());
+        all.corners.insert(all.corners.end(), a.keptCorners.begin(), a.keptCorners.end());
         stats.culledTriangles += chunkStats[c].culledTriangles;
         stats.clippedTriangles += chunkStats[c].clippedTriangles;
         stats.seamCopies += chunkStats[c].seamCopies;
@@ -259,6 +272,19 @@ AssembledTriangles AssembleTriangles(const ProxyMesh& mesh, const View& view, co
 
 void RenderFrame(const LevelTexels& source, const InputMapping& mapping, const View& view,
                  const RasterRenderOptions& options, ImageRGBA& out, RasterFrameStats& stats);
+
+void CheckFrameOptions(const View& view, const RasterRenderOptions& options) {
+    if (view.width < 1 || view.height < 1 || view.width > kMaxFramebufferSide || view.height > kMaxFramebufferSide) {
+        // 16.8 fixed point holds +-2^15 px (D3D11.3 §15.6.1, R3): a larger frame cannot be snapped.
+        throw UsageError("the rasterizer draws frames of 1 to " + std::to_string(kMaxFramebufferSide) +
+                         " pixels a side (16.8 fixed point), not " + std::to_string(view.width) + "x" +
+                         std::to_string(view.height) + "; use --renderer exact for larger frames");
+    }
+    if (options.tileSize < 2 || options.tileSize % 2 != 0) {
+        throw UsageError("the raster tile size must be even and at least 2 (2x2 quads, R8), not " +
+                         std::to_string(options.tileSize));
+    }
+}
 
 // Shades covered quads: interpolation (R6), one LOD per quad from coarse derivatives (R10-R12),
 // trilinear sampling (R13-R16), and the pixel write. Only the quads' own pixels are written, so
@@ -348,16 +374,7 @@ ImageRGBA RenderRaster(const LevelTexels& source, const InputMapping& mapping, c
 
 void RenderRasterInto(const LevelTexels& source, const InputMapping& mapping, const View& view,
                       const RasterRenderOptions& options, ImageRGBA& out, RasterFrameStats* statsOut) {
-    if (view.width < 1 || view.height < 1 || view.width > kMaxFramebufferSide || view.height > kMaxFramebufferSide) {
-        // 16.8 fixed point holds +-2^15 px (D3D11.3 §15.6.1, R3): a larger frame cannot be snapped.
-        throw UsageError("the rasterizer draws frames of 1 to " + std::to_string(kMaxFramebufferSide) +
-                         " pixels a side (16.8 fixed point), not " + std::to_string(view.width) + "x" +
-                         std::to_string(view.height) + "; use --renderer exact for larger frames");
-    }
-    if (options.tileSize < 2 || options.tileSize % 2 != 0) {
-        throw UsageError("the raster tile size must be even and at least 2 (2x2 quads, R8), not " +
-                         std::to_string(options.tileSize));
-    }
+    CheckFrameOptions(view, options);
     RasterFrameStats stats;
     // One arena for the whole frame: the mesh (its cells evaluated in parallel, pure functions:
     // the same mesh for any count), the background fill and the tiles.
@@ -408,6 +425,22 @@ void RenderFrame(const LevelTexels& source, const InputMapping& mapping, const V
 }
 
 }  // namespace
+
+SnappedMesh BuildSnappedMesh(const InputMapping& mapping, const View& view, const RasterRenderOptions& options) {
+    CheckFrameOptions(view, options);
+    SnappedMesh out;
+    RunWithThreads(options.threads, [&] {
+        ScopedFpEnvironment fp;  // R23, as RenderFrame
+        const ProxyMesh mesh = BuildProxyMesh(mapping, view, options.mesh);
+        out.perspective = mesh.perspective;
+        out.stats.mesh = mesh.stats;
+        out.stats.meshTriangles = mesh.triangles.size();
+        AssembledTriangles assembled = AssembleTriangles(mesh, view, options, out.stats, /*keepCorners=*/true);
+        out.stats.setupTriangles = assembled.setups.size();
+        out.triangles = std::move(assembled.corners);
+    });
+    return out;
+}
 
 ImageRGBA RenderRaster(const MipChain& source, const InputMapping& mapping, const View& view,
                        const RasterRenderOptions& options, RasterFrameStats* stats) {

@@ -13,6 +13,7 @@
 
 #include <array>
 #include <cstddef>
+#include <vector>
 
 #include "core/image.h"
 #include "core/input_mapping.h"
@@ -76,6 +77,29 @@ void RenderRasterInto(const LevelTexels& source, const InputMapping& mapping, co
                       const RasterRenderOptions& options, ImageRGBA& out, RasterFrameStats* stats = nullptr);
 ImageRGBA RenderRaster(const MipChain& source, const InputMapping& mapping, const View& view,
                        const RasterRenderOptions& options = {}, RasterFrameStats* stats = nullptr);
+
+/// One corner of a set-up triangle as a GPU receives it (issue 7's GL path, raster/gl_renderer.h):
+/// the snapped position the CPU rasterizes, and the attributes its interpolation starts from.
+struct SnappedVertex {
+    FixedPoint position;   ///< 16.8 fixed point, y down, after clipping and the seam split
+    double u = 0, v = 0;   ///< level-0 texel coordinates (texel centres at +0.5), absolute
+    /// The clip w: perspective-correct interpolation weighs by 1 / w; 1 for curved lenses, which
+    /// interpolate linearly in screen space.
+    double w = 1;
+};
+
+/// The frame's triangles exactly as RenderRaster sets them up: in submission order, each with
+/// its corners in the set-up's order (doubled area positive on the y-down screen). Only the
+/// triangles RenderRaster draws are here: culled, degenerate and off-screen ones are not.
+struct SnappedMesh {
+    std::vector<std::array<SnappedVertex, 3>> triangles;
+    bool perspective = false;  ///< interpolation weighs by 1 / w
+    RasterFrameStats stats;    ///< the mesh and setup counts of the same frame
+};
+
+/// Builds the view's proxy mesh, culls, clips, splits and snaps it as RenderRaster does, and
+/// returns the triangles instead of rasterizing them. Same options, same triangles.
+SnappedMesh BuildSnappedMesh(const InputMapping& mapping, const View& view, const RasterRenderOptions& options = {});
 
 /// Complete mode (D1) over a tile pyramid: records the tiles the frame samples, loads them all,
 /// then renders from exactly that resident set.

@@ -72,3 +72,12 @@ softcam_add_test_executable(softcam_pipeline_tests
 softcam_add_test_executable(softcam_viewer_tests
   SOURCES viewer/viewer_state_test.cpp viewer/viewer_script_test.cpp
   DEPS softcam::viewer_logic)
+
+# The GL path (issue 7): on Mesa llvmpipe where EGL and GLES 3 were found, else the check that it
+# says it cannot run.
+softcam_add_test_executable(softcam_gl_tests
+  SOURCES gl/gl_renderer_test.cpp
+  DEPS softcam::gl)
+if(SOFTCAM_HAVE_GL)
+  target_compile_definitions(softcam_gl_tests PRIVATE SOFTCAM_TEST_HAVE_GL=1)
+endif()

@@ -1,0 +1,104 @@
+#include "raster/gl_validate.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "raster/texture_sampler.h"
+
+namespace softcam::gl {
+
+namespace {
+
+// The LOD window of the interval check, in 1/256: 2^-5 of a level either side (Vulkan core asks
+// for mipmapPrecisionBits >= 4), walked in steps of 2/256. A device may take derivatives per
+// pixel (fine) where the CPU takes them per quad: at fov 150 in perspective the two LODs differ
+// by up to 6/256 on llvmpipe (tests/gl/gl_renderer_test.cpp).
+constexpr int kLodSlack = 8, kLodStep = 2;
+
+// The CPU's values for pixel (x, y) over the precision the GPU rules leave open (gl_validate.h),
+// channel by channel: [lo, hi].
+struct Interval {
+    std::array<float, 4> lo, hi;
+};
+
+Interval CpuInterval(const MipChainTexels& texels, int levelCount, bool wrapU, const raster::RasterDebug& debug, int x,
+                     int y) {
+    const float* uv = debug.uv.Pixel(x, y);
+    const float* lod = debug.lod.Pixel(x, y);
+    // The debug buffers hold exact multiples of 1/256 (level-0 texels) and the LOD in 1/256.
+    const int64_t u = std::llround(double(uv[0]) * 256.0), v = std::llround(double(uv[1]) * 256.0);
+    const int32_t lambda8 = int32_t(std::lround(double(lod[0]) * 256.0));
+    Interval out;
+    out.lo.fill(std::numeric_limits<float>::infinity());
+    out.hi.fill(-std::numeric_limits<float>::infinity());
+    for (int dl = -kLodSlack; dl <= kLodSlack; dl += kLodStep) {
+        const raster::LevelSelection levels = raster::SelectLevels(lambda8 + dl, levelCount);
+        const int64_t step = int64_t(1) << levels.coarse;  // 1/256 texel of the coarser level
+        for (int du = -1; du <= 1; ++du) {
+            for (int dv = -1; dv <= 1; ++dv) {
+                const std::array<float, 4> s =
+                    raster::SampleTrilinearFixed(texels, levels, {u + du * step, v + dv * step}, wrapU);
+                for (int c = 0; c < 4; ++c) out.lo[c] = std::min(out.lo[c], s[c]), out.hi[c] = std::max(out.hi[c], s[c]);
+            }
+        }
+    }
+    return out;
+}
+
+}  // namespace
+
+ViewValidation ValidateView(GlRenderer& renderer, const MipChain& halfLevels, const InputMapping& mapping,
+                            const View& view, const ValidationOptions& options) {
+    ViewValidation result;
+    const raster::SnappedMesh mesh = raster::BuildSnappedMesh(mapping, view, options.raster);
+    result.triangles = mesh.triangles.size();
+
+    raster::RasterDebug debug;
+    debug.wanted = true;
+    raster::RasterRenderOptions cpuOptions = options.raster;
+    cpuOptions.debug = &debug;
+    ImageRGBA cpu = raster::RenderRaster(halfLevels, mapping, view, cpuOptions);
+
+    GlDrawOptions draw;
+    draw.lod = options.lod;
+    draw.trilinear = options.raster.trilinear;
+    draw.background = options.raster.background;
+    draw.exposureScale = options.exposureScale;
+    draw.target = GlTarget::Rgba8;
+    result.rgba8.gpu = renderer.Draw(mesh, view.width, view.height, draw);
+    result.rgba8.cpu = QuantizeLikeRgba8Target(cpu, options.exposureScale);
+    draw.target = GlTarget::Rgba32F;
+    draw.exposureScale = 1.0f;
+    result.linear.gpu = renderer.Draw(mesh, view.width, view.height, draw);
+    result.linear.cpu = std::move(cpu);
+
+    const MipChainTexels texels(halfLevels);
+    const bool wrapU = mapping.WrapU();
+    const auto excuse = [&](const ImageRGBA& gpu, bool rgba8) -> ChannelExcuse {
+        if (!options.intervalCheck || !options.raster.trilinear) return {};
+        return [&, rgba8](int x, int y, int c) {
+            const Interval in = CpuInterval(texels, halfLevels.LevelCount(), wrapU, debug, x, y);
+            const double g = gpu.Pixel(x, y)[c];
+            if (rgba8) {
+                const auto code = [&](float value) {
+                    const float scaled = value * options.exposureScale;
+                    return std::nearbyint(double(scaled > 0.0f ? std::min(scaled, 1.0f) : 0.0f) * 255.0);
+                };
+                const double gCode = std::nearbyint(g * 255.0);
+                return gCode >= code(in.lo[c]) - 1.0 && gCode <= code(in.hi[c]) + 1.0;
+            }
+            const double slack = options.linear.maxRelative;
+            return g >= double(in.lo[c]) - slack * std::fabs(double(in.lo[c])) - options.linear.relativeFloor * slack &&
+                   g <= double(in.hi[c]) + slack * std::fabs(double(in.hi[c])) + options.linear.relativeFloor * slack;
+        };
+    };
+    for (TargetValidation* t : {&result.rgba8, &result.linear}) {
+        const bool rgba8 = t == &result.rgba8;
+        t->comparison = CompareImages(t->cpu, t->gpu);
+        t->verdict = CheckTolerance(t->cpu, t->gpu, t->comparison, rgba8 ? options.rgba8 : options.linear,
+                                    excuse(t->gpu, rgba8));
+    }
+    return result;
+}
+
+}  // namespace softcam::gl
