@@ -33,11 +33,14 @@ Interval CpuInterval(const MipChainTexels& texels, int levelCount, bool wrapU, c
     out.hi.fill(-std::numeric_limits<float>::infinity());
     for (int dl = -kLodSlack; dl <= kLodSlack; dl += kLodStep) {
         const raster::LevelSelection levels = raster::SelectLevels(lambda8 + dl, levelCount);
-        const int64_t step = int64_t(1) << levels.coarse;  // 1/256 texel of the coarser level
-        for (int du = -1; du <= 1; ++du) {
-            for (int dv = -1; dv <= 1; ++dv) {
+        // Every 1/256 position of the fine level within one sub-texel step of the coarser
+        // level (two of the fine level's): a filtered value is not monotonic in the coordinate
+        // (a dark texel between bright ones), so its extremes can lie inside the range.
+        const int64_t unit = int64_t(1) << levels.fine;
+        for (int du = -2; du <= 2; ++du) {
+            for (int dv = -2; dv <= 2; ++dv) {
                 const std::array<float, 4> s =
-                    raster::SampleTrilinearFixed(texels, levels, {u + du * step, v + dv * step}, wrapU);
+                    raster::SampleTrilinearFixed(texels, levels, {u + du * unit, v + dv * unit}, wrapU);
                 for (int c = 0; c < 4; ++c) out.lo[c] = std::min(out.lo[c], s[c]), out.hi[c] = std::max(out.hi[c], s[c]);
             }
         }

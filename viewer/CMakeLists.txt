@@ -21,10 +21,11 @@ add_executable(softcam
   cmd_info.cpp
   cmd_pattern.cpp
   cmd_render.cpp
+  cmd_validate.cpp
   cmd_version.cpp
   cmd_view.cpp
   display_flags.cpp)
-target_link_libraries(softcam PRIVATE softcam::pipeline softcam::viewer_logic softcam_flags CLI11::CLI11
+target_link_libraries(softcam PRIVATE softcam::pipeline softcam::viewer_logic softcam::gl softcam_flags CLI11::CLI11
   nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO OpenEXR::OpenEXR OpenColorIO::OpenColorIO
   TBB::tbb hwy::hwy SDL2::SDL2)
 target_compile_definitions(softcam PRIVATE SOFTCAM_VERSION="${PROJECT_VERSION}"

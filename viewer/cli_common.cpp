@@ -2,10 +2,13 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <charconv>
+#include <cmath>
 #include <cstdio>
 
 #include "core/error.h"
+#include "core/image_io.h"
 #include "raster/simd.h"
 
 namespace softcam::cli {
@@ -102,6 +105,39 @@ void ParseSize(const std::string& text, const std::string& flag, int* width, int
     if (x == std::string::npos || !parse(text.substr(0, x), width) || !parse(text.substr(x + 1), height)) {
         throw UsageError(flag + " expects WxH with each between 1 and 65536, got '" + text + "'");
     }
+}
+
+void WriteCodeValuesPng(const std::string& path, const ImageRGBA& codes, bool alpha) {
+    PngImage png;
+    png.width = codes.Width();
+    png.height = codes.Height();
+    png.channels = alpha ? 4 : 3;
+    png.pixels.resize(size_t(png.width) * size_t(png.height) * size_t(png.channels));
+    size_t k = 0;
+    for (int y = 0; y < png.height; ++y) {
+        for (int x = 0; x < png.width; ++x) {
+            const float* p = codes.Pixel(x, y);
+            for (int c = 0; c < png.channels; ++c) {
+                const float v = p[c] > 0.0f ? std::min(p[c], 1.0f) : 0.0f;
+                png.pixels[k++] = uint16_t(std::lround(v * 255.0f));
+            }
+        }
+    }
+    WritePng(path, png);
+}
+
+void AddCameraOptions(CLI::App* command, CameraFlags* camera) {
+    command->add_option("--view", camera->view, "The whole camera: lens=...,curved=...,fisheye=...,fov=...,yaw=...,pitch=...,roll=...");
+    command->add_option("--yaw", camera->yaw, "Yaw in degrees (default 0)");
+    command->add_option("--pitch", camera->pitch, "Pitch in degrees (default 0)");
+    command->add_option("--roll", camera->roll, "Roll in degrees (default 0)");
+    command->add_option("--fov", camera->fov, "Field of view in degrees (default 90; meaning depends on --lens)");
+    command->add_option("--lens", camera->lens, "Output lens")
+        ->check(CLI::IsMember({"auto", "perspective", "cylindrical", "spherical", "fisheye"}));
+    command->add_option("--curved", camera->curved, "With --lens auto: the curved lens to blend towards")
+        ->check(CLI::IsMember({"cylindrical", "spherical", "fisheye"}));
+    command->add_option("--fisheye", camera->fisheye, "Fisheye mapping (default equidistant)")
+        ->check(CLI::IsMember({"equidistant", "stereographic", "equisolid", "orthographic"}));
 }
 
 }  // namespace softcam::cli

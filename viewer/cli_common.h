@@ -20,6 +20,7 @@ void AddInfoCommand(CLI::App& app);
 void AddPatternCommand(CLI::App& app);
 void AddVersionCommand(CLI::App& app);
 void AddViewCommand(CLI::App& app);
+void AddValidateCommand(CLI::App& app);
 
 /// Prints a one-line notice on stderr ("softcam: ..."), e.g. what was inferred (D20).
 void Notice(const std::string& message);
@@ -66,6 +67,14 @@ struct CameraFlags {
     /// --view, then each explicit flag over it (unset flags keep --view's or the default).
     ViewSpec Spec() const;
 };
+
+/// Writes an image of code values / 255 (as CompareImages' encoded domain, softcam::gl's RGBA8
+/// readback, DifferenceHeatMap) as an 8-bit PNG, with its alpha or without; untagged values are
+/// written as they are.
+void WriteCodeValuesPng(const std::string& path, const ImageRGBA& codes, bool alpha);
+
+/// Adds --view and --yaw, --pitch, --roll, --fov, --lens, --curved, --fisheye (render, validate).
+void AddCameraOptions(CLI::App* command, CameraFlags* camera);
 
 /// Parses "WxH" (each 1..65536); throws UsageError naming the flag.
 void ParseSize(const std::string& text, const std::string& flag, int* width, int* height);

@@ -236,9 +236,44 @@ Metrics (a pixel is covered when its alpha is > 0):
              channel and both values; mean |d| the mean unclamped R,G,B difference.
   PSNR       10 log10(1 / MSE), MSE over the R,G,B values of pixels covered in both, clamped
              to [0, 1] (peak 1). "inf" (JSON null) when the MSE is 0.
-Exit codes: 0 the comparison ran (whatever it found), 1 unreadable files or sizes that differ,
-2 bad flags.
+Tolerance (--tolerance, sets the exit code; every rule first needs coverage to match exactly):
+  r26       (default) RASTER_RULES R26, over the R,G,B values of pixels covered in both:
+            |d| <= 1 LSB on at least --fraction (99.5%) of them and <= 3 LSB on every one.
+  exact     every value equal, alpha included.
+  relative  for float images: e = |a - b| / max(|a|, |b|, --relative-floor) <= --max-relative on
+            at least --fraction of the values and <= --max-relative-all on every one; NaN or Inf
+            on either side fails the value.
+--diff OUT.png writes a heat map of each pixel's largest |d| in LSB: black 0, blue 1, green 2-3,
+yellow 4-7, orange 8-31, red 32+, magenta covered in only one image, grey covered in neither.
+Exit codes: 0 within the tolerance, 1 outside it (the report says which clause broke), unreadable
+files or sizes that differ, 2 bad flags.
 )";
+
+Json VerdictJson(const Tolerance& t, const ToleranceVerdict& v) {
+    Json j = {{"rule", ToleranceRuleName(t.rule)}, {"pass", v.pass}, {"broken", v.broken},
+              {"channels", v.channels}, {"withinMost", v.withinMost}, {"beyondAll", v.beyondAll}};
+    if (t.rule == ToleranceRule::kRelative) {
+        Json buckets = Json::object();
+        for (int k = 0; k < kRelativeBuckets; ++k) buckets[kRelativeBucketLabels[size_t(k)]] = v.relativeHistogram[size_t(k)];
+        j["relativeHistogram"] = buckets;
+        j["worstRelative"] = std::isfinite(v.worstRelative) ? Json(v.worstRelative) : Json(nullptr);
+    }
+    return j;
+}
+
+void PrintVerdict(const Tolerance& t, const ToleranceVerdict& v) {
+    if (t.rule == ToleranceRule::kRelative) {
+        std::printf("relative error e = |a - b| / max(|a|, |b|, %g), R,G,B values covered in both:\n", t.relativeFloor);
+        for (int k = 0; k < kRelativeBuckets; ++k) {
+            std::printf("  %-8s %14llu\n", kRelativeBucketLabels[size_t(k)],
+                        static_cast<unsigned long long>(v.relativeHistogram[size_t(k)]));
+        }
+        std::printf("  largest: %.9g\n", v.worstRelative);
+    }
+    std::printf("tolerance %s: %s\n", ToleranceRuleName(t.rule), v.pass ? "pass" : "FAIL");
+    for (const std::string& b : v.broken) std::printf("  broken: %s\n", b.c_str());
+}
+
 
 }  // namespace
 
@@ -248,6 +283,9 @@ void AddCompareCommand(CLI::App& app) {
         std::string b;
         bool json = false;
         std::string values = "auto";
+        std::string tolerance = "r26";
+        std::string diff;
+        Tolerance rule;
     };
     auto options = std::make_shared<Options>();
     CLI::App* cmd = app.add_subcommand(
@@ -260,6 +298,24 @@ void AddCompareCommand(CLI::App& app) {
     cmd->add_option("--values", options->values, "Value domain: auto, encoded or linear")
         ->check(CLI::IsMember({"auto", "encoded", "linear"}))
         ->capture_default_str();
+    cmd->add_option("--tolerance", options->tolerance, "Rule that sets the exit code: r26, exact or relative")
+        ->check(CLI::IsMember({"r26", "exact", "relative"}))
+        ->capture_default_str();
+    cmd->add_option("--fraction", options->rule.fraction,
+                    "r26 and relative: the share of values that must be within the tight bound")
+        ->check(CLI::Range(0.0, 1.0))
+        ->capture_default_str();
+    cmd->add_option("--max-relative", options->rule.maxRelative, "relative: the tight bound")
+        ->check(CLI::PositiveNumber)
+        ->capture_default_str();
+    cmd->add_option("--max-relative-all", options->rule.maxRelativeAll, "relative: the bound every value must meet")
+        ->check(CLI::PositiveNumber)
+        ->capture_default_str();
+    cmd->add_option("--relative-floor", options->rule.relativeFloor,
+                    "relative: magnitudes below this count as this (absolute error near 0)")
+        ->check(CLI::PositiveNumber)
+        ->capture_default_str();
+    cmd->add_option("--diff", options->diff, "Write a heat map of |d| per pixel (PNG)");
     cmd->footer(kFooter);
     cmd->callback([options] {
         Input a{options->a, ProbeImage(options->a), false, {}};
@@ -283,13 +339,25 @@ void AddCompareCommand(CLI::App& app) {
                        " is sRGB-encoded from linear (use --values to choose)");
             }
         }
+        if (!options->diff.empty()) RefuseToOverwriteInputs(options->diff, {a.path, b.path});
         a.values = Load(a, domain);
         b.values = Load(b, domain);
         const ImageComparison result = CompareImages(a.values, b.values);
+        Tolerance rule = options->rule;
+        rule.rule = ParseToleranceRule(options->tolerance);
+        const ToleranceVerdict verdict = CheckTolerance(a.values, b.values, result, rule);
         if (options->json) {
-            std::printf("%s\n", ReportJson(a, b, domain, result).dump().c_str());
+            Json report = ReportJson(a, b, domain, result);
+            report["tolerance"] = VerdictJson(rule, verdict);
+            std::printf("%s\n", report.dump().c_str());
         } else {
             PrintText(a, b, domain, result);
+            PrintVerdict(rule, verdict);
+        }
+        if (!options->diff.empty()) WriteCodeValuesPng(options->diff, DifferenceHeatMap(a.values, b.values), false);
+        std::fflush(stdout);
+        if (!verdict.pass) {
+            throw Error("outside the " + std::string(ToleranceRuleName(rule.rule)) + " tolerance: " + verdict.broken.front());
         }
     });
 }

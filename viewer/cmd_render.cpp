@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -13,6 +14,7 @@
 #include "core/image_io.h"
 #include "core/math.h"
 #include "raster/exact_renderer.h"
+#include "raster/gl_renderer.h"
 #include "raster/mesh_renderer.h"
 #include "tonemap/color_pipeline.h"
 #include "tonemap/exposure.h"
@@ -251,6 +253,19 @@ void RunRender(const RenderArgs& a) {
         options.background[c] = a.background[c];
     }
 
+    // The GL path (issue 7): the frame's mesh drawn by OpenGL ES 3 from the half-float levels.
+    std::unique_ptr<gl::GlRenderer> glRenderer;
+    std::optional<MipChain> glLevels;
+    if (a.renderer == "gl") {
+        if (!scene.mips) {
+            throw UsageError(a.input + ": the GL path draws one texture, and this input is a " + scene.storage +
+                             "; use --renderer raster");
+        }
+        glRenderer = std::make_unique<gl::GlRenderer>();
+        glLevels = scene.mips->RoundedToHalf();
+        glRenderer->UploadTexture(*glLevels, scene.mapping.WrapU());
+    }
+
     tonemap::ExposureController controller(tone);
     nlohmann::json statsFrames = nlohmann::json::array();
     double renderSeconds = 0;
@@ -281,6 +296,14 @@ void RunRender(const RenderArgs& a) {
                 w.attributes["softcam:debug"] = a.debug[k];
                 WriteExr(debugPaths[k], buffer, w);
             }
+        } else if (glRenderer) {
+            raster::RasterRenderOptions r;
+            r.threads = a.threads;
+            const raster::SnappedMesh mesh = raster::BuildSnappedMesh(scene.mapping, view, r);
+            gl::GlDrawOptions draw;
+            draw.trilinear = options.trilinear;
+            draw.background = options.background;
+            frame = glRenderer->Draw(mesh, width, height, draw);
         } else {
             frame = RenderScene(scene, view, options, &fallbacks);
         }
@@ -356,22 +379,13 @@ void AddRenderCommand(CLI::App& app) {
     c->add_option("input", args->input, "Input image (EXR, HDR, TIFF, PNG, JPEG, ...)")->required();
     c->add_option("-o,--output", args->output, "Output file: .png or .exr")->required();
     c->add_option("--size", args->size, "Output size WxH")->capture_default_str();
-    c->add_option("--view", args->camera.view, "The whole camera: lens=...,curved=...,fisheye=...,fov=...,yaw=...,pitch=...,roll=...");
-    c->add_option("--yaw", args->camera.yaw, "Yaw in degrees (default 0)");
-    c->add_option("--pitch", args->camera.pitch, "Pitch in degrees (default 0)");
-    c->add_option("--roll", args->camera.roll, "Roll in degrees (default 0)");
-    c->add_option("--fov", args->camera.fov, "Field of view in degrees (default 90; meaning depends on --lens)");
-    c->add_option("--lens", args->camera.lens, "Output lens")
-        ->check(CLI::IsMember({"auto", "perspective", "cylindrical", "spherical", "fisheye"}));
-    c->add_option("--curved", args->camera.curved, "With --lens auto: the curved lens to blend towards")
-        ->check(CLI::IsMember({"cylindrical", "spherical", "fisheye"}));
-    c->add_option("--fisheye", args->camera.fisheye, "Fisheye mapping (default equidistant)")
-        ->check(CLI::IsMember({"equidistant", "stereographic", "equisolid", "orthographic"}));
+    AddCameraOptions(c, &args->camera);
     AddInputMappingOptions(c, &args->mapping);
     c->add_option("--renderer", args->renderer,
-                  "Renderer: raster (the GPU path: proxy mesh, tiled rasterizer, trilinear sampling) or exact "
-                  "(the per-pixel reference)")
-        ->check(CLI::IsMember({"exact", "raster"}))->capture_default_str();
+                  "Renderer: raster (the GPU path: proxy mesh, tiled rasterizer, trilinear sampling), exact "
+                  "(the per-pixel reference) or gl (the raster path's mesh drawn by OpenGL ES 3 through EGL, on the "
+                  "GPU or Mesa llvmpipe; plain images up to 16384 texels a side, see softcam validate)")
+        ->check(CLI::IsMember({"exact", "raster", "gl"}))->capture_default_str();
     AddRasterOptions(c, &args->raster);
     c->add_option("--debug", args->debug,
                   "Raster: also write per-pixel buffers as EXR beside the output (OUT.KIND.exr): coverage "

@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
     softcam::cli::AddCompareCommand(app);
     softcam::cli::AddInfoCommand(app);
     softcam::cli::AddPatternCommand(app);
+    softcam::cli::AddValidateCommand(app);
     softcam::cli::AddVersionCommand(app);
     softcam::cli::AddViewCommand(app);
     try {
