@@ -48,7 +48,19 @@ Interval CpuInterval(const MipChainTexels& texels, int levelCount, bool wrapU, c
     return out;
 }
 
+// SweepViews().
+const char* const kSweep[] = {
+    "lens=perspective,fov=70,yaw=20,pitch=10",  "lens=perspective,fov=150,yaw=-60,pitch=-35",
+    "lens=perspective,fov=8,yaw=130,pitch=-5",  "lens=auto,fov=100,yaw=100,pitch=20",
+    "lens=auto,fov=200,yaw=0,pitch=0",          "lens=cylindrical,fov=250,yaw=45,pitch=5",
+    "lens=cylindrical,fov=40,yaw=-120,pitch=0", "lens=spherical,fov=360,yaw=0,pitch=0",
+    "lens=spherical,fov=300,yaw=170,pitch=30",  "lens=fisheye,fov=220,yaw=-30,pitch=60",
+    "lens=fisheye,fov=180,yaw=90,pitch=-89",
+};
+
 }  // namespace
+
+std::span<const char* const> SweepViews() { return kSweep; }
 
 ViewValidation ValidateView(GlRenderer& renderer, const MipChain& halfLevels, const InputMapping& mapping,
                             const View& view, const ValidationOptions& options) {

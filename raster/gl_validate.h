@@ -17,6 +17,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 
 #include "core/image_compare.h"
 #include "core/input_mapping.h"
@@ -52,6 +53,10 @@ struct ViewValidation {
     TargetValidation rgba8, linear;
     bool Pass() const { return rgba8.verdict.pass && linear.verdict.pass; }
 };
+
+/// `softcam validate --sweep`'s views (ViewSpec strings): every lens at wide, normal and
+/// zoomed-in fields of view, the output seam, a pole and the fisheye rim.
+std::span<const char* const> SweepViews();
 
 /// Validates one view. `halfLevels` is the chain both sides sample (MipChain::RoundedToHalf of
 /// the input's chain), already uploaded to `renderer` with the mapping's wrap.

@@ -38,16 +38,6 @@ struct ValidateArgs {
     bool json = false;
 };
 
-// --sweep: every lens at wide, normal and zoomed-in fields of view, the output seam, the poles
-// and the fisheye rim (the views CI validates on the real panoramas).
-const char* const kSweep[] = {
-    "lens=perspective,fov=70,yaw=20,pitch=10",  "lens=perspective,fov=150,yaw=-60,pitch=-35",
-    "lens=perspective,fov=8,yaw=130,pitch=-5",  "lens=auto,fov=100,yaw=100,pitch=20",
-    "lens=auto,fov=200,yaw=0,pitch=0",          "lens=cylindrical,fov=250,yaw=45,pitch=5",
-    "lens=cylindrical,fov=40,yaw=-120,pitch=0", "lens=spherical,fov=360,yaw=0,pitch=0",
-    "lens=spherical,fov=300,yaw=170,pitch=30",  "lens=fisheye,fov=220,yaw=-30,pitch=60",
-    "lens=fisheye,fov=180,yaw=90,pitch=-89",
-};
 
 Json TargetJson(const gl::TargetValidation& t) {
     const ImageComparison& c = t.comparison;
@@ -91,7 +81,7 @@ void RunValidate(const ValidateArgs& a) {
     if (!(std::isfinite(a.exposure) && std::fabs(a.exposure) <= 64)) throw UsageError("--exposure must be within [-64, 64] stops");
     std::vector<ViewSpec> specs;
     if (a.sweep) {
-        for (const char* text : kSweep) specs.push_back(ViewSpec::Parse(text));
+        for (const char* text : gl::SweepViews()) specs.push_back(ViewSpec::Parse(text));
     } else {
         specs.push_back(a.camera.Spec());
     }

@@ -23,15 +23,6 @@ View MakeView(const std::string& text, int w, int h) {
     return ResolveView(ViewSpec::Parse(text), w, h, Projection::Spherical);
 }
 
-// Every lens, blends, wide and zoomed-in views, the output seam, poles and the fisheye rim.
-const char* const kViews[] = {
-    "lens=perspective,fov=70,yaw=20,pitch=10",    "lens=perspective,fov=150,yaw=-60,pitch=-35",
-    "lens=perspective,fov=8,yaw=130,pitch=-5",    "lens=auto,fov=100,yaw=100,pitch=20",
-    "lens=auto,fov=200,yaw=0,pitch=0",            "lens=cylindrical,fov=250,yaw=45,pitch=5",
-    "lens=cylindrical,fov=40,yaw=-120,pitch=0",   "lens=spherical,fov=360,yaw=0,pitch=0",
-    "lens=spherical,fov=300,yaw=170,pitch=30",    "lens=fisheye,fov=220,yaw=-30,pitch=60",
-    "lens=fisheye,fov=180,yaw=90,pitch=-89",
-};
 
 // A chain whose level l holds the constant l in red: a trilinear sample reads back its LOD.
 MipChain LodProbeChain(int w, int h) {
@@ -73,7 +64,7 @@ TEST_CASE("GL path: llvmpipe draws the CPU's coverage exactly and passes validat
         const InputMapping mapping = InputMapping::Spherical(loaded.pixels.Width(), loaded.pixels.Height());
         const MipChain levels = MipChain(std::move(loaded.pixels)).RoundedToHalf();
         renderer.UploadTexture(levels, mapping.WrapU());
-        for (const char* text : kViews) {
+        for (const char* text : gl::SweepViews()) {
             const std::string where = std::string(name) + " " + text;
             INFO(where);
             const View view = MakeView(text, 320, 180);
