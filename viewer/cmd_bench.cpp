@@ -292,7 +292,7 @@ void RunSuite(const BenchArgs& a) {
     if (!a.input.empty()) throw UsageError("--suite runs its own inputs; leave out INPUT (" + a.input + ")");
     const auto suiteStart = Clock::now();
     const int frames = a.framesSet ? a.frames : 10;
-    const int warmup = std::min(a.warmup, 1);
+    const int warmup = std::min(a.warmup, 1);  // the suite's cases warm up once at most
     std::vector<SuiteInput> inputs = {{"sample", std::string(SOFTCAM_DATA_DIR) + "/sample-courtyard.exr", {}},
                                       {"sphere-16k", "procedural:16384x8192", {}},
                                       {"planar-1tpx", "procedural:1048576x1048576", {}}};

@@ -3,6 +3,8 @@
 #include <doctest/doctest.h>
 
 #include <filesystem>
+#include <map>
+#include <sstream>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -70,6 +72,42 @@ TEST_CASE("compare --tolerance: every rule fails on a one-pixel coverage change;
     CHECK(heat.pixels.Pixel(0, 0)[0] == 0.0f);  // black: equal
     // --diff never overwrites an input.
     CHECK(test::RunSoftcam({"compare", a, b, "--diff", a}).exitCode == 2);
+}
+
+TEST_CASE("bench --suite runs every group, skips what cannot be drawn, and writes JSON lines and a plot") {
+    const std::string dir = test::FreshDir("bench-suite");
+    const std::string plot = dir + "/suite.svg";
+    const test::ProcessResult r =
+        test::RunSoftcam({"bench", "--suite", "--frames", "1", "--warmup", "0", "--json", "--plot", plot}, 590);
+    REQUIRE(r.exitCode == 0);
+    std::map<std::string, int> timed, skipped;
+    nlohmann::json summary;
+    std::istringstream lines(r.output);
+    for (std::string line; std::getline(lines, line);) {
+        if (line.empty() || line[0] != '{') continue;
+        const nlohmann::json j = nlohmann::json::parse(line);
+        if (j["bench"] == "suite") {
+            summary = j;
+        } else if (j.contains("skipped")) {
+            ++skipped[j["group"].get<std::string>()];
+        } else {
+            ++timed[j["group"].get<std::string>()];
+            CHECK(j["ms_per_frame"].get<double>() > 0);
+        }
+    }
+    CHECK(timed["lens"] == 3 * 11);    // 3 inputs x (4 lenses x 3 fovs - perspective 300)
+    CHECK(skipped["lens"] == 3);
+    CHECK(timed["tone"] == 3);
+    CHECK(timed["size"] == 6);
+    REQUIRE(summary.is_object());
+    CHECK(summary["cases"].get<int>() >= 45);
+#ifdef SOFTCAM_TEST_HAVE_GL
+    CHECK(timed["gl"] == 2 * 11);      // CPU and GL for each drawable lens and fov of the sample
+    CHECK(summary["cpu_over_gl_median"].get<double>() > 0);
+#else
+    CHECK(skipped["gl"] == 11);
+#endif
+    CHECK(test::FileBytes(plot).find("<svg") == 0);
 }
 
 #ifdef SOFTCAM_TEST_HAVE_GL
