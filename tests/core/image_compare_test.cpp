@@ -243,4 +243,68 @@ TEST_CASE("EncodeSrgbForCompare un-premultiplies, clamps and encodes for compari
     CHECK(e.Pixel(2, 0)[1] == static_cast<float>(color::SrgbEncode(static_cast<double>(0.18f))));
 }
 
+TEST_CASE("CheckTolerance: R26 counts over channels, the 99.5% clause and the 3-LSB clause break separately") {
+    const ImageRGBA a = Opaque(20, 10);  // 600 channels
+    ImageRGBA b = a.Clone();
+    Tolerance r26;
+    CHECK(CheckTolerance(a, b, CompareImages(a, b), r26).pass);
+    // Three channels at 2 LSB: 597 of 600 within 1 LSB = 99.5%, still enough.
+    for (int x = 0; x < 3; ++x) b.Pixel(x, 0)[0] += 2.0f / 255.0f;
+    ToleranceVerdict v = CheckTolerance(a, b, CompareImages(a, b), r26);
+    CHECK(v.pass);
+    CHECK(v.withinMost == 597);
+    // A fourth: 99.33% < 99.5%.
+    b.Pixel(3, 0)[0] += 2.0f / 255.0f;
+    v = CheckTolerance(a, b, CompareImages(a, b), r26);
+    CHECK_FALSE(v.pass);
+    REQUIRE(v.broken.size() == 1);
+    CHECK(v.broken[0].find("within 1 LSB") != std::string::npos);
+    // One channel at 4 LSB breaks the every-channel clause, unless the caller excuses it.
+    ImageRGBA c = a.Clone();
+    c.Pixel(5, 5)[2] += 4.0f / 255.0f;
+    v = CheckTolerance(a, c, CompareImages(a, c), r26);
+    CHECK_FALSE(v.pass);
+    CHECK(v.beyondAll == 1);
+    CHECK(v.worstBeyond.x == 5);
+    CHECK(v.worstBeyond.channel == 2);
+    v = CheckTolerance(a, c, CompareImages(a, c), r26, [](int x, int y, int ch) { return x == 5 && y == 5 && ch == 2; });
+    CHECK(v.pass);
+    CHECK(v.excused == 1);
+}
+
+TEST_CASE("CheckTolerance: the relative rule, its floor, and NaN") {
+    ImageRGBA a(4, 1), b(4, 1);
+    const float va[4] = {1000.0f, 1.0f, 1e-6f, 0.5f};
+    const float vb[4] = {1010.0f, 1.02f, 5e-4f, 0.5f};  // e = 0.0099, 0.0196, ~0.49 (floor 2^-10), 0
+    for (int x = 0; x < 4; ++x) {
+        for (int c = 0; c < 3; ++c) a.Pixel(x, 0)[c] = va[x], b.Pixel(x, 0)[c] = vb[x];
+        a.Pixel(x, 0)[3] = b.Pixel(x, 0)[3] = 1.0f;
+    }
+    Tolerance t;
+    t.rule = ToleranceRule::kRelative;
+    t.fraction = 0.5;
+    ToleranceVerdict v = CheckTolerance(a, b, CompareImages(a, b), t);
+    CHECK(v.withinMost == 9);  // the first, second and fourth pixels' channels
+    CHECK(v.beyondAll == 3);   // the third: absolute 5e-4 against a floor of 2^-10
+    CHECK(v.worstRelative == doctest::Approx(4.99e-4 / (1.0 / 1024)).epsilon(1e-3));
+    t.relativeFloor = 1.0 / 64;  // now 5e-4 is small against the floor
+    v = CheckTolerance(a, b, CompareImages(a, b), t);
+    CHECK(v.pass);
+    b.Pixel(3, 0)[1] = std::nanf("");
+    v = CheckTolerance(a, b, CompareImages(a, b), t);
+    CHECK_FALSE(v.pass);
+    CHECK(v.beyondAll == 1);
+    CHECK(v.relativeHistogram[kRelativeBuckets - 1] == 1);
+}
+
+TEST_CASE("ParseToleranceRule knows r26, exact and relative and refuses the rest") {
+    CHECK(ParseToleranceRule("r26") == ToleranceRule::kR26);
+    CHECK(ParseToleranceRule("exact") == ToleranceRule::kExact);
+    CHECK(ParseToleranceRule("relative") == ToleranceRule::kRelative);
+    CHECK_THROWS_AS(ParseToleranceRule("loose"), UsageError);
+    for (ToleranceRule r : {ToleranceRule::kR26, ToleranceRule::kExact, ToleranceRule::kRelative}) {
+        CHECK(ParseToleranceRule(ToleranceRuleName(r)) == r);
+    }
+}
+
 }  // namespace softcam
