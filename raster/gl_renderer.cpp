@@ -42,8 +42,8 @@ ImageRGBA QuantizeLikeRgba8Target(const ImageRGBA& frame, float exposureScale) {
 namespace {
 [[noreturn]] void NotBuilt() {
     throw GlUnavailable(
-        "this softcam was built without the GL path: EGL and OpenGL ES 3 were not found at build time "
-        "(apt: libegl-dev libgles-dev; at run time libegl-mesa0 libgl1-mesa-dri), so GPU output cannot be validated here");
+        "this softcam was built without the GL path (configured with SOFTCAM_WITH_GL=OFF, or EGL and OpenGL ES 3 were not found at build time; "
+        "apt: libegl-dev libgles-dev, at run time libegl-mesa0 libgl1-mesa-dri), so GPU output cannot be validated here");
 }
 }  // namespace
 

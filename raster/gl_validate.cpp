@@ -91,9 +91,9 @@ ViewValidation ValidateView(GlRenderer& renderer, const MipChain& halfLevels, co
     const bool wrapU = mapping.WrapU();
     const auto excuse = [&](const ImageRGBA& gpu, bool rgba8) -> ChannelExcuse {
         if (!options.intervalCheck || !options.raster.trilinear) return {};
-        return [&, rgba8](int x, int y, int c) {
+        return [&, rgba8, frame = &gpu](int x, int y, int c) {
             const Interval in = CpuInterval(texels, halfLevels.LevelCount(), wrapU, debug, x, y);
-            const double g = gpu.Pixel(x, y)[c];
+            const double g = frame->Pixel(x, y)[c];
             if (rgba8) {
                 const auto code = [&](float value) {
                     const float scaled = value * options.exposureScale;
