@@ -210,7 +210,7 @@ TEST_CASE("view under Xvfb: a recorded script equals softcam render and every co
                "2.5 tick\n";
     }
     // The sample (held in memory) and a 2-gigapixel procedural panorama streamed tile by tile.
-    for (const std::string input : {std::string(kSample), std::string("procedural:65536x32768")}) {
+    for (const std::string& input : {std::string(kSample), std::string("procedural:65536x32768")}) {
         CAPTURE(input);
         const std::string frames = dir + "/frames-" + std::to_string(input.size());
         const std::string view = "lens=auto,fov=90,yaw=20,pitch=5,roll=0";
