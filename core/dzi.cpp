@@ -30,10 +30,13 @@
 #include <jpeglib.h>
 #include <jerror.h>
 
+#include <ImfRgba.h>
+#include <ImfRgbaFile.h>
 #include <OpenImageIO/imageio.h>
 #include <algorithm>
 #include <array>
 #include <atomic>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -76,6 +79,11 @@ constexpr size_t kMaxSidecarBytes = 1 << 20;
 constexpr const char* kDziNamespace2008 = "http://schemas.microsoft.com/deepzoom/2008";
 constexpr const char* kDziNamespace2009 = "http://schemas.microsoft.com/deepzoom/2009";
 constexpr const char* kSidecarSuffix = ".softcam.json";
+
+std::string Upper(std::string s) {
+    for (char& c : s) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    return s;
+}
 
 std::string Lower(std::string s) {
     std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
@@ -454,6 +462,23 @@ uint64_t WriteJpegTile(const std::string& path, const uint8_t* pixels, int width
     return size;
 }
 
+/// Writes an EXR tile of half RGBA (premultiplied, ZIP-compressed, lossless); `stride` in texels.
+/// Returns its size in bytes.
+uint64_t WriteExrTile(const std::string& path, const Imf::Rgba* pixels, int width, int height, size_t stride) {
+    try {
+        Imf::RgbaOutputFile file(path.c_str(), width, height, Imf::WRITE_RGBA, 1.0f, Imath::V2f(0, 0), 1.0f,
+                                 Imf::INCREASING_Y, Imf::ZIP_COMPRESSION);
+        file.setFrameBuffer(pixels, 1, stride);
+        file.writePixels(height);
+    } catch (const std::exception& e) {
+        throw IoError(path + ": cannot write the EXR tile: " + e.what());
+    }
+    std::error_code ec;
+    const uint64_t size = fs::file_size(path, ec);
+    if (ec) throw IoError(path + ": cannot stat the written tile: " + ec.message());
+    return size;
+}
+
 /// Encodes and writes a PNG tile; returns its size in bytes.
 uint64_t WritePngTile(const std::string& path, const uint8_t* pixels, int width, int height, int channels,
                       size_t stride, int compression) {
@@ -573,10 +598,10 @@ public:
         h.overlap = static_cast<int>(Integer(image, "Overlap", 0, std::min(h.tileSize, kMaxOverlap)));
         const auto format = image.find("Format");
         if (format == image.end()) Fail("<Image> has no Format");
-        if (format->second != "jpeg" && format->second != "jpg" && format->second != "png") {
-            Fail("unsupported tile Format (jpeg, jpg or png)");
+        if (format->second != "jpeg" && format->second != "jpg" && format->second != "png" && format->second != "exr") {
+            Fail("unsupported tile Format (jpeg, jpg, png or exr)");
         }
-        h.format = format->second == "jpeg" ? "jpeg" : format->second == "jpg" ? "jpg" : "png";
+        h.format = format->second;
         if (const auto ns = image.find("xmlns");
             ns != image.end() && ns->second != kDziNamespace2008 && ns->second != kDziNamespace2009) {
             Fail("not the Deep Zoom namespace");
@@ -843,14 +868,16 @@ public:
         m.format = "dzi";
         m.width = header_.width;
         m.height = header_.height;
-        m.channels = header_.format == "png" ? 4 : 3;
-        m.hasAlpha = header_.format == "png";
-        m.pixelType = "uint8";
+        const bool exr = header_.format == "exr";
+        m.channels = header_.format == "png" || exr ? 4 : 3;
+        m.hasAlpha = header_.format == "png" || exr;
+        m.pixelType = exr ? "half" : "uint8";
         m.tiled = true;
         m.tileWidth = m.tileHeight = header_.tileSize;
         m.mipLevels = levels;
-        m.colorSpace = "sRGB";
-        m.srgbEncoded = true;
+        // EXR tiles hold linear radiance (the HDR layout), the others sRGB-encoded 8-bit codes.
+        m.colorSpace = exr ? "linear" : "sRGB";
+        m.srgbEncoded = !exr;
         if (fs::exists(paths_.sidecar, ec)) {
             m.attributes = ReadSidecar(paths_.sidecar.string());
             m.chromaticities = SidecarChromaticities<FormatError>(m.attributes, paths_.sidecar.string());
@@ -888,13 +915,21 @@ public:
             }
         };
         try {
-            if (header_.format == "png") {
+            if (header_.format == "png" || header_.format == "exr") {
+                // PNG: sRGB codes decoded to linear; EXR: linear premultiplied half, with D6's
+                // sanitising of NaN and Inf. Either way at most the tile's own size is decoded.
                 ReadOptions options;
                 options.maxDecodedBytes = static_cast<uint64_t>(fileWidth) * static_cast<uint64_t>(fileHeight) * 16;
+                // OpenEXR's chunk buffers come on top (ReadImage counts them): a few scanline
+                // chunks of the tile's width per decoding thread.
+                if (header_.format == "exr") options.maxDecodedBytes = 2 * options.maxDecodedBytes + (uint64_t{16} << 20);
                 const LoadedImage tile = ReadImage(path, options);
-                if (tile.info.format != "png") throw FormatError(path + ": a " + tile.info.format + " file, not png");
+                const std::string expected = header_.format == "png" ? "png" : "openexr";
+                if (tile.info.format != expected) {
+                    throw FormatError(path + ": a " + tile.info.format + " file, not " + expected);
+                }
                 if (tile.pixels.Width() != fileWidth || tile.pixels.Height() != fileHeight) {
-                    throw FormatError(path + ": the PNG is " + std::to_string(tile.pixels.Width()) + "x" +
+                    throw FormatError(path + ": the " + Upper(header_.format) + " is " + std::to_string(tile.pixels.Width()) + "x" +
                                       std::to_string(tile.pixels.Height()) + ", expected " + std::to_string(fileWidth) +
                                       "x" + std::to_string(fileHeight));
                 }
@@ -1011,7 +1046,9 @@ public:
           channels_(channels),
           scale_(scale),
           filesDir_(filesDir),
-          useCodes_(scale == 1.0 && channels == 3),
+          exr_(format == "exr"),
+          texelBytes_(format == "exr" ? sizeof(Imf::Rgba) : size_t(channels)),
+          useCodes_(scale == 1.0 && channels == 3 && format != "exr"),
           pool_(static_cast<size_t>(DziLevelCount(source.Width(), source.Height()))) {
         const int count = DziLevelCount(source.Width(), source.Height());
         const std::vector<int> ws = DziCeilChain(source.Width(), count);
@@ -1126,16 +1163,23 @@ private:
     };
 
     size_t BandBytes(const Level& l) const {
-        return static_cast<size_t>(l.w) * static_cast<size_t>(channels_) * static_cast<size_t>(l.bandCapacity);
+        return static_cast<size_t>(l.w) * texelBytes_ * static_cast<size_t>(l.bandCapacity);
     }
 
     /// Row y of DZI level d arrives: bake it into the band, feed the coarser level, hand on a
     /// full band.
     void PushRow(int d, int y, const float* linear, const uint8_t* raw) {
         Level& l = levels_[static_cast<size_t>(d)];
-        const size_t rowBytes = static_cast<size_t>(l.w) * static_cast<size_t>(channels_);
+        const size_t rowBytes = static_cast<size_t>(l.w) * texelBytes_;
         uint8_t* dst = l.band.data() + static_cast<size_t>(y - l.bandY0) * rowBytes;
-        if (raw) {
+        if (exr_) {
+            // Half RGBA, round to nearest even; the source already clamped to +-65504 (D6).
+            Imf::Rgba* texels = reinterpret_cast<Imf::Rgba*>(dst);
+            for (int x = 0; x < l.w; ++x) {
+                const float* p = linear + 4 * static_cast<size_t>(x);
+                texels[x] = Imf::Rgba(p[0], p[1], p[2], p[3]);
+            }
+        } else if (raw) {
             std::memcpy(dst, raw, rowBytes);
         } else {
             BakeRow(linear, l.w, channels_, scale_, dst);
@@ -1175,7 +1219,7 @@ private:
             l.band = pool_.Take(l.d, BandBytes(l));
             // The next band starts overlap rows above this band's end: carry them over.
             const int nextY0 = static_cast<int>(TileSpan(l.tileRow, tile_, overlap_, l.h).first);
-            const size_t rowBytes = static_cast<size_t>(l.w) * static_cast<size_t>(channels_);
+            const size_t rowBytes = static_cast<size_t>(l.w) * texelBytes_;
             std::memcpy(l.band.data(), band.pixels.data() + static_cast<size_t>(nextY0 - l.bandY0) * rowBytes,
                         static_cast<size_t>(bandEnd - nextY0) * rowBytes);
             l.bandY0 = nextY0;
@@ -1188,11 +1232,12 @@ private:
     uint64_t WriteTile(const Band& band, int col) const {
         const Level& l = levels_[static_cast<size_t>(band.level)];
         const auto [x0, x1] = TileSpan(col, tile_, overlap_, l.w);
-        const size_t stride = static_cast<size_t>(l.w) * static_cast<size_t>(channels_);
-        const uint8_t* pixels = band.pixels.data() + static_cast<size_t>(x0) * static_cast<size_t>(channels_);
+        const size_t stride = static_cast<size_t>(l.w) * texelBytes_;
+        const uint8_t* pixels = band.pixels.data() + static_cast<size_t>(x0) * texelBytes_;
         const std::string path =
             (filesDir_ / std::to_string(band.level) / TileName(col, band.tileRow, format_)).string();
         const int w = static_cast<int>(x1 - x0);
+        if (exr_) return WriteExrTile(path, reinterpret_cast<const Imf::Rgba*>(pixels), w, band.rows, l.w);
         if (format_ == "jpeg") return WriteJpegTile(path, pixels, w, band.rows, stride, quality_);
         return WritePngTile(path, pixels, w, band.rows, channels_, stride, pngCompression_);
     }
@@ -1203,6 +1248,8 @@ private:
     int channels_;
     double scale_;
     fs::path filesDir_;
+    bool exr_;          ///< half-float EXR tiles (the HDR layout)
+    size_t texelBytes_;  ///< bytes of one texel in a band: channels (8-bit), or an Imf::Rgba
     bool useCodes_;  ///< the source's code values are the finest level's tiles
     BandPool pool_;
     std::vector<Level> levels_;
@@ -1275,11 +1322,14 @@ std::map<std::string, std::string> SidecarAttributes(const ImageInfo& info, cons
           << c.whiteX << "," << c.whiteY;
         a["softcam:chromaticities"] = s.str();
     }
-    // What the 8-bit values are: linear radiance x 2^bake_exposure, clipped, sRGB-encoded.
-    std::ostringstream bake;
-    bake << (o.white ? -std::log2(*o.white) : o.exposure);
-    a["softcam:dzi_bake_exposure"] = bake.str();
-    a.erase("softcam:exposure");
+    // What the 8-bit values are: linear radiance x 2^bake_exposure, clipped, sRGB-encoded. EXR
+    // tiles hold the radiance itself: nothing baked, the input's softcam:exposure kept.
+    if (Lower(o.format) != "exr") {
+        std::ostringstream bake;
+        bake << (o.white ? -std::log2(*o.white) : o.exposure);
+        a["softcam:dzi_bake_exposure"] = bake.str();
+        a.erase("softcam:exposure");
+    }
     for (const auto& [k, v] : o.sidecar) a[k] = v;
     return a;
 }
@@ -1317,8 +1367,11 @@ DziBuildResult BuildDziUnguarded(const std::string& input, const std::string& ou
         throw UsageError("--overlap must be within [0, min(tile size, " + std::to_string(kMaxOverlap) + ")]");
     }
     const std::string format = Lower(o.format) == "jpg" ? "jpeg" : Lower(o.format);
-    if (format != "jpeg" && format != "png")
-        throw UsageError("DZI tile format must be jpeg or png, not '" + o.format + "'");
+    if (format != "jpeg" && format != "png" && format != "exr")
+        throw UsageError("DZI tile format must be jpeg, png or exr, not '" + o.format + "'");
+    if (format == "exr" && (o.white || o.exposure != 0)) {
+        throw UsageError("--exposure and --white bake radiance into 8-bit tiles; EXR tiles keep the radiance itself");
+    }
     if (o.jpegQuality < 1 || o.jpegQuality > 100) throw UsageError("JPEG quality must be within [1, 100]");
     if (o.pngCompression < 0 || o.pngCompression > 9) throw UsageError("PNG compression must be within [0, 9]");
     if (!std::isfinite(o.exposure) || std::fabs(o.exposure) > 64)
@@ -1359,7 +1412,8 @@ DziBuildResult BuildDziUnguarded(const std::string& input, const std::string& ou
     CheckAttributeSizes(sidecar, outputDzi);
 
     std::unique_ptr<RowSource> source = OpenRowSource(input, info);
-    const int channels = format == "png" && info.hasAlpha ? 4 : 3;
+    // EXR tiles: half RGBA, premultiplied, as OpenEXR stores them.
+    const int channels = format == "exr" ? 4 : format == "png" && info.hasAlpha ? 4 : 3;
 
     TempFolder temp(dir, name + ".dzi");
     const fs::path tempFiles = temp.Path() / (name + "_files");

@@ -12,7 +12,12 @@
 // both axes, clipped to the level: neighbours share 2 overlap texels, which lossy coding makes
 // differ, so the reader takes every texel from the tile that owns it (D18).
 //
-// Colour: tiles hold 8-bit sRGB-encoded values. HDR input is baked (D18): linear radiance times
+// HDR layout (issue 8): Format="exr" tiles hold half-float linear premultiplied RGBA (ZIP, lossless),
+// the radiance itself, in the input's primaries (recorded in the sidecar), so that a static web
+// server can serve a scene-referred pyramid tile per file. Not a Deep Zoom standard format: web
+// viewers show the 8-bit layouts; softcam reads all three.
+//
+// Colour: jpeg and png tiles hold 8-bit sRGB-encoded values. HDR input is baked (D18): linear radiance times
 // 2^exposure (or 1/white), clipped to [0, 1], sRGB-encoded, rounded. PNG tiles keep alpha (colour
 // un-premultiplied first); JPEG tiles have none and hold the colour composited over black (the
 // premultiplied value), which is what vips dzsave does with its default background.
@@ -54,7 +59,8 @@ struct DziBuildOptions {
     int tileSize = 254;
     /// Texels each tile repeats from its neighbours on every side (0 to min(tileSize, 1024)).
     int overlap = 1;
-    /// "jpeg" (alias "jpg", written as "jpeg") or "png".
+    /// "jpeg" (alias "jpg", written as "jpeg"), "png" or "exr" (half-float radiance; exposure and
+    /// white must stay unset).
     std::string format = "jpeg";
     /// JPEG quality, 1 to 100 (75: vips dzsave's default). Chroma is subsampled 4:2:0 below 90
     /// and kept 4:4:4 from 90 up (vips's "auto" rule: both tools make the same trade at the same
@@ -115,8 +121,8 @@ DziBuildResult BuildDzi(const std::string& input, const std::string& outputDzi, 
 /// .dzi. Level 0 is the finest (DZI level N), sizes follow the DZI ceil chain (D5), the tile size
 /// is the DZI TileSize (without overlap). ReadTile reads the tile file, checks that its size is
 /// the expected one with overlap, and returns only the texels the tile owns (D18), as linear
-/// premultiplied float RGBA (sRGB-decoded like ReadImage). The .dzi is validated strictly
-/// (integer attributes within bounds, Format jpeg, jpg or png, no unknown elements); tile paths
+/// premultiplied float RGBA (sRGB-decoded like ReadImage; EXR tiles as stored, D6-sanitised). The .dzi is validated strictly
+/// (integer attributes within bounds, Format jpeg, jpg, png or exr, no unknown elements); tile paths
 /// are built only from validated integers and the Format constant. The optional sidecar fills
 /// metadata.attributes and the chromaticities. Throws IoError or FormatError naming the file.
 std::unique_ptr<TileSource> OpenDzi(const std::string& pathToDziOrFolder);

@@ -78,7 +78,7 @@ void RunDziBuild(const BuildArgs& a) {
     if (!a.quiet) {
         std::printf("softcam: %s -> %s: %dx%d, %d levels, %lld %s tiles of %d+%d overlap, %.1f MiB; %.2f s, buffers %.1f MiB\n",
                     a.input.c_str(), r.dziPath.c_str(), r.width, r.height, r.levels, static_cast<long long>(r.tiles),
-                    options.format == "png" ? "PNG" : "JPEG", options.tileSize, options.overlap,
+                    options.format == "png" ? "PNG" : options.format == "exr" ? "half-float EXR" : "JPEG", options.tileSize, options.overlap,
                     static_cast<double>(r.tileBytes) / (1 << 20), r.seconds,
                     static_cast<double>(r.peakBufferBytes) / (1 << 20));
     }
@@ -141,6 +141,8 @@ void AddBuildCommand(CLI::App& app) {
         "dzi (-o NAME.dzi): NAME.dzi, NAME_files/ of 8-bit sRGB JPEG or PNG tiles with overlap, the\n"
         "Deep Zoom layout (levels halve rounding up, D5), and NAME.softcam.json with the mapping and\n"
         "colour space (D18). HDR input is baked: radiance x 2^EV (or / WHITE), clipped, sRGB-encoded.\n"
+        "--dzi-format exr keeps it instead: half-float linear tiles (the HDR layout a static web server can\n"
+        "serve; softcam reads it, 8-bit web viewers do not).\n"
         "The output is written under a temporary name and renamed when complete.\n"
         "Exit codes: 0 success, 1 I/O or data error, 2 bad flag or value.");
     c->add_option("input", args->input, "Input image (EXR, HDR, TIFF, PNG, JPEG, ...)")->required();
@@ -166,8 +168,10 @@ void AddBuildCommand(CLI::App& app) {
     c->add_option("--overlap", args->overlap, "dzi: texels each tile repeats from its neighbours")
         ->check(CLI::Range(0, 1024))
         ->capture_default_str();
-    c->add_option("--dzi-format", args->dziFormat, "dzi: tile format, jpeg or png (lossless, keeps alpha)")
-        ->check(CLI::IsMember({"jpeg", "jpg", "png"}))
+    c->add_option("--dzi-format", args->dziFormat,
+                  "dzi: tile format, jpeg, png (lossless, keeps alpha) or exr (half-float linear radiance, the HDR "
+                  "layout for static web servers; not shown by 8-bit web viewers)")
+        ->check(CLI::IsMember({"jpeg", "jpg", "png", "exr"}))
         ->capture_default_str();
     c->add_option("--quality", args->quality, "dzi: JPEG quality (4:4:4 chroma from 90 up)")
         ->check(CLI::Range(1, 100))

@@ -86,7 +86,7 @@ TEST_CASE("bench --suite runs every group, skips what cannot be drawn, and write
     for (std::string line; std::getline(lines, line);) {
         if (line.empty() || line[0] != '{') continue;
         const nlohmann::json j = nlohmann::json::parse(line);
-        if (j["bench"] == "suite") {
+        if (j.value("bench", "") == "suite") {
             summary = j;
         } else if (j.contains("skipped")) {
             ++skipped[j["group"].get<std::string>()];

@@ -8,6 +8,7 @@
 #include <doctest/doctest.h>
 
 #include <OpenImageIO/imageio.h>
+#include <half.h>
 
 #include <algorithm>
 #include <cmath>
@@ -218,6 +219,87 @@ TEST_CASE("DZI round trip with PNG tiles: lossless finest level, baked area-filt
             CHECK(worst == 0);
         }
     }
+}
+
+TEST_CASE("DZI round trip with EXR tiles (the HDR layout): radiance kept, coarser levels the area filter in half") {
+    struct Case {
+        int width, height, tile, overlap;
+    };
+    for (const Case k : {Case{77, 45, 16, 2}, Case{64, 32, 16, 1}, Case{3, 1, 254, 0}}) {
+        INFO(k.width << "x" << k.height << ", tile " << k.tile << ", overlap " << k.overlap);
+        const std::string dir = FreshDir("dzi-exr");
+        // HDR radiance well above 1 and a NaN (D6: 0 at load), in half so level 0 is exact.
+        ImageRGBA pixels = test::Panorama(k.width, k.height);
+        for (int y = 0; y < k.height; ++y)
+            for (int x = 0; x < k.width; ++x) pixels.Pixel(x, y)[0] *= float(1 + (x * 7 + y) % 40) * 50.0f;
+        pixels.Pixel(0, 0)[1] = std::nanf("");
+        const std::string input = dir + "/in.exr";
+        WriteExr(input, pixels);
+        DziBuildOptions o;
+        o.format = "exr";
+        o.tileSize = k.tile;
+        o.overlap = k.overlap;
+        const DziBuildResult r = BuildDzi(input, dir + "/p.dzi", o);
+        CHECK(r.channels == 4);
+        const auto source = OpenDzi(dir + "/p.dzi");
+        const PyramidInfo& info = source->Info();
+        CHECK(info.metadata.pixelType == "half");
+        CHECK_FALSE(info.metadata.srgbEncoded);
+        CHECK(info.metadata.attributes.count("softcam:dzi_bake_exposure") == 0);
+        const LoadedImage in = ReadImage(input);
+        ImageRGBA reference = in.pixels.Clone();
+        for (int l = 0; l < info.LevelCount(); ++l) {
+            INFO("level " << l);
+            if (l > 0) reference = CeilDownsample(reference);
+            const ImageRGBA level = AssembleLevel(*source, l);
+            REQUIRE(level.Width() == reference.Width());
+            int differing = 0;
+            for (int y = 0; y < level.Height(); ++y)
+                for (int x = 0; x < level.Width(); ++x)
+                    for (int c = 0; c < 4; ++c) {
+                        const float want = float(Imath::half(reference.Pixel(x, y)[c]));
+                        differing += level.Pixel(x, y)[c] != want;
+                    }
+            CHECK(differing == 0);
+        }
+    }
+    const std::string dir = FreshDir("dzi-exr-options");
+    const std::string input = dir + "/in.exr";
+    WriteExr(input, test::Panorama(8, 4));
+    DziBuildOptions o;
+    o.format = "exr";
+    o.exposure = 1;
+    CHECK_THROWS_AS(BuildDzi(input, dir + "/p.dzi", o), UsageError);
+    o.exposure = 0;
+    o.white = 4.0;
+    CHECK_THROWS_AS(BuildDzi(input, dir + "/p.dzi", o), UsageError);
+}
+
+TEST_CASE("An EXR-tile DZI refuses a tile that is not EXR or has the wrong size, naming it") {
+    const std::string dir = FreshDir("dzi-exr-damaged");
+    const std::string input = dir + "/in.exr";
+    WriteExr(input, test::Panorama(40, 20));
+    DziBuildOptions o;
+    o.format = "exr";
+    o.tileSize = 16;
+    BuildDzi(input, dir + "/p.dzi", o);
+    const int top = DziLevelCount(40, 20) - 1;
+    const std::string tile = dir + "/p_files/" + std::to_string(top) + "/0_0.exr";
+    WriteExr(tile, test::Panorama(9, 9));  // an EXR of the wrong size
+    const auto source = OpenDzi(dir + "/p.dzi");
+    try {
+        source->ReadTile({0, 0, 0});
+        FAIL("no error");
+    } catch (const FormatError& e) {
+        CHECK(std::string(e.what()).find("0_0.exr") != std::string::npos);
+        CHECK(std::string(e.what()).find("expected 17x17") != std::string::npos);
+    }
+    // A PNG of the right size named .exr (written as .png: the writer picks the format by name).
+    fs::copy_file(WriteRgbaPng(dir + "/wrong.png", 18, 17), dir + "/p_files/" + std::to_string(top) + "/1_0.exr",
+                  fs::copy_options::overwrite_existing);
+    CHECK_THROWS_AS(source->ReadTile({0, 1, 0}), FormatError);
+    WriteText(dir + "/p_files/" + std::to_string(top) + "/2_0.exr", "garbage");
+    CHECK_THROWS_AS(source->ReadTile({0, 2, 0}), FormatError);
 }
 
 TEST_CASE("The DZI reader takes every texel from the tile that owns it, never from a neighbour's overlap (D18)") {
