@@ -11,6 +11,7 @@ softcam_add_library(core
     exr_pyramid.cpp
     pyramid_builder.cpp
     geometry.cpp
+    http_client.cpp
     icc_profile.cpp
     input_mapping.cpp
     level_texels.cpp
@@ -22,4 +23,4 @@ softcam_add_library(core
     tile_source.cpp
     view.cpp
   PUBLIC_DEPS glm::glm
-  PRIVATE_DEPS OpenImageIO::OpenImageIO OpenEXR::OpenEXR PkgConfig::LCMS2 TBB::tbb JPEG::JPEG nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS CURL::libcurl OpenImageIO::OpenImageIO OpenEXR::OpenEXR PkgConfig::LCMS2 TBB::tbb JPEG::JPEG nlohmann_json::nlohmann_json)

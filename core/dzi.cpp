@@ -50,10 +50,12 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
+#include <thread>
 #include <utility>
 #include <vector>
 
 #include "core/color.h"
+#include "core/http_client.h"
 #include "core/error.h"
 #include "core/signal_guard.h"
 #include "core/mip.h"
@@ -769,8 +771,7 @@ std::string SidecarJson(const std::map<std::string, std::string>& attributes) {
     return j.dump(2) + "\n";
 }
 
-std::map<std::string, std::string> ReadSidecar(const std::string& path) {
-    const std::string text = ReadSmallFile(path, kMaxSidecarBytes);
+std::map<std::string, std::string> ParseSidecar(const std::string& text, const std::string& path) {
     nlohmann::json j;
     try {
         j = nlohmann::json::parse(text, nullptr, true, false);
@@ -806,12 +807,20 @@ struct DziPaths {
     fs::path dzi;
     fs::path files;
     fs::path sidecar;
+    /// Over HTTP (issue 8): the same three as URLs; the paths above are then unused.
+    bool remote = false;
+    std::string dziUrl, filesUrl, sidecarUrl;
+    std::string Where() const { return remote ? dziUrl : dzi.string(); }
 };
 
 DziPaths PathsFor(const fs::path& dzi) {
     const fs::path dir = dzi.parent_path();
     const std::string stem = dzi.stem().string();
-    return {dzi, dir / (stem + "_files"), dir / (stem + kSidecarSuffix)};
+    DziPaths paths;
+    paths.dzi = dzi;
+    paths.files = dir / (stem + "_files");
+    paths.sidecar = dir / (stem + kSidecarSuffix);
+    return paths;
 }
 
 /// The .dzi for a .dzi file, a NAME_files folder or a folder holding exactly one .dzi; nullopt
@@ -849,11 +858,24 @@ std::optional<fs::path> ResolveDzi(const std::string& path, std::string* why) {
 
 class DziSource final : public TileSource {
 public:
-    explicit DziSource(const fs::path& dzi) : paths_(PathsFor(dzi)) {
-        const std::string where = paths_.dzi.string();
-        header_ = DziXmlParser(ReadSmallFile(where, kMaxDziXmlBytes), where).Parse();
+    explicit DziSource(DziPaths paths) : paths_(std::move(paths)) {
+        const std::string where = paths_.Where();
+        header_ = DziXmlParser(paths_.remote ? HttpGet(where, kMaxDziXmlBytes) : ReadSmallFile(where, kMaxDziXmlBytes),
+                               where)
+                      .Parse();
         std::error_code ec;
-        if (!fs::is_directory(paths_.files, ec)) throw IoError(paths_.files.string() + ": tile folder not found");
+        if (paths_.remote) {
+            // Fetched tiles are decoded from files (the decoders' strict checks apply as for a
+            // local pyramid), one at a time per thread, in a private folder removed with the source.
+            const char* tmp = std::getenv("TMPDIR");
+            std::string pattern = std::string(tmp && *tmp ? tmp : "/tmp") + "/softcam-http-XXXXXX";
+            if (::mkdtemp(pattern.data()) == nullptr) {
+                throw IoError(pattern + ": cannot create a folder for fetched tiles: " + std::strerror(errno));
+            }
+            fetchDir_ = pattern;
+        } else if (!fs::is_directory(paths_.files, ec)) {
+            throw IoError(paths_.files.string() + ": tile folder not found");
+        }
         const int levels = DziLevelCount(header_.width, header_.height);
         const std::vector<int> ws = DziCeilChain(header_.width, levels);
         const std::vector<int> hs = DziCeilChain(header_.height, levels);
@@ -878,12 +900,23 @@ public:
         // EXR tiles hold linear radiance (the HDR layout), the others sRGB-encoded 8-bit codes.
         m.colorSpace = exr ? "linear" : "sRGB";
         m.srgbEncoded = !exr;
-        if (fs::exists(paths_.sidecar, ec)) {
-            m.attributes = ReadSidecar(paths_.sidecar.string());
-            m.chromaticities = SidecarChromaticities<FormatError>(m.attributes, paths_.sidecar.string());
+        std::optional<std::string> sidecarText;
+        const std::string sidecarWhere = paths_.remote ? paths_.sidecarUrl : paths_.sidecar.string();
+        if (paths_.remote) {
+            try {
+                sidecarText = HttpGet(paths_.sidecarUrl, kMaxSidecarBytes);
+            } catch (const HttpNotFound&) {
+                // Optional, as beside a local pyramid.
+            }
+        } else if (fs::exists(paths_.sidecar, ec)) {
+            sidecarText = ReadSmallFile(sidecarWhere, kMaxSidecarBytes);
+        }
+        if (sidecarText) {
+            m.attributes = ParseSidecar(*sidecarText, sidecarWhere);
+            m.chromaticities = SidecarChromaticities<FormatError>(m.attributes, sidecarWhere);
             if (const auto e = m.attributes.find("envmap"); e != m.attributes.end()) {
                 if (e->second != "latlong")
-                    throw FormatError(paths_.sidecar.string() + ": unsupported envmap '" + e->second + "'");
+                    throw FormatError(sidecarWhere + ": unsupported envmap '" + e->second + "'");
                 m.envmap = e->second;
             }
         }
@@ -895,15 +928,38 @@ public:
     const PyramidInfo& Info() const override { return info_; }
 
     ImageRGBA ReadTile(const TileKey& key) const override {
-        if (!info_.Contains(key)) throw FormatError(paths_.dzi.string() + ": no " + key.ToString());
+        if (!info_.Contains(key)) throw FormatError(paths_.Where() + ": no " + key.ToString());
         const int dziLevel = info_.LevelCount() - 1 - key.level;
         const int64_t t = header_.tileSize, ov = header_.overlap;
         const auto [x0, x1] = TileSpan(key.x, t, ov, info_.Width(key.level));
         const auto [y0, y1] = TileSpan(key.y, t, ov, info_.Height(key.level));
         // Only validated integers and the Format constant make up the path.
-        const std::string path =
-            (paths_.files / std::to_string(dziLevel) / TileName(key.x, key.y, header_.format)).string();
+        const std::string tileName = TileName(key.x, key.y, header_.format);
+        std::string path = (paths_.files / std::to_string(dziLevel) / tileName).string();
         const int fileWidth = static_cast<int>(x1 - x0), fileHeight = static_cast<int>(y1 - y0);
+        std::optional<FetchedTile> fetched;
+        std::string url;
+        if (paths_.remote) {
+            url = paths_.filesUrl + "/" + std::to_string(dziLevel) + "/" + tileName;
+            // No tile of this size can need more than 16 bytes a texel (uncompressed float RGBA)
+            // plus headers: a longer response is cut off and rejected.
+            const uint64_t limit = uint64_t(fileWidth) * uint64_t(fileHeight) * 16 + (uint64_t{1} << 20);
+            try {
+                fetched.emplace(fetchDir_ / (std::to_string(dziLevel) + "-" + tileName), HttpGet(url, limit));
+            } catch (const IoError& e) {
+                throw IoError(std::string(e.what()) + " (" + key.ToString() + " of " + paths_.Where() + ")");
+            } catch (const Error& e) {
+                throw FormatError(std::string(e.what()) + " (" + key.ToString() + " of " + paths_.Where() + ")");
+            }
+            path = fetched->Path();
+        }
+        // Errors name the URL, not the private copy.
+        const auto named = [&](const std::string& message) {
+            if (url.empty()) return message;
+            std::string m = message;
+            for (size_t at = m.find(path); at != std::string::npos; at = m.find(path, at + url.size())) m.replace(at, path.size(), url);
+            return m;
+        };
         // D18: the texels this tile owns, not the overlap its neighbours own.
         const int ox = static_cast<int>(key.x * t - x0), oy = static_cast<int>(key.y * t - y0);
         const int w = info_.TileWidthAt(key), h = info_.TileHeightAt(key);
@@ -942,17 +998,50 @@ public:
                 for (int y = 0; y < fileHeight; ++y) take(y, jpeg->NextRow(&codes));
             }
         } catch (const IoError& e) {
-            throw IoError(std::string(e.what()) + " (" + key.ToString() + " of " + paths_.dzi.string() + ")");
+            throw IoError(named(e.what()) + " (" + key.ToString() + " of " + paths_.Where() + ")");
         } catch (const Error& e) {
-            throw FormatError(std::string(e.what()) + " (" + key.ToString() + " of " + paths_.dzi.string() + ")");
+            throw FormatError(named(e.what()) + " (" + key.ToString() + " of " + paths_.Where() + ")");
         }
         return owned;
     }
 
+    ~DziSource() override {
+        if (!fetchDir_.empty()) {
+            std::error_code ec;
+            fs::remove_all(fetchDir_, ec);
+        }
+    }
+
 private:
+    /// A fetched tile's bytes in a file of fetchDir_, removed when decoded. The name holds the
+    /// level and tile (validated integers) and the thread, so concurrent reads never share one.
+    class FetchedTile {
+    public:
+        FetchedTile(const fs::path& base, const std::string& bytes) {
+            std::ostringstream name;
+            name << base.string() << "." << std::this_thread::get_id() << "." << base.extension().string().substr(1);
+            path_ = name.str();
+            std::ofstream out(path_, std::ios::binary | std::ios::trunc);
+            out.write(bytes.data(), std::streamsize(bytes.size()));
+            out.close();
+            if (!out) throw IoError(path_ + ": cannot store the fetched tile");
+        }
+        ~FetchedTile() {
+            std::error_code ec;
+            fs::remove(path_, ec);
+        }
+        FetchedTile(const FetchedTile&) = delete;
+        FetchedTile& operator=(const FetchedTile&) = delete;
+        const std::string& Path() const { return path_; }
+
+    private:
+        std::string path_;
+    };
+
     DziPaths paths_;
     DziHeader header_;
     PyramidInfo info_;
+    fs::path fetchDir_;
 };
 
 // ------------------------------------------------------------------------------------------
@@ -1483,13 +1572,30 @@ DziBuildResult BuildDzi(const std::string& input, const std::string& outputDzi, 
 }
 
 std::unique_ptr<TileSource> OpenDzi(const std::string& pathToDziOrFolder) {
+    if (IsHttpUrl(pathToDziOrFolder)) {
+        // One manifest URL: NAME.dzi; NAME_files/ and NAME.softcam.json beside it. Tile URLs are
+        // built from this prefix and validated integers only.
+        const std::string& url = pathToDziOrFolder;
+        if (url.find_first_of("?#") != std::string::npos) {
+            throw UsageError(url + ": a DZI URL with a query or fragment is not supported");
+        }
+        if (!EndsWith(Lower(url), ".dzi")) throw UsageError(url + ": a DZI URL must name the .dzi file");
+        DziPaths paths;
+        paths.remote = true;
+        paths.dziUrl = url;
+        const std::string base = url.substr(0, url.size() - 4);
+        paths.filesUrl = base + "_files";
+        paths.sidecarUrl = base + kSidecarSuffix;
+        return std::make_unique<DziSource>(std::move(paths));
+    }
+    if (Lower(pathToDziOrFolder).rfind("file://", 0) == 0) return OpenDzi(pathToDziOrFolder.substr(7));
     std::string why;
     const std::optional<fs::path> dzi = ResolveDzi(pathToDziOrFolder, &why);
     if (!dzi) {
         if (why == "file not found") throw IoError(pathToDziOrFolder + ": file not found");
         throw FormatError(pathToDziOrFolder + ": not a DZI pyramid: " + why);
     }
-    return std::make_unique<DziSource>(*dzi);
+    return std::make_unique<DziSource>(PathsFor(*dzi));
 }
 
 bool IsDzi(const std::string& path) {

@@ -11,9 +11,10 @@ packages=(
   libtbb-dev libhwy-dev libglm-dev libsdl2-dev
   doctest-dev libcli11-dev liblcms2-dev nlohmann-json3-dev libjpeg-dev
   libegl-dev libgles-dev libegl-mesa0 libgl1-mesa-dri
+  libcurl4-openssl-dev
 )
 if [[ "${1:-}" == "--ci" ]]; then
-  packages+=(clang libclang-rt-14-dev xvfb xdotool)
+  packages+=(clang libclang-rt-14-dev xvfb xdotool nginx-light)
 fi
 
 missing=()

@@ -52,7 +52,7 @@ softcam_add_test_executable(softcam_tonemap_tests
   DEPS softcam::tonemap OpenColorIO::OpenColorIO OpenImageIO::OpenImageIO PkgConfig::LCMS2 TBB::tbb)
 
 softcam_add_test_executable(softcam_cli_tests
-  SOURCES cli/cli_test.cpp cli/gl_cli_test.cpp cli/pyramid_cli_test.cpp cli/tone_cli_test.cpp cli/view_cli_test.cpp
+  SOURCES cli/cli_test.cpp cli/gl_cli_test.cpp cli/http_cli_test.cpp cli/pyramid_cli_test.cpp cli/tone_cli_test.cpp cli/view_cli_test.cpp
   DEPS softcam::raster OpenImageIO::OpenImageIO nlohmann_json::nlohmann_json)
 
 # softcam-xshot: a PNG of an X11 window, for the viewer's Xvfb tests and scripts/screenshot.sh.

@@ -1,0 +1,210 @@
+// Pyramids over HTTP (issue 8), against a real static server: nginx (Debian nginx-light) on
+// loopback with a generated configuration, serving pyramids the test builds. A render over HTTP
+// equals the render of the same local files bit for bit; a missing tile falls back to coarser
+// data; hostile responses (too large, garbage, 5xx) and a refused connection fail cleanly.
+#include <doctest/doctest.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "tests/test_util.h"
+
+extern char** environ;
+
+namespace {
+
+namespace fs = std::filesystem;
+
+bool PortAnswers(int port) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    if (fd < 0) return false;
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(uint16_t(port));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    const bool ok = ::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+    ::close(fd);
+    return ok;
+}
+
+// nginx in the foreground (daemon off, no master), everything under `dir`, serving dir/www.
+class NginxServer {
+public:
+    NginxServer(const std::string& exe, const std::string& dir) : dir_(dir) {
+        fs::create_directories(dir + "/www");
+        for (int port = 20000 + int(getpid() % 20000), tries = 0; tries < 40; ++port, ++tries) {
+            if (PortAnswers(port)) continue;
+            WriteConfig(port);
+            std::vector<std::string> args = {exe, "-c", dir + "/nginx.conf", "-p", dir};
+            std::vector<char*> argv;
+            for (std::string& a : args) argv.push_back(a.data());
+            argv.push_back(nullptr);
+            posix_spawn_file_actions_t actions;
+            posix_spawn_file_actions_init(&actions);
+            posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+            posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
+            pid_t pid = 0;
+            const int rc = posix_spawn(&pid, exe.c_str(), &actions, nullptr, argv.data(), environ);
+            posix_spawn_file_actions_destroy(&actions);
+            if (rc != 0) return;
+            for (int i = 0; i < 100; ++i) {
+                int status = 0;
+                if (waitpid(pid, &status, WNOHANG) == pid) {
+                    pid = 0;  // lost the port: try the next
+                    break;
+                }
+                if (PortAnswers(port)) {
+                    pid_ = pid;
+                    port_ = port;
+                    return;
+                }
+                std::this_thread::sleep_for(std::chrono::milliseconds(20));
+            }
+            if (pid > 0) {
+                kill(pid, SIGKILL);
+                waitpid(pid, nullptr, 0);
+            }
+        }
+    }
+    ~NginxServer() {
+        if (pid_ > 0) {
+            kill(pid_, SIGTERM);
+            waitpid(pid_, nullptr, 0);
+        }
+    }
+    NginxServer(const NginxServer&) = delete;
+    NginxServer& operator=(const NginxServer&) = delete;
+    int Port() const { return port_; }
+    std::string Www() const { return dir_ + "/www"; }
+    std::string Url(const std::string& path) const { return "http://127.0.0.1:" + std::to_string(port_) + "/" + path; }
+
+private:
+    void WriteConfig(int port) const {
+        std::ofstream c(dir_ + "/nginx.conf");
+        c << "daemon off;\nmaster_process off;\nworker_processes 1;\npid " << dir_ << "/nginx.pid;\n"
+          << "error_log " << dir_ << "/error.log;\nevents { worker_connections 64; }\nhttp {\n  access_log off;\n";
+        for (const char* t : {"client_body", "proxy", "fastcgi", "uwsgi", "scgi"}) {
+            c << "  " << t << "_temp_path " << dir_ << "/" << t << ";\n";
+        }
+        c << "  server {\n    listen 127.0.0.1:" << port << ";\n    root " << dir_ << "/www;\n"
+          << "    location /unavailable/ { return 503; }\n  }\n}\n";
+    }
+
+    std::string dir_;
+    pid_t pid_ = 0;
+    int port_ = 0;
+};
+
+std::unique_ptr<NginxServer> StartNginxOrSkip(const std::string& dir) {
+    const std::string exe = fs::exists("/usr/sbin/nginx") ? "/usr/sbin/nginx" : "";
+    if (exe.empty()) {
+        MESSAGE("nginx is not installed: skipping the HTTP tests (scripts/install-deps.sh --ci installs nginx-light)");
+        return nullptr;
+    }
+    auto server = std::make_unique<NginxServer>(exe, dir);
+    REQUIRE_MESSAGE(server->Port() > 0, "could not start nginx");
+    return server;
+}
+
+const std::vector<std::string> kView = {"--size", "320x180", "--view", "lens=perspective,fov=50,yaw=30,pitch=10", "-q"};
+
+softcam::test::ProcessResult Render(const std::string& input, const std::string& output) {
+    std::vector<std::string> args = {"render", input, "-o", output};
+    args.insert(args.end(), kView.begin(), kView.end());
+    return softcam::test::RunSoftcam(args, 120);
+}
+
+}  // namespace
+
+TEST_CASE("HTTP: a render over HTTP equals the render of the same local pyramid bit for bit") {
+    const std::string dir = softcam::test::FreshDir("http-render");
+    const std::unique_ptr<NginxServer> server = StartNginxOrSkip(dir + "/nginx");
+    if (!server) return;
+    const std::string input = softcam::test::SharedData("hdri/forest.exr");
+    for (const char* format : {"jpeg", "exr"}) {
+        const std::string where = format;
+        INFO(where);
+        const std::string name = std::string("pano-") + format;
+        REQUIRE(softcam::test::RunSoftcam({"build", input, "-o", server->Www() + "/" + name + ".dzi", "--dzi-format", format, "-q"})
+                    .exitCode == 0);
+        const softcam::test::ProcessResult local = Render(server->Www() + "/" + name + ".dzi", dir + "/local.exr");
+        const softcam::test::ProcessResult remote = Render(server->Url(name + ".dzi"), dir + "/remote.exr");
+        REQUIRE_MESSAGE(local.exitCode == 0, local.output);
+        REQUIRE_MESSAGE(remote.exitCode == 0, remote.output);
+        CHECK(softcam::test::FileBytes(dir + "/local.exr") == softcam::test::FileBytes(dir + "/remote.exr"));
+        const softcam::test::ProcessResult info = softcam::test::RunSoftcam({"info", server->Url(name + ".dzi")});
+        CHECK(info.exitCode == 0);
+        CHECK(info.output.find("spherical") != std::string::npos);  // the sidecar came over HTTP too
+    }
+}
+
+TEST_CASE("HTTP: a missing tile falls back to coarser data; hostile tiles fail cleanly, naming the URL") {
+    const std::string dir = softcam::test::FreshDir("http-faults");
+    const std::unique_ptr<NginxServer> server = StartNginxOrSkip(dir + "/nginx");
+    if (!server) return;
+    REQUIRE(softcam::test::RunSoftcam({"build", softcam::test::SharedData("hdri/forest.exr"), "-o", server->Www() + "/p.dzi", "-q"})
+                .exitCode == 0);
+    int top = 0;
+    while (fs::exists(server->Www() + "/p_files/" + std::to_string(top + 1))) ++top;
+    const std::string level = server->Www() + "/p_files/" + std::to_string(top) + "/";
+    std::vector<std::string> tiles;
+    for (const auto& e : fs::directory_iterator(level)) tiles.push_back(e.path().filename().string());
+    std::sort(tiles.begin(), tiles.end());
+    REQUIRE(tiles.size() >= 4);
+    fs::remove(level + tiles[0]);  // 404
+    {
+        std::ofstream garbage(level + tiles[1], std::ios::binary);  // not a JPEG
+        garbage << "this is not a jpeg";
+    }
+    {
+        std::ofstream huge(level + tiles[2], std::ios::binary);  // far beyond any tile's size
+        const std::string block(1 << 20, 'x');
+        for (int i = 0; i < 8; ++i) huge << block;
+    }
+    // The whole panorama at its own size: every tile of the finest level is sampled.
+    std::vector<std::string> args = {"render", server->Url("p.dzi"), "-o", dir + "/out.png", "--size", "2048x1024",
+                                     "--view", "lens=spherical,fov=360"};
+    const softcam::test::ProcessResult r = softcam::test::RunSoftcam(args, 120);
+    CHECK_MESSAGE(r.exitCode == 0, r.output);
+    CHECK(r.output.find("HTTP 404") != std::string::npos);
+    CHECK(r.output.find(server->Url("p_files/" + std::to_string(top) + "/" + tiles[0])) != std::string::npos);
+    CHECK(r.output.find("response larger than") != std::string::npos);
+    CHECK(r.output.find("renders from coarser data") != std::string::npos);
+    CHECK(r.output.find("/tmp/softcam-http-") == std::string::npos);  // errors name URLs, not private copies
+}
+
+TEST_CASE("HTTP: a refused connection, a 5xx and a missing manifest exit 1 with the cause, without hanging") {
+    const std::string dir = softcam::test::FreshDir("http-refused");
+    const std::unique_ptr<NginxServer> server = StartNginxOrSkip(dir + "/nginx");
+    if (!server) return;
+    const auto start = std::chrono::steady_clock::now();
+    const softcam::test::ProcessResult missing = softcam::test::RunSoftcam({"info", server->Url("nothing.dzi")}, 60);
+    CHECK(missing.exitCode == 1);
+    CHECK(missing.output.find("HTTP 404") != std::string::npos);
+    const softcam::test::ProcessResult unavailable = softcam::test::RunSoftcam({"info", server->Url("unavailable/p.dzi")}, 60);
+    CHECK(unavailable.exitCode == 1);
+    CHECK(unavailable.output.find("HTTP 503") != std::string::npos);
+    CHECK(unavailable.output.find("after 3 attempts") != std::string::npos);
+    // A port nothing listens on (nginx's own, after it stopped).
+    const std::string closed = server->Url("p.dzi");
+    const_cast<std::unique_ptr<NginxServer>&>(server).reset();
+    const softcam::test::ProcessResult refused = softcam::test::RunSoftcam({"info", closed}, 60);
+    CHECK(refused.exitCode == 1);
+    CHECK(refused.output.find(closed) != std::string::npos);
+    CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(30));
+    // A URL that does not name a .dzi is a usage error.
+    CHECK(softcam::test::RunSoftcam({"info", "http://127.0.0.1:1/folder/"}).exitCode != 0);
+}
