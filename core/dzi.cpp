@@ -946,6 +946,8 @@ public:
             const uint64_t limit = uint64_t(fileWidth) * uint64_t(fileHeight) * 16 + (uint64_t{1} << 20);
             try {
                 fetched.emplace(fetchDir_ / (std::to_string(dziLevel) + "-" + tileName), HttpGet(url, limit));
+            } catch (const TransientIoError& e) {
+                throw TransientIoError(std::string(e.what()) + " (" + key.ToString() + " of " + paths_.Where() + ")");
             } catch (const IoError& e) {
                 throw IoError(std::string(e.what()) + " (" + key.ToString() + " of " + paths_.Where() + ")");
             } catch (const Error& e) {

@@ -22,6 +22,12 @@ public:
     using Error::Error;
 };
 
+/// An I/O failure that may pass (a server down or overloaded, a network failure): the tile cache
+/// retries such a tile later, with backoff, instead of giving it up (issue 8).
+class TransientIoError : public IoError {
+public:
+    using IoError::IoError;
+};
 /// A file's contents are corrupt, hostile, truncated or unsupported.
 class FormatError : public Error {
 public:

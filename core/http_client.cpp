@@ -111,7 +111,10 @@ std::string HttpGet(const std::string& url, uint64_t maxBytes, const HttpOptions
             return std::move(sink.body);
         }
         if (!retryable || attempt >= options.retries) {
-            throw IoError(url + ": " + cause + (attempt > 0 ? " (after " + std::to_string(attempt + 1) + " attempts)" : ""));
+            const std::string message =
+                url + ": " + cause + (attempt > 0 ? " (after " + std::to_string(attempt + 1) + " attempts)" : "");
+            if (retryable) throw TransientIoError(message);
+            throw IoError(message);
         }
         std::this_thread::sleep_for(std::chrono::duration<double>(backoff));
         backoff *= 2;

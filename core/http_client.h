@@ -34,7 +34,8 @@ struct HttpOptions {
 };
 
 /// GETs `url` (http:// or https://) and returns the body. Throws HttpNotFound (404, 410),
-/// FormatError (a body over maxBytes: "response larger than N bytes"), IoError otherwise.
+/// FormatError (a body over maxBytes: "response larger than N bytes"), TransientIoError when the
+/// retries of a refused or timed-out connection or a 5xx ran out, IoError otherwise (TLS, 4xx).
 std::string HttpGet(const std::string& url, uint64_t maxBytes, const HttpOptions& options = {});
 
 /// True for "http://" and "https://" (any case).

@@ -1,5 +1,7 @@
 #include "core/tile_cache.h"
 
+#include "core/error.h"
+
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 #include <unistd.h>
@@ -16,6 +18,11 @@
 #include <unordered_set>
 
 namespace softcam {
+
+namespace {
+// A transiently failed tile is asked for again after 1 s, then 2, 4, ... up to 30 s.
+constexpr double kFirstRetryWait = 1.0, kMaxRetryWait = 30.0;
+}  // namespace
 
 uint64_t TileCache::DefaultBudgetBytes() {
     const long pages = sysconf(_SC_PHYS_PAGES), pageSize = sysconf(_SC_PAGESIZE);
@@ -40,6 +47,13 @@ struct TileCache::State {
     std::unordered_map<TileKey, Entry, TileKeyHash> resident;
     std::list<TileKey> lru;  // most recently used first; unpinned tiles only
     std::unordered_set<TileKey, TileKeyHash> failed, inFlight, queuedSet;
+    // Tiles whose source failed transiently (TransientIoError: a server down): not before
+    // `retryAt`, then asked for again; the wait doubles with each failure up to kMaxRetryWait.
+    struct Retry {
+        std::chrono::steady_clock::time_point retryAt;
+        double waitSeconds = 0;
+    };
+    std::unordered_map<TileKey, Retry, TileKeyHash> retries;
     std::deque<TileKey> queue;
     int activeWorkers = 0;
     bool stopping = false;
@@ -51,8 +65,12 @@ struct TileCache::State {
         const auto start = std::chrono::steady_clock::now();
         std::shared_ptr<const ImageRGBA> tile;
         std::string error;
+        bool transient = false;
         try {
             tile = std::make_shared<const ImageRGBA>(source->ReadTile(key));
+        } catch (const TransientIoError& e) {
+            error = e.what();
+            transient = true;
         } catch (const std::exception& e) {
             error = e.what();
         }
@@ -60,13 +78,26 @@ struct TileCache::State {
         std::lock_guard<std::mutex> lock(mutex);
         inFlight.erase(key);
         stats.loadSeconds += seconds;
-        if (!tile) {
+        if (!tile && transient) {
+            Retry& r = retries[key];
+            const bool first = r.waitSeconds == 0;
+            r.waitSeconds = first ? kFirstRetryWait : std::min(2 * r.waitSeconds, kMaxRetryWait);
+            r.retryAt = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                              std::chrono::duration<double>(r.waitSeconds));
+            ++stats.transientFailures;
+            // Logged once per tile: the retries are quiet until the tile loads.
+            if (first) {
+                std::fprintf(stderr, "softcam: warning: %s; that region renders from coarser data until it loads\n",
+                             error.c_str());
+            }
+        } else if (!tile) {
             failed.insert(key);
             ++stats.failures;
             // Logged once: a failed tile is never retried.
             std::fprintf(stderr, "softcam: warning: %s; that region renders from coarser data\n", error.c_str());
         } else {
             ++stats.loads;
+            retries.erase(key);
             Insert(key, tile);
         }
         changed.notify_all();
@@ -104,6 +135,12 @@ struct TileCache::State {
         }
     }
 
+    // Whether the key waits for a retry (with the lock held).
+    bool Waiting(const TileKey& key) const {
+        const auto it = retries.find(key);
+        return it != retries.end() && std::chrono::steady_clock::now() < it->second.retryAt;
+    }
+
     void Pump() {  // with the lock held
         while (!stopping && activeWorkers < options.loaderThreads && !queue.empty()) {
             ++activeWorkers;
@@ -117,7 +154,7 @@ struct TileCache::State {
             const TileKey key = queue.front();
             queue.pop_front();
             queuedSet.erase(key);
-            if (resident.count(key) || failed.count(key) || inFlight.count(key)) continue;
+            if (resident.count(key) || failed.count(key) || inFlight.count(key) || Waiting(key)) continue;
             inFlight.insert(key);
             lock.unlock();
             Load(key);
@@ -176,7 +213,10 @@ void TileCache::Request(const std::vector<TileKey>& wanted) {
     s.queuedSet.clear();
     for (const TileKey& key : wanted) {
         if (!s.source->Info().Contains(key)) continue;
-        if (s.resident.count(key) || s.failed.count(key) || s.inFlight.count(key) || s.queuedSet.count(key)) continue;
+        if (s.resident.count(key) || s.failed.count(key) || s.inFlight.count(key) || s.queuedSet.count(key) ||
+            s.Waiting(key)) {
+            continue;
+        }
         s.queue.push_back(key);
         s.queuedSet.insert(key);
     }
@@ -200,7 +240,7 @@ std::vector<std::shared_ptr<const ImageRGBA>> TileCache::LoadNow(const std::vect
                     result[i] = it->second.tile;
                     return;
                 }
-                if (s.failed.count(key)) return;
+                if (s.failed.count(key) || s.Waiting(key)) return;
                 if (!s.inFlight.count(key)) break;
                 s.changed.wait(lock);  // another thread is decoding it
             }
@@ -214,7 +254,7 @@ std::vector<std::shared_ptr<const ImageRGBA>> TileCache::LoadNow(const std::vect
 
 bool TileCache::HasFailed(const TileKey& key) const {
     std::lock_guard<std::mutex> lock(state_->mutex);
-    return state_->failed.count(key) != 0;
+    return state_->failed.count(key) != 0 || state_->Waiting(key);
 }
 
 void TileCache::WaitIdle() {

@@ -11,7 +11,9 @@
 //  - Complete mode (D1): LoadNow() loads a frame's working set before it renders, so output does
 //    not depend on timing.
 //  - A tile that fails to decode is logged once, remembered as failed, and never retried; its
-//    region renders from coarser data.
+//    region renders from coarser data. A transient failure (TransientIoError: a web server down)
+//    is logged once too, but the tile is asked for again when a frame wants it after a wait of
+//    1 s, doubling to 30 s; meanwhile HasFailed is true for it and frames draw coarser data.
 #pragma once
 
 #include <cstdint>
@@ -27,7 +29,8 @@ struct TileCacheStats {
     uint64_t hits = 0;           ///< Find() calls that found the tile resident
     uint64_t misses = 0;         ///< Find() calls that did not
     uint64_t loads = 0;          ///< tiles decoded
-    uint64_t failures = 0;       ///< tiles that failed to decode
+    uint64_t failures = 0;       ///< tiles that failed to decode (for good)
+    uint64_t transientFailures = 0;  ///< failed attempts that will be retried (TransientIoError)
     uint64_t evictions = 0;      ///< tiles evicted to stay within the budget
     uint64_t bytesResident = 0;  ///< decoded bytes held by the cache now
     uint64_t bytesPinned = 0;    ///< of which pinned (coarsest levels)

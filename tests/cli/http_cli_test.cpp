@@ -20,6 +20,8 @@
 #include <thread>
 #include <vector>
 
+#include "core/dzi.h"
+#include "core/tile_cache.h"
 #include "tests/test_util.h"
 
 extern char** environ;
@@ -43,55 +45,73 @@ bool PortAnswers(int port) {
 // nginx in the foreground (daemon off, no master), everything under `dir`, serving dir/www.
 class NginxServer {
 public:
-    NginxServer(const std::string& exe, const std::string& dir) : dir_(dir) {
+    NginxServer(const std::string& exe, const std::string& dir) : exe_(exe), dir_(dir) {
         fs::create_directories(dir + "/www");
-        for (int port = 20000 + int(getpid() % 20000), tries = 0; tries < 40; ++port, ++tries) {
+        for (int port = 20000 + int(getpid() % 20000), tries = 0; tries < 40 && port_ == 0; ++port, ++tries) {
             if (PortAnswers(port)) continue;
             WriteConfig(port);
-            std::vector<std::string> args = {exe, "-c", dir + "/nginx.conf", "-p", dir};
-            std::vector<char*> argv;
-            for (std::string& a : args) argv.push_back(a.data());
-            argv.push_back(nullptr);
-            posix_spawn_file_actions_t actions;
-            posix_spawn_file_actions_init(&actions);
-            posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
-            posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
-            pid_t pid = 0;
-            const int rc = posix_spawn(&pid, exe.c_str(), &actions, nullptr, argv.data(), environ);
-            posix_spawn_file_actions_destroy(&actions);
-            if (rc != 0) return;
-            for (int i = 0; i < 100; ++i) {
-                int status = 0;
-                if (waitpid(pid, &status, WNOHANG) == pid) {
-                    pid = 0;  // lost the port: try the next
-                    break;
-                }
-                if (PortAnswers(port)) {
-                    pid_ = pid;
-                    port_ = port;
-                    return;
-                }
-                std::this_thread::sleep_for(std::chrono::milliseconds(20));
-            }
-            if (pid > 0) {
-                kill(pid, SIGKILL);
-                waitpid(pid, nullptr, 0);
-            }
+            Spawn(port);
         }
     }
-    ~NginxServer() {
-        if (pid_ > 0) {
-            kill(pid_, SIGTERM);
-            waitpid(pid_, nullptr, 0);
-        }
-    }
+    ~NginxServer() { Stop(); }
     NginxServer(const NginxServer&) = delete;
     NginxServer& operator=(const NginxServer&) = delete;
     int Port() const { return port_; }
     std::string Www() const { return dir_ + "/www"; }
     std::string Url(const std::string& path) const { return "http://127.0.0.1:" + std::to_string(port_) + "/" + path; }
+    /// Stops the server (the port then refuses connections) and starts it again on the same port.
+    void Stop() {
+        if (pid_ > 0) {
+            kill(pid_, SIGTERM);
+            waitpid(pid_, nullptr, 0);
+            pid_ = 0;
+        }
+    }
+    bool Restart() {
+        Stop();
+        const int port = port_;
+        port_ = 0;
+        for (int i = 0; i < 50 && port_ == 0; ++i) {
+            Spawn(port);
+            if (port_ == 0) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        }
+        return port_ != 0;
+    }
 
 private:
+    // Starts nginx on `port` (the configuration written for it); sets pid_ and port_ when it answers.
+    void Spawn(int port) {
+        std::vector<std::string> args = {exe_, "-c", dir_ + "/nginx.conf", "-p", dir_};
+        std::vector<char*> argv;
+        for (std::string& a : args) argv.push_back(a.data());
+        argv.push_back(nullptr);
+        posix_spawn_file_actions_t actions;
+        posix_spawn_file_actions_init(&actions);
+        posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+        posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
+        pid_t pid = 0;
+        const int rc = posix_spawn(&pid, exe_.c_str(), &actions, nullptr, argv.data(), environ);
+        posix_spawn_file_actions_destroy(&actions);
+        if (rc != 0) return;
+        for (int i = 0; i < 100; ++i) {
+            int status = 0;
+            if (waitpid(pid, &status, WNOHANG) == pid) {
+                pid = 0;  // lost the port: try the next
+                break;
+            }
+            if (PortAnswers(port)) {
+                pid_ = pid;
+                port_ = port;
+                return;
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        }
+        if (pid > 0) {
+            kill(pid, SIGKILL);
+            waitpid(pid, nullptr, 0);
+        }
+    }
+
     void WriteConfig(int port) const {
         std::ofstream c(dir_ + "/nginx.conf");
         c << "daemon off;\nmaster_process off;\nworker_processes 1;\npid " << dir_ << "/nginx.pid;\n"
@@ -103,7 +123,7 @@ private:
           << "    location /unavailable/ { return 503; }\n  }\n}\n";
     }
 
-    std::string dir_;
+    std::string exe_, dir_;
     pid_t pid_ = 0;
     int port_ = 0;
 };
@@ -200,11 +220,34 @@ TEST_CASE("HTTP: a refused connection, a 5xx and a missing manifest exit 1 with 
     CHECK(unavailable.output.find("after 3 attempts") != std::string::npos);
     // A port nothing listens on (nginx's own, after it stopped).
     const std::string closed = server->Url("p.dzi");
-    const_cast<std::unique_ptr<NginxServer>&>(server).reset();
+    server->Stop();
     const softcam::test::ProcessResult refused = softcam::test::RunSoftcam({"info", closed}, 60);
     CHECK(refused.exitCode == 1);
     CHECK(refused.output.find(closed) != std::string::npos);
     CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(30));
     // A URL that does not name a .dzi is a usage error.
     CHECK(softcam::test::RunSoftcam({"info", "http://127.0.0.1:1/folder/"}).exitCode != 0);
+}
+
+TEST_CASE("HTTP: tiles that fail while the server is down load once it is back") {
+    const std::string dir = softcam::test::FreshDir("http-recover");
+    const std::unique_ptr<NginxServer> server = StartNginxOrSkip(dir + "/nginx");
+    if (!server) return;
+    REQUIRE(softcam::test::RunSoftcam({"build", softcam::test::SharedData("hdri/forest.exr"), "-o", server->Www() + "/p.dzi", "-q"})
+                .exitCode == 0);
+    auto source = std::shared_ptr<const softcam::TileSource>(softcam::OpenDzi(server->Url("p.dzi")));
+    softcam::TileCache cache(source, {uint64_t{64} << 20, 2});
+    const softcam::TileKey key{0, 1, 1};
+    REQUIRE(cache.LoadNow({softcam::TileKey{0, 0, 0}})[0] != nullptr);  // up: loads
+    server->Stop();
+    CHECK(cache.LoadNow({key})[0] == nullptr);  // down: refused (after the client's own retries)
+    CHECK(cache.HasFailed(key));
+    CHECK(cache.Stats().transientFailures == 1);
+    REQUIRE(server->Restart());
+    std::this_thread::sleep_for(std::chrono::milliseconds(1100));  // the cache's first retry wait
+    cache.Request({key});
+    cache.WaitIdle();
+    CHECK(cache.Find(key) != nullptr);
+    CHECK_FALSE(cache.HasFailed(key));
+    CHECK(cache.Stats().failures == 0);
 }

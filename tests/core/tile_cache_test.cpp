@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
 #include <atomic>
+#include <chrono>
 #include <thread>
 
 #include "core/error.h"
@@ -19,10 +20,16 @@ public:
     ImageRGBA ReadTile(const TileKey& key) const override {
         ++decodes;
         if (key == failing) throw FormatError("test source: " + key.ToString() + " is corrupt");
+        if (key == unavailable && transientLeft > 0) {
+            --transientLeft;
+            throw TransientIoError("test source: " + key.ToString() + ": the server is down");
+        }
         return inner_->ReadTile(key);
     }
     mutable std::atomic<int> decodes{0};
     TileKey failing{-1, -1, -1};
+    TileKey unavailable{-1, -1, -1};
+    mutable std::atomic<int> transientLeft{0};
 
 private:
     std::unique_ptr<TileSource> inner_;
@@ -112,6 +119,39 @@ TEST_CASE("TileCache marks a failing tile failed, logs it once and never retries
     cache.WaitIdle();
     CHECK(source->decodes == before);
     CHECK(cache.Stats().failures == 1);
+}
+
+TEST_CASE("TileCache retries a transiently failed tile after a growing wait, and then loads it") {
+    auto source = std::make_shared<CountingSource>(1024, 128);
+    source->unavailable = TileKey{0, 2, 2};
+    source->transientLeft = 2;
+    TileCache cache(source, {uint64_t{64} << 20, 2});
+    const TileKey key = source->unavailable;
+    CHECK(cache.LoadNow({key})[0] == nullptr);  // attempt 1 fails: wait 1 s
+    CHECK(cache.HasFailed(key));
+    const int afterFirst = source->decodes;
+    cache.Request({key});  // within the wait: not asked for again
+    cache.WaitIdle();
+    CHECK(source->decodes == afterFirst);
+    CHECK(cache.LoadNow({key})[0] == nullptr);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+    CHECK_FALSE(cache.HasFailed(key));
+    cache.Request({key});  // attempt 2 fails: wait 2 s
+    cache.WaitIdle();
+    CHECK(source->decodes == afterFirst + 1);
+    CHECK(cache.HasFailed(key));
+    std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+    cache.Request({key});  // still waiting
+    cache.WaitIdle();
+    CHECK(source->decodes == afterFirst + 1);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+    cache.Request({key});  // attempt 3 loads
+    cache.WaitIdle();
+    CHECK(cache.Find(key) != nullptr);
+    CHECK_FALSE(cache.HasFailed(key));
+    const TileCacheStats stats = cache.Stats();
+    CHECK(stats.transientFailures == 2);
+    CHECK(stats.failures == 0);
 }
 
 TEST_CASE("TileCache loads requested tiles asynchronously in priority order and never blocks Find") {
