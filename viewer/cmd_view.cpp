@@ -234,9 +234,11 @@ private:
         text += line;
         if (scene_.cache) {
             const TileCacheStats s = scene_.cache->Stats();
-            std::snprintf(line, sizeof line, "cache %.0f / %.0f MiB  loads %llu  failed %llu  queued %zu  missing %zu\n",
+            std::snprintf(line, sizeof line,
+                          "cache %.0f / %.0f MiB  loads %llu  in flight %zu  queued %zu  failed %llu  retrying %llu  missing %zu\n",
                           double(s.bytesResident) / 1048576.0, double(s.bytesBudget) / 1048576.0,
-                          (unsigned long long)s.loads, (unsigned long long)s.failures, s.queued, tilesMissing_);
+                          (unsigned long long)s.loads, s.inFlight, s.queued, (unsigned long long)s.failures,
+                          (unsigned long long)s.transientFailures, tilesMissing_);
             text += line;
         } else {
             text += scene_.storage + "\n";

@@ -104,7 +104,7 @@ struct Scene {
 /// benchmarks).
 inline constexpr const char* kProceduralPrefix = "procedural:";
 inline constexpr int64_t kMaxProceduralSide = int64_t(1) << 24;
-/// Opens an input: `procedural:WxH` (above); a tiled, mip-mapped OpenEXR or a DZI as a pyramid; any other image decoded whole when
+/// Opens an input: `procedural:WxH` (above); an http(s):// or file:// DZI manifest (issue 8); a tiled, mip-mapped OpenEXR or a DZI as a pyramid; any other image decoded whole when
 /// its mip chain fits the cache budget, else built into a temporary pyramid first (D19). The
 /// mapping and primaries are resolved as ResolveInputMapping and ResolveInputPrimaries say.
 Scene LoadScene(const std::string& path, const InputMappingOptions& options, const SceneOptions& sceneOptions = {});
