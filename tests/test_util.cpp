@@ -1,6 +1,7 @@
 #include "tests/test_util.h"
 
 #include <fcntl.h>
+#include <spawn.h>
 #include <poll.h>
 #include <signal.h>
 #include <sys/resource.h>
@@ -196,6 +197,21 @@ CoordinateProbe MakeCoordinateProbe() {
     probe.spec.yaw = std::atan2(dx, 1.0) / kDegrees;
     probe.spec.pitch = std::atan2(dy, std::hypot(dx, 1.0)) / kDegrees;
     return probe;
+}
+
+int SpawnBackground(const std::vector<std::string>& args) {
+    std::vector<std::string> copy = args;
+    std::vector<char*> argv;
+    for (std::string& a : copy) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+    posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
+    pid_t pid = 0;
+    const int rc = posix_spawn(&pid, copy[0].c_str(), &actions, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    return rc == 0 ? int(pid) : 0;
 }
 
 }  // namespace softcam::test

@@ -63,6 +63,11 @@ struct ProcessResult {
 ProcessResult RunProcess(const std::vector<std::string>& argv, double timeoutSeconds = 60,
                          unsigned long long addressSpaceLimit = 0,
                          const std::vector<std::string>& environment = {});
+/// Starts argv[0] in the background (no shell, the inherited environment), stdout and stderr to
+/// /dev/null: servers for tests (Xvfb, nginx). Returns its pid, or 0 when it could not start.
+/// The caller waits for it (waitpid) after stopping it.
+int SpawnBackground(const std::vector<std::string>& argv);
+
 /// Runs the softcam executable with these arguments.
 ProcessResult RunSoftcam(const std::vector<std::string>& args, double timeoutSeconds = 120);
 

@@ -6,7 +6,6 @@
 #include <fcntl.h>
 #include <netinet/in.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -24,7 +23,6 @@
 #include "core/tile_cache.h"
 #include "tests/test_util.h"
 
-extern char** environ;
 
 namespace {
 
@@ -81,18 +79,8 @@ public:
 private:
     // Starts nginx on `port` (the configuration written for it); sets pid_ and port_ when it answers.
     void Spawn(int port) {
-        std::vector<std::string> args = {exe_, "-c", dir_ + "/nginx.conf", "-p", dir_};
-        std::vector<char*> argv;
-        for (std::string& a : args) argv.push_back(a.data());
-        argv.push_back(nullptr);
-        posix_spawn_file_actions_t actions;
-        posix_spawn_file_actions_init(&actions);
-        posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
-        posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
-        pid_t pid = 0;
-        const int rc = posix_spawn(&pid, exe_.c_str(), &actions, nullptr, argv.data(), environ);
-        posix_spawn_file_actions_destroy(&actions);
-        if (rc != 0) return;
+        pid_t pid = pid_t(softcam::test::SpawnBackground({exe_, "-c", dir_ + "/nginx.conf", "-p", dir_}));
+        if (pid == 0) return;
         for (int i = 0; i < 100; ++i) {
             int status = 0;
             if (waitpid(pid, &status, WNOHANG) == pid) {

@@ -4,7 +4,6 @@
 #include <OpenImageIO/imageio.h>
 #include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -24,7 +23,6 @@
 #include "core/view.h"
 #include "tests/test_util.h"
 
-extern char** environ;
 
 using namespace softcam;
 
@@ -52,18 +50,8 @@ public:
             const std::string socket = "/tmp/.X11-unix/X" + std::to_string(n);
             if (std::filesystem::exists(lock) || std::filesystem::exists(socket)) continue;
             const std::string display = ":" + std::to_string(n);
-            std::vector<std::string> args = {exe, display, "-screen", "0", "1280x800x24", "-nolisten", "tcp"};
-            std::vector<char*> argv;
-            for (std::string& a : args) argv.push_back(a.data());
-            argv.push_back(nullptr);
-            posix_spawn_file_actions_t actions;
-            posix_spawn_file_actions_init(&actions);
-            posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
-            posix_spawn_file_actions_addopen(&actions, 2, "/dev/null", O_WRONLY, 0);
-            pid_t pid = 0;
-            const int rc = posix_spawn(&pid, exe.c_str(), &actions, nullptr, argv.data(), environ);
-            posix_spawn_file_actions_destroy(&actions);
-            if (rc != 0) return;
+            pid_t pid = pid_t(softcam::test::SpawnBackground({exe, display, "-screen", "0", "1280x800x24", "-nolisten", "tcp"}));
+            if (pid == 0) return;
             // Ready when its socket appears; a lost race for the number makes it exit.
             for (int i = 0; i < 200; ++i) {
                 int status = 0;
