@@ -1,5 +1,16 @@
 include(doctest)
 
+# A ';' in a test case's name splits it into several CTest tests whose --test-case filters match
+# nothing, and doctest passes a run that matched nothing: the test would never run. Refuse such
+# names when configuring.
+file(GLOB_RECURSE softcam_test_sources "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
+foreach(source IN LISTS softcam_test_sources)
+  file(STRINGS "${source}" semicolon_names REGEX "TEST_CASE\\(\"[^\"]*;")
+  if(semicolon_names)
+    message(FATAL_ERROR "${source}: a TEST_CASE name contains ';', which CTest would split into tests that never run")
+  endif()
+endforeach()
+
 set(SOFTCAM_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "The project's shared test data (../shared/data beside the repository)")
 

@@ -162,7 +162,7 @@ TEST_CASE("render infers a full sphere from a 2:1 image and says so (D20)") {
 
 // --- softcam build --format dzi (issue 3, D18) ---------------------------------------------
 
-TEST_CASE("build -o NAME.dzi writes a Deep Zoom pyramid with its sidecar; HDR input is baked") {
+TEST_CASE("build -o NAME.dzi writes a Deep Zoom pyramid with its sidecar, HDR input is baked") {
     const std::string dir = Out("dzi-cli");
     std::filesystem::create_directories(dir);
     const std::string earth = test::SharedData("ldr/earth-xplanet.jpg");

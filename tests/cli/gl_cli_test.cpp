@@ -31,7 +31,7 @@ std::string WriteTestPng(const std::string& dir, const std::string& name, int ch
 
 }  // namespace
 
-TEST_CASE("compare --tolerance: exact fails on one LSB in one pixel and the histogram shows it; r26 passes") {
+TEST_CASE("compare --tolerance: exact fails on one LSB in one pixel and the histogram shows it, r26 passes") {
     const std::string dir = test::FreshDir("compare-tolerance");
     const std::string a = WriteTestPng(dir, "a.png", -1, 0, false);
     const std::string b = WriteTestPng(dir, "b.png", 7, 1, false);
@@ -51,7 +51,7 @@ TEST_CASE("compare --tolerance: exact fails on one LSB in one pixel and the hist
     CHECK(four.output.find("differ by more than 3 LSB") != std::string::npos);
 }
 
-TEST_CASE("compare --tolerance: every rule fails on a one-pixel coverage change; --diff writes the heat map") {
+TEST_CASE("compare --tolerance: every rule fails on a one-pixel coverage change, --diff writes the heat map") {
     const std::string dir = test::FreshDir("compare-coverage");
     const std::string a = WriteTestPng(dir, "a.png", -1, 0, false);
     const std::string b = WriteTestPng(dir, "b.png", -1, 0, true);

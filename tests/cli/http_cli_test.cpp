@@ -159,7 +159,7 @@ TEST_CASE("HTTP: a render over HTTP equals the render of the same local pyramid 
     }
 }
 
-TEST_CASE("HTTP: a missing tile falls back to coarser data; hostile tiles fail cleanly, naming the URL") {
+TEST_CASE("HTTP: a missing tile falls back to coarser data, hostile tiles fail cleanly, naming the URL") {
     const std::string dir = softcam::test::FreshDir("http-faults");
     const std::unique_ptr<NginxServer> server = StartNginxOrSkip(dir + "/nginx");
     if (!server) return;

@@ -366,7 +366,7 @@ TEST_CASE("The DZI reader takes every texel from the tile that owns it, never fr
     CHECK(changed == 0);
 }
 
-TEST_CASE("The DZI sidecar carries the projection, pose and colour space; HDR input is baked with the exposure (D18)") {
+TEST_CASE("The DZI sidecar carries the projection, pose and colour space, HDR input is baked with the exposure (D18)") {
     const std::string dir = FreshDir("dzi-sidecar");
     SUBCASE("explicit mapping and chromaticities") {
         DziBuildOptions o;
@@ -426,8 +426,7 @@ TEST_CASE("The DZI sidecar carries the projection, pose and colour space; HDR in
     }
 }
 
-TEST_CASE(
-    "DZI from JPEG input: the finest level holds ReadImage's decoding; any thread count gives the same files (D1)") {
+TEST_CASE("DZI from JPEG input: the finest level holds ReadImage's decoding, any thread count gives the same files (D1)") {
     const std::string dir = FreshDir("dzi-jpeg");
     const std::string input = test::SharedData("ldr/earth-xplanet.jpg");
     DziBuildOptions o;

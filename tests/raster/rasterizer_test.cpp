@@ -336,7 +336,7 @@ TEST_CASE("SnapCoordinate keeps +-2^15 px and refuses what lies beyond or is not
     CHECK(value == 0);
 }
 
-TEST_CASE("A triangle with a NaN vertex is dropped; one beyond the guard band is refused (R2, R3)") {
+TEST_CASE("A triangle with a NaN vertex is dropped, one beyond the guard band is refused (R2, R3)") {
     const float nan = std::numeric_limits<float>::quiet_NaN();
     const Corners good = {{{1.0f, 1.0f}, {30.0f, 2.0f}, {5.0f, 25.0f}}};
     TriangleSetup t;

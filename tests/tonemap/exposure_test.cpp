@@ -216,7 +216,7 @@ TEST_CASE("PlanStatistics: the context is 9x the view's extent, three levels coa
     CHECK_FALSE(PlanStatistics(planar, away, texels).visible);
 }
 
-TEST_CASE("the gradient histogram holds only non-zero differences; G_min is their P5") {
+TEST_CASE("the gradient histogram holds only non-zero differences, G_min is their P5") {
     // Columns alternate 1 and 1.5: |dY| = 0.5 horizontally, 0 vertically (left out).
     ImageRGBA stripes(64, 64);
     for (int y = 0; y < 64; ++y)

@@ -105,7 +105,7 @@ TEST_CASE("Zoom about the cursor keeps the point under the cursor within 1 px on
     }
 }
 
-TEST_CASE("Double-click and +/- zoom by 2 and 2^(1/2); the double-clicked point stays put") {
+TEST_CASE("Double-click and +/- zoom by 2 and 2^(1/2), the double-clicked point stays put") {
     ViewerState s(Config("lens=auto,fov=90,yaw=0,pitch=0"));
     const Vec2 cursor(900, 250);
     const Vec3 d = DirectionAt(s, cursor.x, cursor.y);
@@ -423,7 +423,7 @@ TEST_CASE("Icons: hit rectangles, the state they show, and clicks that act like 
     CHECK_FALSE(h.IconAt(centre(rects[0]).x, centre(rects[0]).y).has_value());
 }
 
-TEST_CASE("Home glides back to the initial view; V prints a --view string that parses to the same view") {
+TEST_CASE("Home glides back to the initial view, V prints a --view string that parses to the same view") {
     ViewerState s(Config("lens=auto,fov=75,yaw=33,pitch=-12,roll=0"));
     const ViewSpec home = s.Spec();
     s.Apply(Wheel{100, 100, 5});
@@ -500,7 +500,7 @@ TEST_CASE("Resize keeps the fov and re-applies the limits") {
     CHECK(s.Height() == 1);
 }
 
-TEST_CASE("A resize with a pixel density (hi-DPI) rescales the icons and asks for a redraw; 0 keeps it") {
+TEST_CASE("A resize with a pixel density (hi-DPI) rescales the icons and asks for a redraw, 0 keeps it") {
     ViewerState s(Config("lens=perspective,fov=60,yaw=0,pitch=0"));
     const double before = s.UiScale();
     const auto icons1 = s.Icons();
