@@ -232,13 +232,14 @@ struct AssembledTriangles {
     std::vector<TriangleSetup> setups;
     std::vector<TriangleShading> shading;
     std::vector<std::array<SnappedVertex, 3>> corners;  // only with keepCorners
+    bool perspective = false;                           // the mesh's: interpolation weighs by 1 / w
 };
 
 // Clipping and setup of the whole mesh, in parallel over chunks of triangles that are then
 // joined in mesh order with their ids renumbered: the same triangles in the same order (R7) for
 // any thread count.
 AssembledTriangles AssembleTriangles(const ProxyMesh& mesh, const View& view, const RasterRenderOptions& options,
-                                     RasterFrameStats& stats, bool keepCorners = false) {
+                                     RasterFrameStats& stats, bool keepCorners) {
     constexpr size_t kChunk = 1024;
     const size_t chunks = (mesh.triangles.size() + kChunk - 1) / kChunk;
     std::vector<RasterFrameStats> chunkStats(chunks);
@@ -272,6 +273,24 @@ AssembledTriangles AssembleTriangles(const ProxyMesh& mesh, const View& view, co
 
 void RenderFrame(const LevelTexels& source, const InputMapping& mapping, const View& view,
                  const RasterRenderOptions& options, ImageRGBA& out, RasterFrameStats& stats);
+
+// The frame's geometry stages, timed: the proxy mesh, then clipping and setup (call under
+// ScopedFpEnvironment, R23). RenderFrame rasterizes the result; BuildSnappedMesh hands it to GL.
+AssembledTriangles MeshAndSetUp(const InputMapping& mapping, const View& view, const RasterRenderOptions& options,
+                                RasterFrameStats& stats, bool keepCorners) {
+    auto t0 = Clock::now();
+    const ProxyMesh mesh = BuildProxyMesh(mapping, view, options.mesh);
+    stats.mesh = mesh.stats;
+    stats.meshTriangles = mesh.triangles.size();
+    stats.meshMs = MsSince(t0);
+
+    t0 = Clock::now();
+    AssembledTriangles assembled = AssembleTriangles(mesh, view, options, stats, keepCorners);
+    assembled.perspective = mesh.perspective;
+    stats.setupTriangles = assembled.setups.size();
+    stats.setupMs = MsSince(t0);
+    return assembled;
+}
 
 void CheckFrameOptions(const View& view, const RasterRenderOptions& options) {
     if (view.width < 1 || view.height < 1 || view.width > kMaxFramebufferSide || view.height > kMaxFramebufferSide) {
@@ -387,18 +406,9 @@ namespace {
 void RenderFrame(const LevelTexels& source, const InputMapping& mapping, const View& view,
                  const RasterRenderOptions& options, ImageRGBA& out, RasterFrameStats& stats) {
     ScopedFpEnvironment fp;  // R23: on whichever thread the arena runs the frame's serial stages
+    const AssembledTriangles assembled = MeshAndSetUp(mapping, view, options, stats, /*keepCorners=*/false);
+
     auto t0 = Clock::now();
-    const ProxyMesh mesh = BuildProxyMesh(mapping, view, options.mesh);
-    stats.mesh = mesh.stats;
-    stats.meshTriangles = mesh.triangles.size();
-    stats.meshMs = MsSince(t0);
-
-    t0 = Clock::now();
-    const AssembledTriangles assembled = AssembleTriangles(mesh, view, options, stats);
-    stats.setupTriangles = assembled.setups.size();
-    stats.setupMs = MsSince(t0);
-
-    t0 = Clock::now();
     if (out.Width() != view.width || out.Height() != view.height) out = ImageRGBA(view.width, view.height);
     // Background everywhere first (alpha 0: nothing seen); the rows in parallel.
     tbb::parallel_for(tbb::blocked_range<int>(0, view.height, 16), [&](const tbb::blocked_range<int>& rows) {
@@ -431,12 +441,8 @@ SnappedMesh BuildSnappedMesh(const InputMapping& mapping, const View& view, cons
     SnappedMesh out;
     RunWithThreads(options.threads, [&] {
         ScopedFpEnvironment fp;  // R23, as RenderFrame
-        const ProxyMesh mesh = BuildProxyMesh(mapping, view, options.mesh);
-        out.perspective = mesh.perspective;
-        out.stats.mesh = mesh.stats;
-        out.stats.meshTriangles = mesh.triangles.size();
-        AssembledTriangles assembled = AssembleTriangles(mesh, view, options, out.stats, /*keepCorners=*/true);
-        out.stats.setupTriangles = assembled.setups.size();
+        AssembledTriangles assembled = MeshAndSetUp(mapping, view, options, out.stats, /*keepCorners=*/true);
+        out.perspective = assembled.perspective;
         out.triangles = std::move(assembled.corners);
     });
     return out;
