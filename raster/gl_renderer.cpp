@@ -18,6 +18,11 @@
 
 namespace softcam::gl {
 
+int Rgba8Code(float value) {
+    const float clamped = value > 0.0f ? std::min(value, 1.0f) : 0.0f;  // NaN -> 0
+    return int(std::nearbyint(double(clamped) * 255.0));
+}
+
 ImageRGBA QuantizeLikeRgba8Target(const ImageRGBA& frame, float exposureScale) {
     ImageRGBA out(frame.Width(), frame.Height());
     tbb::parallel_for(tbb::blocked_range<int>(0, frame.Height(), 16), [&](const tbb::blocked_range<int>& rows) {
@@ -27,9 +32,7 @@ ImageRGBA QuantizeLikeRgba8Target(const ImageRGBA& frame, float exposureScale) {
             for (int x = 0; x < frame.Width(); ++x) {
                 for (int c = 0; c < 4; ++c) {
                     const float scaled = c < 3 ? in[4 * x + c] * exposureScale : in[4 * x + c];
-                    // NaN -> 0, like the clamp of a GL unorm conversion.
-                    const float clamped = scaled > 0.0f ? std::min(scaled, 1.0f) : 0.0f;
-                    o[4 * x + c] = float(std::nearbyint(double(clamped) * 255.0)) / 255.0f;
+                    o[4 * x + c] = float(Rgba8Code(scaled)) / 255.0f;
                 }
             }
         }

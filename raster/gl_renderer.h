@@ -122,6 +122,10 @@ private:
     std::unique_ptr<Impl> impl_;
 };
 
+/// A GL unorm8 conversion of `value`: clamped to [0, 1] (NaN to 0) and rounded to the nearest
+/// of 256 codes, 0..255.
+int Rgba8Code(float value);
+
 /// What the CPU side of a comparison computes from its float frame to match GlTarget::Rgba8:
 /// every channel clamp(value * scale, 0, 1) (alpha unscaled) rounded to the nearest of 256 codes,
 /// then stored as code / 255.

@@ -91,16 +91,17 @@ ViewValidation ValidateView(GlRenderer& renderer, const MipChain& halfLevels, co
     const bool wrapU = mapping.WrapU();
     const auto excuse = [&](const ImageRGBA& gpu, bool rgba8) -> ChannelExcuse {
         if (!options.intervalCheck || !options.raster.trilinear) return {};
-        return [&, rgba8, frame = &gpu](int x, int y, int c) {
-            const Interval in = CpuInterval(texels, halfLevels.LevelCount(), wrapU, debug, x, y);
+        // The three colour channels of a pixel share its interval: computed once per pixel.
+        return [&, rgba8, frame = &gpu, lastX = -1, lastY = -1, in = Interval{}](int x, int y, int c) mutable {
+            if (x != lastX || y != lastY) {
+                in = CpuInterval(texels, halfLevels.LevelCount(), wrapU, debug, x, y);
+                lastX = x, lastY = y;
+            }
             const double g = frame->Pixel(x, y)[c];
             if (rgba8) {
-                const auto code = [&](float value) {
-                    const float scaled = value * options.exposureScale;
-                    return std::nearbyint(double(scaled > 0.0f ? std::min(scaled, 1.0f) : 0.0f) * 255.0);
-                };
-                const double gCode = std::nearbyint(g * 255.0);
-                return gCode >= code(in.lo[c]) - 1.0 && gCode <= code(in.hi[c]) + 1.0;
+                const int gCode = Rgba8Code(float(g));
+                return gCode >= Rgba8Code(in.lo[c] * options.exposureScale) - 1 &&
+                       gCode <= Rgba8Code(in.hi[c] * options.exposureScale) + 1;
             }
             const double slack = options.linear.maxRelative;
             return g >= double(in.lo[c]) - slack * std::fabs(double(in.lo[c])) - options.linear.relativeFloor * slack &&
