@@ -6,7 +6,9 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "raster/simd.h"
@@ -105,6 +107,17 @@ void ParseSize(const std::string& text, const std::string& flag, int* width, int
     if (x == std::string::npos || !parse(text.substr(0, x), width) || !parse(text.substr(x + 1), height)) {
         throw UsageError(flag + " expects WxH with each between 1 and 65536, got '" + text + "'");
     }
+}
+
+void WriteTextFile(const std::string& path, const std::string& text, const std::string& what) {
+    AtomicFile file(path);
+    {
+        std::ofstream out(file.TempPath(), std::ios::binary);
+        out << text;
+        out.flush();
+        if (!out) throw IoError(path + ": cannot write the " + what);
+    }
+    file.Commit();
 }
 
 void WriteCodeValuesPng(const std::string& path, const ImageRGBA& codes, bool alpha) {

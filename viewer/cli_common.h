@@ -68,6 +68,10 @@ struct CameraFlags {
     ViewSpec Spec() const;
 };
 
+/// Writes `text` to `path` atomically (a temporary beside it, renamed when complete); IoError
+/// "PATH: cannot write the WHAT".
+void WriteTextFile(const std::string& path, const std::string& text, const std::string& what);
+
 /// Writes an image of code values / 255 (as CompareImages' encoded domain, softcam::gl's RGBA8
 /// readback, DifferenceHeatMap) as an 8-bit PNG, with its alpha or without; untagged values are
 /// written as they are.

@@ -9,7 +9,6 @@
 #include <cstdlib>
 #include <memory>
 
-#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "raster/gl_renderer.h"
@@ -278,14 +277,7 @@ void WritePlot(const std::string& path, const std::vector<SuiteRow>& rows, const
                   left, height - 12);
     svg += buffer;
     svg += "</svg>\n";
-    AtomicFile file(path);
-    {
-        std::FILE* out = std::fopen(file.TempPath().c_str(), "wb");
-        if (!out) throw IoError(path + ": cannot write the plot");
-        const bool ok = std::fwrite(svg.data(), 1, svg.size(), out) == svg.size();
-        if (std::fclose(out) != 0 || !ok) throw IoError(path + ": cannot write the plot");
-    }
-    file.Commit();
+    WriteTextFile(path, svg, "plot");
 }
 
 void RunSuite(const BenchArgs& a) {

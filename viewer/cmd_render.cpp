@@ -3,13 +3,11 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <memory>
 #include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "core/math.h"
@@ -55,17 +53,6 @@ struct RenderArgs {
     bool quiet = false;
     std::vector<float> background = {0, 0, 0};
 };
-
-void WriteTextFile(const std::string& path, const std::string& text) {
-    AtomicFile file(path);
-    {
-        std::ofstream out(file.TempPath(), std::ios::binary);
-        out << text;
-        out.flush();
-        if (!out) throw IoError(path + ": cannot write the statistics");
-    }
-    file.Commit();
-}
 
 /// One keyframe of --path: yaw, pitch and fov in degrees.
 struct PathKey {
@@ -344,7 +331,7 @@ void RunRender(const RenderArgs& a) {
     }
     if (!a.statsPath.empty()) {
         const nlohmann::json j = sequence ? nlohmann::json{{"frames", statsFrames}} : statsFrames[0];
-        WriteTextFile(a.statsPath, j.dump(1) + "\n");
+        WriteTextFile(a.statsPath, j.dump(1) + "\n", "statistics");
     }
     if (!a.quiet) {
         const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
