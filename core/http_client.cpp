@@ -92,14 +92,11 @@ std::string HttpGet(const std::string& url, uint64_t maxBytes, const HttpOptions
         bool retryable = false;
         if (rc != CURLE_OK) {
             cause = error[0] ? error : curl_easy_strerror(rc);
-            if (rc == CURLE_SSL_CONNECT_ERROR || rc == CURLE_PEER_FAILED_VERIFICATION || rc == CURLE_SSL_CERTPROBLEM ||
-                rc == CURLE_SSL_CACERT_BADFILE) {
-                cause = "TLS: " + cause;
-            } else if (rc == CURLE_UNSUPPORTED_PROTOCOL || rc == CURLE_TOO_MANY_REDIRECTS) {
-                retryable = false;
-            } else {
-                retryable = true;  // refused, reset, timed out, DNS
-            }
+            const bool tls = rc == CURLE_SSL_CONNECT_ERROR || rc == CURLE_PEER_FAILED_VERIFICATION ||
+                             rc == CURLE_SSL_CERTPROBLEM || rc == CURLE_SSL_CACERT_BADFILE;
+            if (tls) cause = "TLS: " + cause;
+            // Refused, reset, timed out, DNS: may pass. TLS, a protocol or redirect loop: will not.
+            retryable = !tls && rc != CURLE_UNSUPPORTED_PROTOCOL && rc != CURLE_TOO_MANY_REDIRECTS;
         } else if (status == 404 || status == 410) {
             throw HttpNotFound(url + ": not found (HTTP " + std::to_string(status) + ")");
         } else if (status >= 500) {

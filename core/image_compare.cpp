@@ -292,7 +292,7 @@ ToleranceVerdict CheckTolerance(const ImageRGBA& a, const ImageRGBA& b, const Im
                     ++v.excused;
                     continue;
                 }
-                if (v.beyondAll++ == 0) v.worstBeyond = {x, y, c, pa[c], pb[c], delta};
+                if (v.beyondAll++ == 0) v.firstBeyond = {x, y, c, pa[c], pb[c], delta};
             }
         }
     }
@@ -311,7 +311,7 @@ ToleranceVerdict CheckTolerance(const ImageRGBA& a, const ImageRGBA& b, const Im
         v.broken.push_back(buffer);
     }
     if (v.beyondAll != 0) {
-        const ValueLocation& w = v.worstBeyond;
+        const ValueLocation& w = v.firstBeyond;
         if (relative) {
             std::snprintf(buffer, sizeof buffer,
                           "%llu channels have relative error > %g; the first at x=%d y=%d %s: %.9g vs %.9g",

@@ -148,7 +148,7 @@ struct ToleranceVerdict {
     uint64_t beyondAll = 0;           ///< beyond allLsb / maxRelativeAll, not excused
     uint64_t excused = 0;             ///< beyond it, but excused by the caller's check
     double worstRelative = 0.0;       ///< kRelative: the largest e
-    ValueLocation worstBeyond;        ///< the first channel beyond the every-channel bound, unexcused
+    ValueLocation firstBeyond;        ///< the first channel (scan order) beyond the every-channel bound, unexcused
     std::array<uint64_t, kRelativeBuckets> relativeHistogram{};  ///< kRelative
 };
 /// Accepts (x, y, channel) beyond the every-channel bound when it returns true.

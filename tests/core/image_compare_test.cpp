@@ -265,8 +265,8 @@ TEST_CASE("CheckTolerance: R26 counts over channels, the 99.5% clause and the 3-
     v = CheckTolerance(a, c, CompareImages(a, c), r26);
     CHECK_FALSE(v.pass);
     CHECK(v.beyondAll == 1);
-    CHECK(v.worstBeyond.x == 5);
-    CHECK(v.worstBeyond.channel == 2);
+    CHECK(v.firstBeyond.x == 5);
+    CHECK(v.firstBeyond.channel == 2);
     v = CheckTolerance(a, c, CompareImages(a, c), r26, [](int x, int y, int ch) { return x == 5 && y == 5 && ch == 2; });
     CHECK(v.pass);
     CHECK(v.excused == 1);
