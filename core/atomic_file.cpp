@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 
@@ -65,6 +66,19 @@ void AtomicFile::Commit() {
         throw IoError(target_ + ": cannot replace the file: " + std::strerror(errno));
     }
     committed_ = true;
+}
+
+std::string MakePrivateFolder(const std::string& prefix, const std::string& what, const std::string& parent) {
+    std::string dir = parent;
+    if (dir.empty()) {
+        const char* env = std::getenv("TMPDIR");
+        dir = env && *env ? env : "/tmp";
+    }
+    std::string pattern = dir + "/" + prefix + "-XXXXXX";
+    if (::mkdtemp(pattern.data()) == nullptr) {
+        throw IoError(dir + ": cannot create a folder for " + what + ": " + std::strerror(errno));
+    }
+    return pattern;
 }
 
 }  // namespace softcam

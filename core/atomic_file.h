@@ -28,4 +28,9 @@ private:
     bool committed_ = false;
 };
 
+/// Creates a new private folder (mode 0700) "PREFIX-XXXXXX" in `parent`, or in $TMPDIR (else
+/// /tmp) when `parent` is empty, and returns its path. Throws IoError naming the parent and
+/// `what` the folder is for.
+std::string MakePrivateFolder(const std::string& prefix, const std::string& what, const std::string& parent = "");
+
 }  // namespace softcam

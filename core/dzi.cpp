@@ -54,6 +54,7 @@
 #include <utility>
 #include <vector>
 
+#include "core/atomic_file.h"
 #include "core/color.h"
 #include "core/http_client.h"
 #include "core/error.h"
@@ -867,12 +868,7 @@ public:
         if (paths_.remote) {
             // Fetched tiles are decoded from files (the decoders' strict checks apply as for a
             // local pyramid), one at a time per thread, in a private folder removed with the source.
-            const char* tmp = std::getenv("TMPDIR");
-            std::string pattern = std::string(tmp && *tmp ? tmp : "/tmp") + "/softcam-http-XXXXXX";
-            if (::mkdtemp(pattern.data()) == nullptr) {
-                throw IoError(pattern + ": cannot create a folder for fetched tiles: " + std::strerror(errno));
-            }
-            fetchDir_ = pattern;
+            fetchDir_ = MakePrivateFolder("softcam-http", "fetched tiles");
         } else if (!fs::is_directory(paths_.files, ec)) {
             throw IoError(paths_.files.string() + ": tile folder not found");
         }

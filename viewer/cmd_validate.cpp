@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "raster/gl_renderer.h"
@@ -49,13 +50,6 @@ Json TargetJson(const gl::TargetValidation& t) {
             {"excusedByInterval", t.verdict.excused}, {"beyond", t.verdict.beyondAll},
             {"maxLsb", MaxLsb(c.colorLsbHistogram)}, {"lsbHistogram", histogram},
             {"worstRelative", t.verdict.worstRelative}, {"maxAbsDelta", c.maxAbsDelta}};
-}
-
-std::string TempEvidenceDir() {
-    const char* tmp = std::getenv("TMPDIR");
-    std::string pattern = std::string(tmp && *tmp ? tmp : "/tmp") + "/softcam-validate-XXXXXX";
-    if (!mkdtemp(pattern.data())) throw IoError(pattern + ": cannot create the evidence directory");
-    return pattern;
 }
 
 void WriteEvidence(const std::string& dir, int index, const gl::ViewValidation& v) {
@@ -130,7 +124,7 @@ void RunValidate(const ValidateArgs& a) {
                       {"rgba8", TargetJson(v.rgba8)}, {"float", TargetJson(v.linear)}};
         if (!v.Pass()) {
             ++failures;
-            if (evidence.empty()) evidence = a.evidence.empty() ? TempEvidenceDir() : a.evidence;
+            if (evidence.empty()) evidence = a.evidence.empty() ? MakePrivateFolder("softcam-validate", "the evidence") : a.evidence;
             WriteEvidence(evidence, int(k), v);
             entry["evidence"] = evidence + "/view" + std::to_string(k) + ".*";
             for (const std::string& b : v.rgba8.verdict.broken) firstBroken.push_back("rgba8 (R26): " + b);

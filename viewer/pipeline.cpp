@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "core/error.h"
+#include "core/atomic_file.h"
 #include "core/dzi.h"
 #include "core/exr_pyramid.h"
 #include "core/icc_profile.h"
@@ -234,16 +235,7 @@ uint64_t MipChainBytes(const ImageInfo& info) {
 
 /// A new private folder for D19's temporary pyramid: $TMPDIR (or /tmp) unless one is given.
 std::shared_ptr<TemporaryPath> MakeTemporaryFolder(const std::string& parent) {
-    std::string dir = parent;
-    if (dir.empty()) {
-        const char* env = std::getenv("TMPDIR");
-        dir = env && *env ? env : "/tmp";
-    }
-    std::string pattern = (std::filesystem::path(dir) / "softcam-pyramid-XXXXXX").string();
-    if (::mkdtemp(pattern.data()) == nullptr) {
-        throw IoError(dir + ": cannot create a temporary folder for the pyramid: " + std::strerror(errno));
-    }
-    return std::make_shared<TemporaryPath>(pattern);
+    return std::make_shared<TemporaryPath>(MakePrivateFolder("softcam-pyramid", "the temporary pyramid", parent));
 }
 
 }  // namespace
