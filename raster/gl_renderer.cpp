@@ -150,10 +150,43 @@ struct GlRenderer::Impl {
     GLuint program = 0, texture = 0, vao = 0, vbo = 0;
     GLint exposureLocation = -1, shaderLodLocation = -1;
     int textureWidth = 0, textureHeight = 0;
+    // The render target, kept from one Draw to the next of the same size and format.
+    GLuint framebuffer = 0, colour = 0;
+    int targetWidth = 0, targetHeight = 0;
+    bool targetFloat = false;
+
+    void ReleaseTarget() {
+        if (framebuffer) glDeleteFramebuffers(1, &framebuffer);
+        if (colour) glDeleteRenderbuffers(1, &colour);
+        framebuffer = colour = 0;
+        targetWidth = targetHeight = 0;
+    }
+
+    /// Binds a complete width x height target of the format, creating it when needed.
+    void BindTarget(int width, int height, bool floatFormat) {
+        if (framebuffer && width == targetWidth && height == targetHeight && floatFormat == targetFloat) {
+            glBindFramebuffer(GL_FRAMEBUFFER, framebuffer);
+            return;
+        }
+        ReleaseTarget();
+        glGenRenderbuffers(1, &colour);
+        glBindRenderbuffer(GL_RENDERBUFFER, colour);
+        glRenderbufferStorage(GL_RENDERBUFFER, floatFormat ? GL_RGBA32F : GL_RGBA8, width, height);
+        glGenFramebuffers(1, &framebuffer);
+        glBindFramebuffer(GL_FRAMEBUFFER, framebuffer);
+        glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, colour);
+        if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
+            ReleaseTarget();
+            throw GlUnavailable(std::string("GL path: the ") + (floatFormat ? "RGBA32F" : "RGBA8") +
+                                " framebuffer is incomplete on this device");
+        }
+        targetWidth = width, targetHeight = height, targetFloat = floatFormat;
+    }
 
     ~Impl() {
         if (context != EGL_NO_CONTEXT) {
             eglMakeCurrent(display, EGL_NO_SURFACE, EGL_NO_SURFACE, context);
+            ReleaseTarget();
             if (vbo) glDeleteBuffers(1, &vbo);
             if (vao) glDeleteVertexArrays(1, &vao);
             if (texture) glDeleteTextures(1, &texture);
@@ -342,23 +375,7 @@ ImageRGBA GlRenderer::Draw(const raster::SnappedMesh& mesh, int width, int heigh
         }
     }
 
-    GLuint framebuffer = 0, colour = 0;
-    glGenRenderbuffers(1, &colour);
-    glBindRenderbuffer(GL_RENDERBUFFER, colour);
-    glRenderbufferStorage(GL_RENDERBUFFER, floatTarget ? GL_RGBA32F : GL_RGBA8, width, height);
-    glGenFramebuffers(1, &framebuffer);
-    glBindFramebuffer(GL_FRAMEBUFFER, framebuffer);
-    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, colour);
-    const auto release = [&] {
-        glBindFramebuffer(GL_FRAMEBUFFER, 0);
-        glDeleteFramebuffers(1, &framebuffer);
-        glDeleteRenderbuffers(1, &colour);
-    };
-    if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE) {
-        release();
-        throw GlUnavailable(std::string("GL path: the ") + (floatTarget ? "RGBA32F" : "RGBA8") +
-                            " framebuffer is incomplete on this device");
-    }
+    g.BindTarget(width, height, floatTarget);
 
     glViewport(0, 0, viewportW, viewportH);
     glEnable(GL_SCISSOR_TEST);
@@ -378,9 +395,8 @@ ImageRGBA GlRenderer::Draw(const raster::SnappedMesh& mesh, int width, int heigh
     ImageRGBA out(width, height);
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
     if (floatTarget) {
-        std::vector<float> pixels(size_t(width) * size_t(height) * 4);
-        glReadPixels(0, 0, width, height, GL_RGBA, GL_FLOAT, pixels.data());
-        for (int y = 0; y < height; ++y) std::memcpy(out.Row(y), pixels.data() + size_t(y) * size_t(width) * 4, size_t(width) * 16);
+        // Readback row r is the CPU's row r (gl_renderer.h), and both hold rows contiguously.
+        glReadPixels(0, 0, width, height, GL_RGBA, GL_FLOAT, out.Data());
     } else {
         std::vector<uint8_t> pixels(size_t(width) * size_t(height) * 4);
         glReadPixels(0, 0, width, height, GL_RGBA, GL_UNSIGNED_BYTE, pixels.data());
@@ -392,7 +408,6 @@ ImageRGBA GlRenderer::Draw(const raster::SnappedMesh& mesh, int width, int heigh
     }
     glDisable(GL_SCISSOR_TEST);
     const GLenum err = glGetError();
-    release();
     if (err != GL_NO_ERROR) throw Error("GL path: GL error " + Hex(err) + " while drawing");
     return out;
 }
