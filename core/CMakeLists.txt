@@ -2,6 +2,7 @@ softcam_add_library(core
   SOURCES
     atomic_file.cpp
     color.cpp
+    disk_cache.cpp
     dzi.cpp
     bitmap_font.cpp
     image.cpp

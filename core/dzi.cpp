@@ -56,6 +56,7 @@
 
 #include "core/atomic_file.h"
 #include "core/color.h"
+#include "core/disk_cache.h"
 #include "core/http_client.h"
 #include "core/error.h"
 #include "core/signal_guard.h"
@@ -859,16 +860,22 @@ std::optional<fs::path> ResolveDzi(const std::string& path, std::string* why) {
 
 class DziSource final : public TileSource {
 public:
-    explicit DziSource(DziPaths paths) : paths_(std::move(paths)) {
+    DziSource(DziPaths paths, const DziRemoteOptions& remote) : paths_(std::move(paths)) {
         const std::string where = paths_.Where();
-        header_ = DziXmlParser(paths_.remote ? HttpGet(where, kMaxDziXmlBytes) : ReadSmallFile(where, kMaxDziXmlBytes),
-                               where)
-                      .Parse();
+        const std::string manifest = paths_.remote ? HttpGet(where, kMaxDziXmlBytes) : ReadSmallFile(where, kMaxDziXmlBytes);
+        header_ = DziXmlParser(manifest, where).Parse();
         std::error_code ec;
         if (paths_.remote) {
             // Fetched tiles are decoded from files (the decoders' strict checks apply as for a
             // local pyramid), one at a time per thread, in a private folder removed with the source.
             fetchDir_ = MakePrivateFolder("softcam-http", "fetched tiles");
+            HttpFetcher::Options fetch;
+            fetch.maxConnections = remote.connections;
+            if (!remote.diskCacheFolder.empty()) {
+                diskCache_ = std::make_shared<DiskCache>(remote.diskCacheFolder, remote.diskCacheBytes);
+                fetch.diskCache = diskCache_;
+            }
+            fetcher_ = std::make_unique<HttpFetcher>(std::move(fetch));
         } else if (!fs::is_directory(paths_.files, ec)) {
             throw IoError(paths_.files.string() + ": tile folder not found");
         }
@@ -907,6 +914,9 @@ public:
         } else if (fs::exists(paths_.sidecar, ec)) {
             sidecarText = ReadSmallFile(sidecarWhere, kMaxSidecarBytes);
         }
+        // The disk cache's keys carry the pyramid's version: a rebuilt pyramid (another manifest
+        // or sidecar) at the same URL never reads the old one's tiles.
+        if (paths_.remote) version_ = DiskCache::HashHex(manifest + "\n" + sidecarText.value_or(""));
         if (sidecarText) {
             m.attributes = ParseSidecar(*sidecarText, sidecarWhere);
             m.chromaticities = SidecarChromaticities<FormatError>(m.attributes, sidecarWhere);
@@ -936,12 +946,10 @@ public:
         std::optional<FetchedTile> fetched;
         std::string url;
         if (paths_.remote) {
-            url = paths_.filesUrl + "/" + std::to_string(dziLevel) + "/" + tileName;
-            // No tile of this size can need more than 16 bytes a texel (uncompressed float RGBA)
-            // plus headers: a longer response is cut off and rejected.
-            const uint64_t limit = uint64_t(fileWidth) * uint64_t(fileHeight) * 16 + (uint64_t{1} << 20);
+            const HttpFetcher::Request request = TileRequest(key);
+            url = request.url;
             try {
-                fetched.emplace(fetchDir_ / (std::to_string(dziLevel) + "-" + tileName), HttpGet(url, limit));
+                fetched.emplace(fetchDir_ / (std::to_string(dziLevel) + "-" + tileName), fetcher_->Get(request));
             } catch (const TransientIoError& e) {
                 throw TransientIoError(std::string(e.what()) + " (" + key.ToString() + " of " + paths_.Where() + ")");
             } catch (const IoError& e) {
@@ -996,11 +1004,23 @@ public:
                 for (int y = 0; y < fileHeight; ++y) take(y, jpeg->NextRow(&codes));
             }
         } catch (const IoError& e) {
+            ForgetCached(key);
             throw IoError(named(e.what()) + " (" + key.ToString() + " of " + paths_.Where() + ")");
         } catch (const Error& e) {
+            ForgetCached(key);
             throw FormatError(named(e.what()) + " (" + key.ToString() + " of " + paths_.Where() + ")");
         }
         return owned;
+    }
+
+    void Prefetch(const std::vector<TileKey>& wanted) const override {
+        if (!fetcher_) return;
+        std::vector<HttpFetcher::Request> requests;
+        requests.reserve(wanted.size());
+        for (const TileKey& key : wanted) {
+            if (info_.Contains(key)) requests.push_back(TileRequest(key));
+        }
+        fetcher_->Prefetch(requests);
     }
 
     ~DziSource() override {
@@ -1011,6 +1031,27 @@ public:
     }
 
 private:
+    /// The request for a remote tile: its URL (the files URL, then validated integers and the
+    /// Format constant only), its size bound and its disk-cache key.
+    HttpFetcher::Request TileRequest(const TileKey& key) const {
+        const int dziLevel = info_.LevelCount() - 1 - key.level;
+        const int64_t t = header_.tileSize, ov = header_.overlap;
+        const auto [x0, x1] = TileSpan(key.x, t, ov, info_.Width(key.level));
+        const auto [y0, y1] = TileSpan(key.y, t, ov, info_.Height(key.level));
+        HttpFetcher::Request request;
+        request.url = paths_.filesUrl + "/" + std::to_string(dziLevel) + "/" + TileName(key.x, key.y, header_.format);
+        // No tile of this size can need more than 16 bytes a texel (uncompressed float RGBA)
+        // plus headers: a longer response is cut off and rejected.
+        request.maxBytes = uint64_t(x1 - x0) * uint64_t(y1 - y0) * 16 + (uint64_t{1} << 20);
+        request.cacheKey = request.url + "#" + version_;
+        return request;
+    }
+
+    /// A tile that does not decode must not come back from the disk cache next time.
+    void ForgetCached(const TileKey& key) const {
+        if (diskCache_) diskCache_->Erase(TileRequest(key).cacheKey);
+    }
+
     /// A fetched tile's bytes in a file of fetchDir_, removed when decoded. The name holds the
     /// level and tile (validated integers) and the thread, so concurrent reads never share one.
     class FetchedTile {
@@ -1040,6 +1081,9 @@ private:
     DziHeader header_;
     PyramidInfo info_;
     fs::path fetchDir_;
+    std::string version_;                  // hash of the manifest and sidecar (remote only)
+    std::shared_ptr<DiskCache> diskCache_;  // optional (remote only)
+    std::unique_ptr<HttpFetcher> fetcher_;  // remote only; destroyed first
 };
 
 // ------------------------------------------------------------------------------------------
@@ -1569,7 +1613,7 @@ DziBuildResult BuildDzi(const std::string& input, const std::string& outputDzi, 
     throw IoError(outputDzi + ": interrupted by signal " + std::to_string(signal));
 }
 
-std::unique_ptr<TileSource> OpenDzi(const std::string& pathToDziOrFolder) {
+std::unique_ptr<TileSource> OpenDzi(const std::string& pathToDziOrFolder, const DziRemoteOptions& remote) {
     if (IsHttpUrl(pathToDziOrFolder)) {
         // One manifest URL: NAME.dzi; NAME_files/ and NAME.softcam.json beside it. Tile URLs are
         // built from this prefix and validated integers only.
@@ -1584,16 +1628,16 @@ std::unique_ptr<TileSource> OpenDzi(const std::string& pathToDziOrFolder) {
         const std::string base = url.substr(0, url.size() - 4);
         paths.filesUrl = base + "_files";
         paths.sidecarUrl = base + kSidecarSuffix;
-        return std::make_unique<DziSource>(std::move(paths));
+        return std::make_unique<DziSource>(std::move(paths), remote);
     }
-    if (Lower(pathToDziOrFolder).rfind("file://", 0) == 0) return OpenDzi(pathToDziOrFolder.substr(7));
+    if (Lower(pathToDziOrFolder).rfind("file://", 0) == 0) return OpenDzi(pathToDziOrFolder.substr(7), remote);
     std::string why;
     const std::optional<fs::path> dzi = ResolveDzi(pathToDziOrFolder, &why);
     if (!dzi) {
         if (why == "file not found") throw IoError(pathToDziOrFolder + ": file not found");
         throw FormatError(pathToDziOrFolder + ": not a DZI pyramid: " + why);
     }
-    return std::make_unique<DziSource>(PathsFor(*dzi));
+    return std::make_unique<DziSource>(PathsFor(*dzi), remote);
 }
 
 bool IsDzi(const std::string& path) {

@@ -117,6 +117,16 @@ struct DziBuildResult {
 /// the file and the cause.
 DziBuildResult BuildDzi(const std::string& input, const std::string& outputDzi, const DziBuildOptions& options = {});
 
+/// How OpenDzi reaches a pyramid over HTTP (issue 8); ignored for local ones.
+struct DziRemoteOptions {
+    /// Tile requests at once, over as many kept-alive connections (1 to 64).
+    int connections = 6;
+    /// An on-disk tile cache (core/disk_cache.h) shared across sessions; empty: none.
+    std::string diskCacheFolder;
+    /// Its size limit.
+    uint64_t diskCacheBytes = uint64_t{1} << 30;
+};
+
 /// Opens a DZI pyramid: the .dzi file, its NAME_files folder, or a folder holding exactly one
 /// .dzi. Level 0 is the finest (DZI level N), sizes follow the DZI ceil chain (D5), the tile size
 /// is the DZI TileSize (without overlap). ReadTile reads the tile file, checks that its size is
@@ -125,7 +135,9 @@ DziBuildResult BuildDzi(const std::string& input, const std::string& outputDzi, 
 /// (integer attributes within bounds, Format jpeg, jpg, png or exr, no unknown elements); tile paths
 /// are built only from validated integers and the Format constant. The optional sidecar fills
 /// metadata.attributes and the chromaticities. Throws IoError or FormatError naming the file.
-std::unique_ptr<TileSource> OpenDzi(const std::string& pathToDziOrFolder);
+/// An http://, https:// or file:// URL of the .dzi opens it over the network (issue 8): tiles are
+/// fetched in parallel through an HttpFetcher, in the cache's order (TileSource::Prefetch).
+std::unique_ptr<TileSource> OpenDzi(const std::string& pathToDziOrFolder, const DziRemoteOptions& remote = {});
 
 /// True when `path` names a DZI: a name ending in ".dzi" (any case, existing or not: an output
 /// name), or an existing folder that OpenDzi would open (NAME_files beside NAME.dzi, or a folder

@@ -220,6 +220,11 @@ void TileCache::Request(const std::vector<TileKey>& wanted) {
         s.queue.push_back(key);
         s.queuedSet.insert(key);
     }
+    // A remote source fetches ahead in this order: the tiles loaders hold first (so that their
+    // transfers are not cancelled before the loader asks), then the queue.
+    std::vector<TileKey> ahead(s.inFlight.begin(), s.inFlight.end());
+    ahead.insert(ahead.end(), s.queue.begin(), s.queue.end());
+    s.source->Prefetch(ahead);
     s.Pump();
 }
 
@@ -227,6 +232,15 @@ std::vector<std::shared_ptr<const ImageRGBA>> TileCache::LoadNow(const std::vect
     State& s = *state_;
     for (const TileKey& key : keys) {
         if (!s.source->Info().Contains(key)) throw std::out_of_range("TileCache::LoadNow: no " + key.ToString());
+    }
+    {
+        // A remote source fetches them all in parallel, beyond the loader arena's concurrency.
+        std::lock_guard<std::mutex> lock(s.mutex);
+        std::vector<TileKey> missing;
+        for (const TileKey& key : keys) {
+            if (!s.resident.count(key) && !s.failed.count(key) && !s.Waiting(key)) missing.push_back(key);
+        }
+        if (!missing.empty()) s.source->Prefetch(missing);
     }
     std::vector<std::shared_ptr<const ImageRGBA>> result(keys.size());
     s.arena->execute([&] {

@@ -7,7 +7,9 @@
 //    exceeded by exactly the tiles that frames hold.
 //  - Asynchronous loading runs in the cache's own oneTBB task_arena with bounded concurrency
 //    (D23), ordered by need: Request() replaces the queue of wanted tiles, first = most needed;
-//    tiles no longer wanted are dropped from the queue (those already decoding finish).
+//    tiles no longer wanted are dropped from the queue (those already decoding finish). The
+//    source sees the same order (TileSource::Prefetch), so a remote one fetches ahead in
+//    parallel and cancels what fell out of the queue; LoadNow hands it its whole list.
 //  - Complete mode (D1): LoadNow() loads a frame's working set before it renders, so output does
 //    not depend on timing.
 //  - A tile that fails to decode is logged once, remembered as failed, and never retried; its

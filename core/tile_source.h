@@ -78,6 +78,11 @@ public:
     /// Decodes one tile (float RGBA, TileWidthAt x TileHeightAt texels). Throws IoError or
     /// FormatError (naming the file and the tile) for a missing, corrupt or truncated tile.
     virtual ImageRGBA ReadTile(const TileKey& key) const = 0;
+    /// What the cache will ask for next, most wanted first (its queue, replaced on each call). A
+    /// source whose tiles come from far away (HTTP, issue 8) starts fetching them in parallel and
+    /// cancels fetches of tiles no longer listed, so that ReadTile then finds them fetched.
+    /// Local sources ignore it.
+    virtual void Prefetch(const std::vector<TileKey>& wanted) const { (void)wanted; }
 };
 
 /// An in-memory pyramid over a mip chain (plain images, D19 for images within the cache budget).

@@ -139,6 +139,24 @@ void WriteCodeValuesPng(const std::string& path, const ImageRGBA& codes, bool al
     WritePng(path, png);
 }
 
+DziRemoteOptions HttpFlags::Options() const {
+    DziRemoteOptions o;
+    o.connections = connections;
+    o.diskCacheFolder = cacheDir;
+    o.diskCacheBytes = uint64_t(cacheMb) << 20;
+    return o;
+}
+
+void AddHttpOptions(CLI::App* command, HttpFlags* flags) {
+    command->add_option("--http-connections", flags->connections,
+                        "Over HTTP: tile requests at once, over as many kept-alive connections (default 6)")
+        ->check(CLI::Range(1, 64));
+    command->add_option("--http-cache", flags->cacheDir,
+                        "Over HTTP: keep fetched tiles in this folder (created if absent) for later sessions");
+    command->add_option("--http-cache-mb", flags->cacheMb, "Size limit of --http-cache in MiB (default 1024)")
+        ->check(CLI::Range(1, 1 << 24));
+}
+
 void AddCameraOptions(CLI::App* command, CameraFlags* camera) {
     command->add_option("--view", camera->view, "The whole camera: lens=...,curved=...,fisheye=...,fov=...,yaw=...,pitch=...,roll=...");
     command->add_option("--yaw", camera->yaw, "Yaw in degrees (default 0)");

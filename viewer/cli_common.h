@@ -80,6 +80,16 @@ void WriteCodeValuesPng(const std::string& path, const ImageRGBA& codes, bool al
 /// Adds --view and --yaw, --pitch, --roll, --fov, --lens, --curved, --fisheye (render, validate).
 void AddCameraOptions(CLI::App* command, CameraFlags* camera);
 
+/// How render, view and bench reach a pyramid over HTTP (issue 8).
+struct HttpFlags {
+    int connections = 6;
+    std::string cacheDir;
+    int cacheMb = 1024;
+    DziRemoteOptions Options() const;
+};
+/// Adds --http-connections, --http-cache and --http-cache-mb.
+void AddHttpOptions(CLI::App* command, HttpFlags* flags);
+
 /// Parses "WxH" (each 1..65536); throws UsageError naming the flag.
 void ParseSize(const std::string& text, const std::string& flag, int* width, int* height);
 

@@ -37,6 +37,7 @@ struct BenchArgs {
     int threads = 0;
     RasterFlags raster;
     int cacheMb = 0;
+    HttpFlags http;
     bool json = false;
     bool suite = false;
     bool framesSet = false;
@@ -426,6 +427,7 @@ void RunBench(const BenchArgs& a) {
     ApplyRasterFlags(a.raster);
     SceneOptions sceneOptions;
     sceneOptions.cacheBytes = uint64_t(a.cacheMb) << 20;
+    sceneOptions.remote = a.http.Options();
     Scene scene = LoadScene(a.input, a.mapping, sceneOptions);
     CaseConfig c;
     c.renderer = a.renderer, c.stage = a.stage, c.tonemap = a.tonemap;
@@ -473,6 +475,7 @@ void AddBenchCommand(CLI::App& app) {
     c->add_option("--warmup", args->warmup, "Untimed frames first")->check(CLI::Range(0, 1000))->capture_default_str();
     c->add_option("--threads", args->threads, "Worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
     AddRasterOptions(c, &args->raster);
+    AddHttpOptions(c, &args->http);
     c->add_option("--cache-mb", args->cacheMb, "Tile cache budget in MiB (0 = default)")->check(CLI::Range(0, 1 << 20));
     c->add_flag("--json", args->json, "Print one JSON line");
     c->callback([args] { RunBench(*args); });

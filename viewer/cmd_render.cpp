@@ -39,6 +39,7 @@ struct RenderArgs {
     bool bilinear = false;
     int threads = 0;
     int cacheMb = 0;
+    HttpFlags http;
     std::string tonemap = "fixed";
     std::optional<double> exposure, white, evBias;
     double whiteOctaves = 5, snapCap = 2;
@@ -222,6 +223,7 @@ void RunRender(const RenderArgs& a) {
     const auto start = std::chrono::steady_clock::now();
     SceneOptions sceneOptions;
     sceneOptions.cacheBytes = uint64_t(a.cacheMb) << 20;
+    sceneOptions.remote = a.http.Options();
     BuildProgressBar bar(!a.quiet);
     sceneOptions.buildProgress = [&bar](const BuildProgress& p) { bar.Update(p); };
     Scene scene = LoadScene(a.input, a.mapping, sceneOptions);
@@ -383,6 +385,7 @@ void AddRenderCommand(CLI::App& app) {
         ->check(CLI::IsMember({"ideal", "gpu"}))->capture_default_str();
     c->add_flag("--bilinear", args->bilinear, "Bilinear on the nearest level instead of trilinear");
     c->add_option("--threads", args->threads, "Worker threads (0 = all cores)")->check(CLI::Range(0, 1024));
+    AddHttpOptions(c, &args->http);
     c->add_option("--cache-mb", args->cacheMb,
                   "Tile cache budget in MiB (0 = a quarter of memory, 256 to 4096); a plain image whose mip chain "
                   "exceeds it is built into a temporary on-disk pyramid first")

@@ -63,6 +63,7 @@ struct ViewArgs {
     bool hud = false;
     int threads = 0;
     int cacheMb = 0;
+    HttpFlags http;
     DisplayFlags display;
     bool quiet = false;
 };
@@ -388,6 +389,7 @@ void RunView(const ViewArgs& a) {
 
     SceneOptions sceneOptions;
     sceneOptions.cacheBytes = uint64_t(a.cacheMb) << 20;
+    sceneOptions.remote = a.http.Options();
     BuildProgressBar bar(!a.quiet);
     sceneOptions.buildProgress = [&bar](const BuildProgress& p) { bar.Update(p); };
     Scene scene = LoadScene(input, a.mapping, sceneOptions);
@@ -771,6 +773,7 @@ void AddViewCommand(CLI::App& app) {
     c->add_flag("--no-icons", args->noIcons, "Hide the three mode icons");
     c->add_flag("--hud", args->hud, "Start with the HUD shown (I toggles)");
     c->add_option("--threads", args->threads, "Render threads (0 = all cores)")->check(CLI::Range(0, 1024));
+    AddHttpOptions(c, &args->http);
     c->add_option("--cache-mb", args->cacheMb, "Tile cache budget in MiB (0 = a quarter of memory)")
         ->check(CLI::Range(0, 1 << 20));
     AddDisplayOptions(c, &args->display);

@@ -243,8 +243,8 @@ std::shared_ptr<TemporaryPath> MakeTemporaryFolder(const std::string& parent) {
 namespace {
 
 /// The pyramid source for a path, or nullptr when it is not a pyramid.
-std::unique_ptr<TileSource> OpenPyramid(const std::string& path) {
-    if (IsDzi(path)) return OpenDzi(path);
+std::unique_ptr<TileSource> OpenPyramid(const std::string& path, const DziRemoteOptions& remote = {}) {
+    if (IsDzi(path)) return OpenDzi(path, remote);
     if (IsTiledMipmappedExr(path)) return OpenExrPyramid(path);
     return nullptr;
 }
@@ -297,7 +297,7 @@ Scene LoadScene(const std::string& path, const InputMappingOptions& options, con
         scene.cache = std::make_shared<TileCache>(std::move(source), cacheOptions);
         return scene;
     }
-    if (std::unique_ptr<TileSource> pyramid = OpenPyramid(path)) {
+    if (std::unique_ptr<TileSource> pyramid = OpenPyramid(path, sceneOptions.remote)) {
         scene.info = pyramid->Info().metadata;
         scene.mapping = ResolveInputMapping(scene.info, options, &scene.notes);
         scene.primaries = ResolveInputPrimaries(scene.info, options, &scene.notes);

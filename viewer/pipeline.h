@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/color.h"
+#include "core/dzi.h"
 #include "core/image_io.h"
 #include "core/input_mapping.h"
 #include "core/mip.h"
@@ -61,6 +62,8 @@ struct SceneOptions {
     uint64_t cacheBytes = 0;
     /// Concurrency of the cache's loader arena (D23).
     int loaderThreads = 2;
+    /// How a pyramid over HTTP is reached (connections, disk cache).
+    DziRemoteOptions remote;
     /// Where D19's temporary pyramid goes; empty: $TMPDIR, else /tmp.
     std::string temporaryDir;
     /// Progress of D19's temporary pyramid build (called on the loading thread).
