@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs everything softcam needs on Debian 12 (bookworm). Idempotent and non-interactive.
-# Usage: scripts/install-deps.sh [--ci]   (--ci adds the tools CI uses: clang, Xvfb, ...)
+# Usage: scripts/install-deps.sh [--ci]   (--ci adds the tools CI uses: clang, Xvfb, nginx, Chromium,
+# ... and the web test's npm packages in tests/web/node_modules)
 set -euo pipefail
 
 packages=(
@@ -14,7 +15,7 @@ packages=(
   libcurl4-openssl-dev
 )
 if [[ "${1:-}" == "--ci" ]]; then
-  packages+=(clang libclang-rt-14-dev xvfb xdotool nginx-light)
+  packages+=(clang libclang-rt-14-dev xvfb xdotool nginx-light chromium)
 fi
 
 missing=()
@@ -23,12 +24,32 @@ for p in "${packages[@]}"; do
 done
 if ((${#missing[@]} == 0)); then
   echo "install-deps: all ${#packages[@]} packages already installed"
-  exit 0
+else
+  SUDO=""
+  if [[ $(id -u) -ne 0 ]]; then SUDO="sudo"; fi
+  export DEBIAN_FRONTEND=noninteractive
+  echo "install-deps: installing ${missing[*]}"
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-SUDO=""
-if [[ $(id -u) -ne 0 ]]; then SUDO="sudo"; fi
-export DEBIAN_FRONTEND=noninteractive
-echo "install-deps: installing ${missing[*]}"
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+# The web test (tests/web): OpenSeadragon and playwright-core at the versions package-lock.json pins.
+# playwright-core downloads no browser; the test drives Debian's /usr/bin/chromium.
+if [[ "${1:-}" == "--ci" ]]; then
+  web_dir="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/tests/web"
+  if [[ -d "$web_dir/node_modules" ]]; then
+    echo "install-deps: tests/web/node_modules already installed"
+  else
+    if ! command -v npm >/dev/null; then
+      # No Node.js on the machine: Debian's (a Node.js from elsewhere brings its own npm).
+      SUDO=""
+      if [[ $(id -u) -ne 0 ]]; then SUDO="sudo"; fi
+      DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends nodejs npm ||
+        echo "install-deps: warning: could not install npm; the web test will be skipped" >&2
+    fi
+    echo "install-deps: npm ci in tests/web"
+    # A registry that cannot be reached leaves the web test skipped (it says why), not CI broken.
+    PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --prefix "$web_dir" --no-audit --no-fund ||
+      echo "install-deps: warning: npm ci in tests/web failed; the web test will be skipped" >&2
+  fi
+fi

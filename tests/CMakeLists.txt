@@ -14,7 +14,7 @@ endforeach()
 set(SOFTCAM_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "The project's shared test data (../shared/data beside the repository)")
 
-add_library(softcam_test_util STATIC main.cpp test_util.cpp)
+add_library(softcam_test_util STATIC main.cpp nginx_server.cpp test_util.cpp)
 target_link_libraries(softcam_test_util PUBLIC softcam::core doctest::doctest hwy::hwy softcam_flags)
 target_include_directories(softcam_test_util PUBLIC "${PROJECT_SOURCE_DIR}")
 target_compile_definitions(softcam_test_util PUBLIC
@@ -34,8 +34,10 @@ softcam_add_test_executable(softcam_core_tests
   SOURCES
     core/color_test.cpp
     core/damaged_files_test.cpp
+    core/disk_cache_test.cpp
     core/dzi_test.cpp
     core/exr_pyramid_test.cpp
+    core/http_fetcher_test.cpp
     core/image_compare_test.cpp
     core/icc_profile_test.cpp
     core/image_io_test.cpp
@@ -93,3 +95,15 @@ if(SOFTCAM_HAVE_GL)
   target_compile_definitions(softcam_gl_tests PRIVATE SOFTCAM_TEST_HAVE_GL=1)
   target_compile_definitions(softcam_cli_tests PRIVATE SOFTCAM_TEST_HAVE_GL=1)
 endif()
+
+# The web (issue 8): an 8-bit DZI that softcam builds opens in OpenSeadragon in Debian's headless
+# Chromium (driven by playwright-core), served by nginx on loopback, and a screenshot of the viewer
+# matches the image. Needs chromium, nginx-light, node and tests/web/node_modules; without them it
+# is skipped (exit 77, the message says what is missing: scripts/install-deps.sh --ci installs it).
+# It writes the screenshot, its reference, a diff heat map and report.json to
+# ${CMAKE_CURRENT_BINARY_DIR}/web (never into the source tree: docs/images/openseadragon.png is a
+# copy of one such screenshot, made by running the script with a third argument).
+add_test(NAME web.openseadragon
+  COMMAND bash "${CMAKE_CURRENT_SOURCE_DIR}/web/openseadragon_test.sh" "$<TARGET_FILE:softcam>"
+    "${CMAKE_CURRENT_BINARY_DIR}/web")
+set_tests_properties(web.openseadragon PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABELS web)

@@ -21,6 +21,7 @@
 
 #include "core/dzi.h"
 #include "core/tile_cache.h"
+#include "tests/nginx_server.h"
 #include "tests/test_util.h"
 
 
@@ -28,104 +29,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-bool PortAnswers(int port) {
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    if (fd < 0) return false;
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(uint16_t(port));
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    const bool ok = ::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-    ::close(fd);
-    return ok;
-}
-
-// nginx in the foreground (daemon off, no master), everything under `dir`, serving dir/www.
-class NginxServer {
-public:
-    NginxServer(const std::string& exe, const std::string& dir) : exe_(exe), dir_(dir) {
-        fs::create_directories(dir + "/www");
-        for (int port = 20000 + int(getpid() % 20000), tries = 0; tries < 40 && port_ == 0; ++port, ++tries) {
-            if (PortAnswers(port)) continue;
-            WriteConfig(port);
-            Spawn(port);
-        }
-    }
-    ~NginxServer() { Stop(); }
-    NginxServer(const NginxServer&) = delete;
-    NginxServer& operator=(const NginxServer&) = delete;
-    int Port() const { return port_; }
-    std::string Www() const { return dir_ + "/www"; }
-    std::string Url(const std::string& path) const { return "http://127.0.0.1:" + std::to_string(port_) + "/" + path; }
-    /// Stops the server (the port then refuses connections) and starts it again on the same port.
-    void Stop() {
-        if (pid_ > 0) {
-            kill(pid_, SIGTERM);
-            waitpid(pid_, nullptr, 0);
-            pid_ = 0;
-        }
-    }
-    bool Restart() {
-        Stop();
-        const int port = port_;
-        port_ = 0;
-        for (int i = 0; i < 50 && port_ == 0; ++i) {
-            Spawn(port);
-            if (port_ == 0) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-        }
-        return port_ != 0;
-    }
-
-private:
-    // Starts nginx on `port` (the configuration written for it); sets pid_ and port_ when it answers.
-    void Spawn(int port) {
-        pid_t pid = pid_t(softcam::test::SpawnBackground({exe_, "-c", dir_ + "/nginx.conf", "-p", dir_}));
-        if (pid == 0) return;
-        for (int i = 0; i < 100; ++i) {
-            int status = 0;
-            if (waitpid(pid, &status, WNOHANG) == pid) {
-                pid = 0;  // lost the port: try the next
-                break;
-            }
-            if (PortAnswers(port)) {
-                pid_ = pid;
-                port_ = port;
-                return;
-            }
-            std::this_thread::sleep_for(std::chrono::milliseconds(20));
-        }
-        if (pid > 0) {
-            kill(pid, SIGKILL);
-            waitpid(pid, nullptr, 0);
-        }
-    }
-
-    void WriteConfig(int port) const {
-        std::ofstream c(dir_ + "/nginx.conf");
-        c << "daemon off;\nmaster_process off;\nworker_processes 1;\npid " << dir_ << "/nginx.pid;\n"
-          << "error_log " << dir_ << "/error.log;\nevents { worker_connections 64; }\nhttp {\n  access_log off;\n";
-        for (const char* t : {"client_body", "proxy", "fastcgi", "uwsgi", "scgi"}) {
-            c << "  " << t << "_temp_path " << dir_ << "/" << t << ";\n";
-        }
-        c << "  server {\n    listen 127.0.0.1:" << port << ";\n    root " << dir_ << "/www;\n"
-          << "    location /unavailable/ { return 503; }\n  }\n}\n";
-    }
-
-    std::string exe_, dir_;
-    pid_t pid_ = 0;
-    int port_ = 0;
-};
-
-std::unique_ptr<NginxServer> StartNginxOrSkip(const std::string& dir) {
-    const std::string exe = fs::exists("/usr/sbin/nginx") ? "/usr/sbin/nginx" : "";
-    if (exe.empty()) {
-        MESSAGE("nginx is not installed: skipping the HTTP tests (scripts/install-deps.sh --ci installs nginx-light)");
-        return nullptr;
-    }
-    auto server = std::make_unique<NginxServer>(exe, dir);
-    REQUIRE_MESSAGE(server->Port() > 0, "could not start nginx");
-    return server;
-}
+using softcam::test::NginxServer;
+using softcam::test::StartNginxOrSkip;
 
 const std::vector<std::string> kView = {"--size", "320x180", "--view", "lens=perspective,fov=50,yaw=30,pitch=10", "-q"};
 

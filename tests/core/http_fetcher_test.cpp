@@ -1,0 +1,221 @@
+// HttpGet and HttpFetcher (issue 8, core/http_client.h) against nginx on loopback: parallel
+// requests within the connection bound over kept-alive connections, the priority order, the
+// cancellation of transfers nobody wants, the disk cache, and hostile servers (a slow drip, a
+// body over the bound, TLS spoken to a plain server, redirects out of http, 404, 5xx).
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/disk_cache.h"
+#include "core/error.h"
+#include "core/http_client.h"
+#include "tests/nginx_server.h"
+#include "tests/test_util.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using softcam::HttpFetcher;
+
+// Slow: 16 KiB/s per connection, so a 16 KiB file takes about a second and transfers overlap.
+// Drip: 64 bytes/s. Redirects: out of http, and in a loop.
+const std::string kLocations =
+    "    location /slow/ { limit_rate 16k; }\n"
+    "    location /drip/ { limit_rate 64; }\n"
+    "    location /to-file/ { return 302 file:///etc/passwd; }\n"
+    "    location /loop/ { return 302 /loop/; }\n";
+
+std::string Body(const std::string& name, size_t bytes) {
+    std::string b(bytes, '\0');
+    for (size_t k = 0; k < bytes; ++k) b[k] = char((k * 131 + name.size() * 17 + size_t(name.back())) & 0xff);
+    return b;
+}
+
+void WriteFile(const std::string& path, const std::string& bytes) {
+    fs::create_directories(fs::path(path).parent_path());
+    std::ofstream out(path, std::ios::binary);
+    out << bytes;
+}
+
+HttpFetcher::Request Req(const softcam::test::NginxServer& server, const std::string& path, uint64_t maxBytes = 1 << 20) {
+    return {server.Url(path), maxBytes, ""};
+}
+
+size_t DistinctConnections(const std::vector<softcam::test::NginxServer::Access>& log) {
+    std::set<long> ids;
+    for (const auto& a : log) ids.insert(a.connection);
+    return ids.size();
+}
+
+}  // namespace
+
+TEST_CASE("HttpFetcher: prefetches run in parallel within the connection bound, over kept-alive connections") {
+    const std::string dir = softcam::test::FreshDir("fetch-parallel");
+    const auto server = softcam::test::StartNginxOrSkip(dir + "/nginx", kLocations);
+    if (!server) return;
+    std::vector<std::string> names;
+    for (int i = 0; i < 12; ++i) {
+        names.push_back("slow/t" + std::to_string(i));
+        WriteFile(server->Www() + "/" + names.back(), Body(names.back(), 8 << 10));
+    }
+    HttpFetcher::Options options;
+    options.maxConnections = 4;
+    HttpFetcher fetcher(options);
+    std::vector<HttpFetcher::Request> wanted;
+    for (const std::string& n : names) wanted.push_back(Req(*server, n));
+    fetcher.Prefetch(wanted);
+    for (const std::string& n : names) CHECK(fetcher.Get(Req(*server, n)) == Body(n, 8 << 10));
+    const HttpFetcher::Stats s = fetcher.GetStats();
+    CHECK(s.peakActive == 4);
+    CHECK(s.completed == 12);
+    CHECK(s.cancelled == 0);
+    const auto log = server->AccessLog();
+    REQUIRE(log.size() == 12);
+    CHECK(std::all_of(log.begin(), log.end(), [](const auto& a) { return a.status == 200; }));
+    // Connections kept alive: 12 requests over at most 4 connections.
+    CHECK(DistinctConnections(log) <= 4);
+}
+
+TEST_CASE("HttpFetcher: a Get goes first, a new list reorders, and transfers nobody wants are cancelled") {
+    const std::string dir = softcam::test::FreshDir("fetch-order");
+    const auto server = softcam::test::StartNginxOrSkip(dir + "/nginx", kLocations);
+    if (!server) return;
+    for (const char* n : {"slow/a", "slow/b", "slow/c", "slow/d"}) WriteFile(server->Www() + "/" + n, Body(n, 16 << 10));
+    HttpFetcher::Options options;
+    options.maxConnections = 1;
+    HttpFetcher fetcher(options);
+    fetcher.Prefetch({Req(*server, "slow/a"), Req(*server, "slow/b"), Req(*server, "slow/c")});
+    // a runs (about a second); the new list drops it and puts c before b.
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    fetcher.Prefetch({Req(*server, "slow/c"), Req(*server, "slow/b")});
+    // d is asked for outright: it goes ahead of both.
+    CHECK(fetcher.Get(Req(*server, "slow/d")) == Body("slow/d", 16 << 10));
+    CHECK(fetcher.Get(Req(*server, "slow/c")) == Body("slow/c", 16 << 10));
+    CHECK(fetcher.Get(Req(*server, "slow/b")) == Body("slow/b", 16 << 10));
+    CHECK(fetcher.GetStats().cancelled == 1);
+    std::vector<std::string> order;
+    for (const auto& a : server->AccessLog()) order.push_back(a.uri);
+    // nginx logs a request when it ends: a's cancelled transfer ends first.
+    CHECK(order == std::vector<std::string>{"/slow/a", "/slow/d", "/slow/c", "/slow/b"});
+}
+
+TEST_CASE("HttpFetcher: an empty list cancels every transfer at once, and the fetcher goes on") {
+    const std::string dir = softcam::test::FreshDir("fetch-cancel");
+    const auto server = softcam::test::StartNginxOrSkip(dir + "/nginx", kLocations);
+    if (!server) return;
+    std::vector<HttpFetcher::Request> wanted;
+    for (int i = 0; i < 6; ++i) {
+        const std::string n = "slow/big" + std::to_string(i);
+        WriteFile(server->Www() + "/" + n, Body(n, 1 << 20));  // about a minute each
+        wanted.push_back(Req(*server, n, 2 << 20));
+    }
+    WriteFile(server->Www() + "/small", "small");
+    HttpFetcher fetcher({});
+    fetcher.Prefetch(wanted);
+    for (int i = 0; i < 100 && fetcher.GetStats().active < 6; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    CHECK(fetcher.GetStats().active == 6);
+    fetcher.Prefetch({});
+    for (int i = 0; i < 100 && fetcher.GetStats().active > 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    CHECK(fetcher.GetStats().active == 0);
+    CHECK(fetcher.GetStats().cancelled == 6);
+    CHECK(fetcher.Get(Req(*server, "small")) == "small");
+    // Each cancelled transfer got a small part of its megabyte.
+    CHECK(fetcher.GetStats().bytes < 6 * (256u << 10));
+}
+
+TEST_CASE("HttpFetcher: with a disk cache, bodies come back without the server") {
+    const std::string dir = softcam::test::FreshDir("fetch-disk");
+    const auto server = softcam::test::StartNginxOrSkip(dir + "/nginx", kLocations);
+    if (!server) return;
+    for (const char* n : {"t/1", "t/2", "t/3"}) WriteFile(server->Www() + "/" + n, Body(n, 3000));
+    HttpFetcher::Options options;
+    options.http.retries = 0;
+    {
+        options.diskCache = std::make_shared<softcam::DiskCache>(dir + "/cache", 1 << 20);
+        HttpFetcher fetcher(options);
+        fetcher.Prefetch({Req(*server, "t/1"), Req(*server, "t/2")});
+        CHECK(fetcher.Get(Req(*server, "t/1")) == Body("t/1", 3000));
+        CHECK(fetcher.Get(Req(*server, "t/2")) == Body("t/2", 3000));
+        HttpFetcher::Request keyed = Req(*server, "t/3");
+        keyed.cacheKey = keyed.url + "#v1";
+        CHECK(fetcher.Get(keyed) == Body("t/3", 3000));
+        CHECK(options.diskCache->GetStats().writes == 3);
+    }
+    const std::string missing = server->Url("t/4");
+    const std::string v2 = server->Url("t/3") + "#v2";
+    server->Stop();
+    options.diskCache = std::make_shared<softcam::DiskCache>(dir + "/cache", 1 << 20);  // a later session
+    HttpFetcher fetcher(options);
+    fetcher.Prefetch({Req(*server, "t/1"), Req(*server, "t/2")});  // cached: nothing to fetch
+    CHECK(fetcher.Get(Req(*server, "t/1")) == Body("t/1", 3000));
+    CHECK(fetcher.Get(Req(*server, "t/2")) == Body("t/2", 3000));
+    HttpFetcher::Request keyed = Req(*server, "t/3");
+    keyed.cacheKey = keyed.url + "#v1";
+    CHECK(fetcher.Get(keyed) == Body("t/3", 3000));
+    CHECK(fetcher.GetStats().diskHits == 3);
+    CHECK(fetcher.GetStats().started == 0);
+    // Another version of the same URL is not in the cache: the refused server answers.
+    keyed.cacheKey = v2;
+    CHECK_THROWS_AS(fetcher.Get(keyed), softcam::TransientIoError);
+    CHECK_THROWS_AS(fetcher.Get({missing, 1 << 20, ""}), softcam::TransientIoError);
+}
+
+TEST_CASE("HTTP: hostile servers fail cleanly, naming the URL and the cause") {
+    const std::string dir = softcam::test::FreshDir("fetch-hostile");
+    const auto server = softcam::test::StartNginxOrSkip(dir + "/nginx", kLocations);
+    if (!server) return;
+    WriteFile(server->Www() + "/drip/tile", Body("drip", 64 << 10));
+    WriteFile(server->Www() + "/big", Body("big", 64 << 10));
+    softcam::HttpOptions quick;
+    quick.lowSpeedBytes = 1024;
+    quick.lowSpeedSeconds = 1;
+    quick.retries = 0;
+    HttpFetcher::Options options;
+    options.http = quick;
+    HttpFetcher fetcher(options);
+    const auto start = std::chrono::steady_clock::now();
+    for (int pass = 0; pass < 2; ++pass) {
+        INFO((pass == 0 ? "HttpGet" : "HttpFetcher"));
+        const auto get = [&](const std::string& path, uint64_t maxBytes) {
+            if (pass == 0) return softcam::HttpGet(server->Url(path), maxBytes, quick);
+            return fetcher.Get(Req(*server, path, maxBytes));
+        };
+        // A slow drip: cut off by the low-speed limit, retried later by the tile cache.
+        CHECK_THROWS_WITH_AS(get("drip/tile", 1 << 20), doctest::Contains("too slow"), softcam::TransientIoError);
+        // A body over the bound: cut off as it arrives.
+        CHECK_THROWS_WITH_AS(get("big", 1000), doctest::Contains("response larger than 1000 bytes"), softcam::FormatError);
+        CHECK_THROWS_AS(get("nothing", 1000), softcam::HttpNotFound);
+        CHECK_THROWS_WITH_AS(get("unavailable/x", 1000), doctest::Contains("HTTP 503"), softcam::TransientIoError);
+        // Redirects leave neither http(s) nor a loop.
+        CHECK_THROWS_AS(get("to-file/x", 1000), softcam::IoError);
+        try {
+            get("loop/", 1000);
+            FAIL("a redirect loop returned");
+        } catch (const softcam::TransientIoError&) {
+            FAIL("a redirect loop is not transient");
+        } catch (const softcam::IoError& e) {
+            CHECK(std::string(e.what()).find("edirect") != std::string::npos);
+        }
+    }
+    // TLS spoken to a plain HTTP server: a TLS failure, not retried.
+    const std::string https = "https://127.0.0.1:" + std::to_string(server->Port()) + "/big";
+    try {
+        softcam::HttpGet(https, 1 << 20, quick);
+        FAIL("TLS to a plain server returned");
+    } catch (const softcam::TransientIoError& e) {
+        FAIL(e.what());
+    } catch (const softcam::IoError& e) {
+        CHECK(std::string(e.what()).find(https + ": TLS: ") == 0);
+    }
+    CHECK_THROWS_WITH_AS(fetcher.Get({https, 1 << 20, ""}), doctest::Contains("TLS: "), softcam::IoError);
+    // Nothing waited for a timeout: the drips are cut after about a second each.
+    CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(20));
+}
