@@ -271,6 +271,11 @@ bool TileCache::HasFailed(const TileKey& key) const {
     return state_->failed.count(key) != 0 || state_->Waiting(key);
 }
 
+bool TileCache::IsRetrying(const TileKey& key) const {
+    std::lock_guard<std::mutex> lock(state_->mutex);
+    return state_->retries.count(key) != 0;
+}
+
 void TileCache::WaitIdle() {
     std::unique_lock<std::mutex> lock(state_->mutex);
     state_->changed.wait(lock, [&] { return state_->activeWorkers == 0 && state_->queue.empty(); });

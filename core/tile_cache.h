@@ -71,6 +71,9 @@ public:
     /// std::out_of_range (a bug in the caller).
     std::vector<std::shared_ptr<const ImageRGBA>> LoadNow(const std::vector<TileKey>& keys);
     bool HasFailed(const TileKey& key) const;
+    /// The tile failed transiently and will be asked for again (HasFailed only while its wait
+    /// runs): a frame drawn without it is complete for now, not for good.
+    bool IsRetrying(const TileKey& key) const;
     /// Blocks until the queue is empty and nothing is in flight (tests, benchmarks).
     void WaitIdle();
 

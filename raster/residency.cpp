@@ -61,6 +61,7 @@ ResidentSet GatherResident(TileCache& cache, const std::vector<TileKey>& touched
         }
         absent.push_back(key);
         if (!cache.HasFailed(key)) set.missing.push_back(key);
+        if (cache.IsRetrying(key)) ++set.retrying;
     }
     // What stands in for absent tiles (failed ones too): their resident ancestors. Missing
     // ancestors are wanted coarsest first, so that something close arrives soonest.
@@ -70,6 +71,8 @@ ResidentSet GatherResident(TileCache& cache, const std::vector<TileKey>& touched
             set.tiles.emplace(a, std::move(tile));
         } else if (!cache.HasFailed(a)) {
             set.missingAncestors.push_back(a);
+        } else if (cache.IsRetrying(a)) {
+            ++set.retrying;
         }
     }
     std::stable_sort(set.missingAncestors.begin(), set.missingAncestors.end(),
@@ -169,6 +172,7 @@ void RenderProgressiveFrameInto(TileCache& cache, const InputMapping& mapping, c
 
     result.tilesTouched = touched.size();
     result.tilesMissing = missing.size();
+    result.tilesRetrying = set.retrying;
     // Done when nothing is missing: neither a touched tile nor an ancestor standing in for a
     // failed one.
     result.complete = missing.empty() && set.missingAncestors.empty();

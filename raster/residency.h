@@ -31,6 +31,8 @@ struct ResidentSet {
     TileSetTexels::TileMap tiles;
     std::vector<TileKey> missing;           ///< touched, not resident, not failed for good
     std::vector<TileKey> missingAncestors;  ///< ancestors of absent tiles, not resident, not failed; coarsest first
+    /// Absent tiles (touched, or standing in) that failed transiently and will be retried.
+    size_t retrying = 0;
 };
 ResidentSet GatherResident(TileCache& cache, const std::vector<TileKey>& touched);
 
@@ -45,6 +47,9 @@ struct ProgressiveFrame {
     bool complete = false;
     size_t tilesTouched = 0;
     size_t tilesMissing = 0;   ///< sampled from coarser resident ancestors instead
+    /// Tiles the frame lacks that failed transiently (a server away): `complete` may be true, but
+    /// drawing again after their wait may bring them in (the viewer redraws a few times a second).
+    size_t tilesRetrying = 0;
     size_t fallbacks = 0;      ///< texel fetches that came from a coarser level
     /// The tiles this frame touched: rendering again into this ProgressiveFrame takes them as
     /// the prediction of the next frame's (RenderProgressiveFrameInto).

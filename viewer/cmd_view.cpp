@@ -92,6 +92,7 @@ struct FrameResult {
     PngImage png;               ///< when keepPng
     bool complete = true;       ///< every tile the frame samples was resident
     bool gliding = false;       ///< the exposure is still more than 1/64 stop from its target
+    bool retrying = false;      ///< tiles it lacks will be asked for again (a server away)
     double renderMs = 0, meterMs = 0, toneMs = 0, encodeMs = 0, totalMs = 0;
     /// Progressive frames so far drawn in one pass (their tiles predicted) and drawn twice.
     uint64_t predictedFrames = 0, redrawnFrames = 0;
@@ -181,6 +182,7 @@ public:
         if (scene_.cache) {
             raster::RenderRasterProgressiveInto(*scene_.cache, scene_.mapping, view, options_, progressive_);
             result.complete = progressive_.complete;
+            result.retrying = progressive_.tilesRetrying > 0;
             tilesMissing_ = progressive_.tilesMissing;
             result.predictedFrames = progressive_.predictedFrames;
             result.redrawnFrames = progressive_.redrawnFrames;
@@ -474,7 +476,10 @@ void RunView(const ViewArgs& a) {
 
     bool done = false;
     bool inFlight = false;
-    bool lastComplete = true, lastGliding = false;
+    bool lastComplete = true, lastGliding = false, lastRetrying = false;
+    // While tiles wait for a retry (a server away, issue 8) the frame is drawn again this often,
+    // so that the cache asks for them when their wait is over.
+    constexpr double kRetryRedrawSeconds = 0.25;
     bool toneChanged = true;
     bool leftDown = false;
     double mouseX = 0, mouseY = 0;
@@ -639,6 +644,8 @@ void RunView(const ViewArgs& a) {
             timeoutMs = 0;
         } else if (player || !lastComplete || lastGliding) {
             timeoutMs = 8;
+        } else if (lastRetrying) {
+            timeoutMs = int(kRetryRedrawSeconds * 1000);
         }
         SDL_Event e;
         if (SDL_WaitEventTimeout(&e, timeoutMs)) {
@@ -682,6 +689,7 @@ void RunView(const ViewArgs& a) {
             inFlight = false;
             lastComplete = result->complete;
             lastGliding = result->gliding;
+            lastRetrying = result->retrying;
             if (recording) {
                 if (!result->complete && retries < 2000) {
                     // The same frame again once more tiles are in.
@@ -711,7 +719,8 @@ void RunView(const ViewArgs& a) {
             ++k;
             if (!done) submit(makeRequest(t));
         } else if (state.NeedsRedraw() || state.Animating() ||
-                   ((!lastComplete || lastGliding) && std::chrono::duration<double>(now - lastPresent).count() > 0.008)) {
+                   ((!lastComplete || lastGliding) && std::chrono::duration<double>(now - lastPresent).count() > 0.008) ||
+                   (lastRetrying && std::chrono::duration<double>(now - lastPresent).count() > kRetryRedrawSeconds)) {
             submit(makeRequest(seconds(now)));
         }
     }

@@ -135,6 +135,8 @@ TEST_CASE("HTTP: tiles that fail while the server is down load once it is back")
     server->Stop();
     CHECK(cache.LoadNow({key})[0] == nullptr);  // down: refused (after the client's own retries)
     CHECK(cache.HasFailed(key));
+    CHECK(cache.IsRetrying(key));
+    CHECK_FALSE(cache.IsRetrying(softcam::TileKey{0, 0, 0}));
     CHECK(cache.Stats().transientFailures == 1);
     REQUIRE(server->Restart());
     std::this_thread::sleep_for(std::chrono::milliseconds(1100));  // the cache's first retry wait
@@ -142,5 +144,6 @@ TEST_CASE("HTTP: tiles that fail while the server is down load once it is back")
     cache.WaitIdle();
     CHECK(cache.Find(key) != nullptr);
     CHECK_FALSE(cache.HasFailed(key));
+    CHECK_FALSE(cache.IsRetrying(key));
     CHECK(cache.Stats().failures == 0);
 }

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "core/view.h"
+#include "tests/nginx_server.h"
 #include "tests/test_util.h"
 
 
@@ -274,6 +275,72 @@ TEST_CASE("view under Xvfb: a screenshot of the window (X11) equals softcam rend
     CHECK(window.height == 180);
     CHECK(MaxDifference(window, reference) <= 1);
 }
+
+// Issue 8: the viewer over HTTP keeps running on coarser data while nginx is down, and recovers
+// when it is back: after that, its window equals softcam render of the same view.
+TEST_CASE("view under Xvfb over HTTP: nginx stopped mid-session leaves coarser data on screen, and the view recovers when it returns") {
+    const std::string xdotool = FindOnPath("xdotool");
+    if (xdotool.empty()) {
+        MESSAGE("xdotool is not on PATH: skipping the viewer's HTTP test");
+        return;
+    }
+    const std::unique_ptr<XvfbServer> xvfb = StartXvfbOrSkip("the viewer's HTTP test");
+    if (!xvfb) return;
+    const std::string dir = test::FreshDir("view-http");
+    const auto nginx = test::StartNginxOrSkip(dir + "/nginx");
+    if (!nginx) return;
+    const std::vector<std::string> env = ViewerEnvironment(xvfb->Display());
+    // A panorama with detail at every scale: a zoomed-in view needs level-0 tiles that the first
+    // view never asked for.
+    REQUIRE(test::RunSoftcam({"pattern", "panorama", "--size", "8192x4096", "-o", dir + "/pano.exr"}).exitCode == 0);
+    REQUIRE(test::RunSoftcam({"build", dir + "/pano.exr", "-o", nginx->Www() + "/pano.dzi", "-q"}, 300).exitCode == 0);
+    test::ProcessResult viewer;
+    std::thread run([&] {
+        viewer = test::RunProcess({SOFTCAM_EXE, "view", nginx->Url("pano.dzi"), "--size", "320x180", "--view",
+                                   "lens=perspective,fov=90,yaw=30,pitch=10,roll=0", "--tonemap", "fixed", "--no-icons"},
+                                  120, 0, env);
+    });
+    const auto keys = [&](std::vector<std::string> args) {
+        args.insert(args.begin(), {xdotool, "search", "--sync", "--name", "softcam view", "windowfocus", "--sync"});
+        return test::RunProcess(args, 60, 0, env).exitCode;
+    };
+    const auto shot = [&](const std::string& path) {
+        return test::RunProcess({SOFTCAM_XSHOT_EXE, "softcam view", path, "--wait", "30"}, 40, 0, env).exitCode;
+    };
+    REQUIRE(shot(dir + "/first.png") == 0);  // the window is up
+    std::this_thread::sleep_for(std::chrono::seconds(2));
+    nginx->Stop();
+    // Zoom in 8 steps of 2^(1/4): fov 90 -> about 22 degrees, now needing finer tiles.
+    CHECK(keys({"key", "--delay", "50", "plus", "plus", "plus", "plus", "plus", "plus", "plus", "plus"}) == 0);
+    std::this_thread::sleep_for(std::chrono::seconds(3));
+    const bool downShot = shot(dir + "/down.png") == 0;  // still running, on coarser data
+    REQUIRE(nginx->Restart());
+    // The cache asks for the failed tiles again after 1, 2, 4 s: all in by 8 s after the return.
+    std::this_thread::sleep_for(std::chrono::seconds(9));
+    const bool upShot = shot(dir + "/up.png") == 0;
+    CHECK(keys({"key", "v", "sleep", "0.5", "key", "Escape"}) == 0);
+    run.join();
+    INFO(viewer.output);
+    REQUIRE(downShot);
+    REQUIRE(upShot);
+    CHECK(viewer.exitCode == 0);
+    CHECK(viewer.output.find("until it loads") != std::string::npos);  // the refused tiles, logged once
+    std::string printed;
+    std::stringstream lines(viewer.output);
+    for (std::string line; std::getline(lines, line);) {
+        if (line.rfind("lens=", 0) == 0) printed = line;
+    }
+    REQUIRE(!printed.empty());
+    CHECK(ViewSpec::Parse(printed).fov < 30);
+    const std::string rendered = dir + "/render.png";
+    REQUIRE(test::RunSoftcam({"render", nginx->Www() + "/pano.dzi", "-o", rendered, "--size", "320x180", "--view", printed,
+                              "--tonemap", "fixed", "-q"})
+                .exitCode == 0);
+    const Rgb8 reference = ReadRgb8(rendered), down = ReadRgb8(dir + "/down.png"), up = ReadRgb8(dir + "/up.png");
+    CHECK(MaxDifference(down, reference) > 8);  // coarser data while nginx was away
+    CHECK(MaxDifference(up, reference) <= 1);   // and the full picture once it was back
+}
+
 #endif
 
 TEST_CASE("view under Xvfb: real key presses (xdotool): V prints the view string, Escape quits") {
