@@ -147,3 +147,58 @@ TEST_CASE("HTTP: tiles that fail while the server is down load once it is back")
     CHECK_FALSE(cache.IsRetrying(key));
     CHECK(cache.Stats().failures == 0);
 }
+
+TEST_CASE("HTTP: with --http-cache a second session fetches no tile again and renders the same bits, and the cache keeps its limit") {
+    const std::string dir = softcam::test::FreshDir("http-disk-cache");
+    const std::unique_ptr<NginxServer> server = StartNginxOrSkip(dir + "/nginx");
+    if (!server) return;
+    REQUIRE(softcam::test::RunSoftcam({"build", softcam::test::SharedData("hdri/forest.exr"), "-o", server->Www() + "/p.dzi", "-q"})
+                .exitCode == 0);
+    const std::string cache = dir + "/tiles";
+    const auto render = [&](const std::string& output, const std::string& mb) {
+        std::vector<std::string> args = {"render", server->Url("p.dzi"), "-o", output, "--http-cache", cache, "--http-cache-mb", mb,
+                                         "--http-connections", "3"};
+        args.insert(args.end(), kView.begin(), kView.end());
+        return softcam::test::RunSoftcam(args, 120);
+    };
+    const softcam::test::ProcessResult first = render(dir + "/first.exr", "64");
+    REQUIRE_MESSAGE(first.exitCode == 0, first.output);
+    const size_t requests = server->AccessLog().size();
+    size_t entries = 0;
+    for (const auto& e : fs::directory_iterator(cache)) entries += e.path().extension() == ".softcam-cache";
+    CHECK(entries > 0);
+    CHECK(entries + 2 == requests);  // every tile fetched was kept (not the manifest and the sidecar)
+    // The manifest still comes from the server: it says which version of the tiles is current.
+    const softcam::test::ProcessResult second = render(dir + "/second.exr", "64");
+    REQUIRE_MESSAGE(second.exitCode == 0, second.output);
+    CHECK(server->AccessLog().size() == requests + 2);  // the manifest and the sidecar
+    CHECK(softcam::test::FileBytes(dir + "/first.exr") == softcam::test::FileBytes(dir + "/second.exr"));
+    // A rebuilt pyramid (another sidecar) at the same URL does not read the old tiles.
+    {
+        std::ofstream sidecar(server->Www() + "/p.softcam.json", std::ios::app);
+        sidecar << " ";
+    }
+    const softcam::test::ProcessResult rebuilt = render(dir + "/third.exr", "64");
+    REQUIRE_MESSAGE(rebuilt.exitCode == 0, rebuilt.output);
+    CHECK(server->AccessLog().size() == 2 * requests + 2);  // the tiles again
+    CHECK(softcam::test::FileBytes(dir + "/first.exr") == softcam::test::FileBytes(dir + "/third.exr"));
+    // An old 2 MiB entry of an earlier session, over a 1 MiB limit: the next session trims the
+    // folder to the limit, oldest first.
+    const std::string old = cache + "/0123456789abcdef.softcam-cache";
+    {
+        std::ofstream big(old, std::ios::binary);
+        big << std::string(2 << 20, 'x');
+    }
+    fs::last_write_time(old, fs::file_time_type::clock::now() - std::chrono::hours(24));
+    CHECK(render(dir + "/fourth.exr", "1").exitCode == 0);
+    CHECK_FALSE(fs::exists(old));
+    uint64_t bytes = 0;
+    for (const auto& e : fs::directory_iterator(cache)) bytes += e.file_size();
+    CHECK(bytes <= (1u << 20));
+    // A folder that cannot be a cache is a clear error.
+    const std::string notFolder = server->Www() + "/p.dzi";
+    const softcam::test::ProcessResult bad = softcam::test::RunSoftcam(
+        {"render", server->Url("p.dzi"), "-o", dir + "/bad.png", "--http-cache", notFolder, "-q"});
+    CHECK(bad.exitCode == 1);
+    CHECK(bad.output.find("not a folder") != std::string::npos);
+}
