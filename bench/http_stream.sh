@@ -5,17 +5,22 @@
 #   coarse    64x32, the whole sphere: only the coarsest levels (what a viewer shows first)
 #   complete  1280x720, perspective 90: every tile of the view at the level it needs (complete mode)
 #
-#   bench/http_stream.sh [-b BUILD_DIR] [-r "8k 64k"]     (needs nginx: apt install nginx-light)
+# Over HTTP each frame is measured with each count of parallel requests (--http-connections);
+# nginx's limit_rate applies per connection, as a server's per-client bandwidth share does.
+#
+#   bench/http_stream.sh [-b BUILD_DIR] [-r "8k 64k"] [-c "1 2 6"]   (needs nginx: apt install nginx-light)
 #
 # Prints one JSON line per case.
 set -euo pipefail
 build=build
 rates="8k 64k"
-while getopts "b:r:" opt; do
+connections="1 2 6"
+while getopts "b:r:c:" opt; do
   case $opt in
     b) build=$OPTARG ;;
     r) rates=$OPTARG ;;
-    *) echo "usage: $0 [-b BUILD_DIR] [-r \"8k 64k\"]" >&2; exit 2 ;;
+    c) connections=$OPTARG ;;
+    *) echo "usage: $0 [-b BUILD_DIR] [-r \"8k 64k\"] [-c \"1 2 6\"]" >&2; exit 2 ;;
   esac
 done
 softcam=$(realpath "$build/viewer/softcam")
@@ -47,14 +52,14 @@ CONF
   exit 1
 }
 
-# timed LABEL INPUT SIZE VIEW: one render, one JSON line.
+# timed LABEL INPUT SIZE VIEW CONNECTIONS: one render, one JSON line.
 timed() {
   local start end
   start=$(date +%s.%N)
-  "$softcam" render "$2" -o "$work/out.png" --size "$3" --view "$4" -q 2> /dev/null
+  "$softcam" render "$2" -o "$work/out.png" --size "$3" --view "$4" --http-connections "$5" -q 2> /dev/null
   end=$(date +%s.%N)
-  printf '{"bench":"http_stream","source":"%s","frame":"%s","size":"%s","seconds":%.3f}\n' "$1" \
-    "$([ "$3" = 64x32 ] && echo coarse || echo complete)" "$3" "$(echo "$end - $start" | bc)"
+  printf '{"bench":"http_stream","source":"%s","frame":"%s","size":"%s","connections":%s,"seconds":%.3f}\n' "$1" \
+    "$([ "$3" = 64x32 ] && echo coarse || echo complete)" "$3" "$5" "$(echo "$end - $start" | bc)"
 }
 
 port=$((20000 + $$ % 20000))
@@ -67,6 +72,10 @@ for rate in $rates; do
 done
 for s in "${sources[@]}"; do
   set -- $s
-  timed "$1" "$2" 64x32 "lens=spherical,fov=360"
-  timed "$1" "$2" 1280x720 "lens=perspective,fov=90,yaw=30"
+  counts=$connections
+  [ "$1" = local ] && counts=1  # no requests: the flag does nothing
+  for c in $counts; do
+    timed "$1" "$2" 64x32 "lens=spherical,fov=360" "$c"
+    timed "$1" "$2" 1280x720 "lens=perspective,fov=90,yaw=30" "$c"
+  done
 done

@@ -61,6 +61,7 @@
 #include "core/error.h"
 #include "core/signal_guard.h"
 #include "core/mip.h"
+#include "core/patterns.h"
 #include "core/pyramid_builder.h"
 
 namespace softcam {
@@ -384,7 +385,54 @@ private:
     std::vector<float> linear_;     ///< the block as float RGBA
 };
 
+/// `procedural:WxH` (core/patterns.h): PanoramaTexel's rows, computed as they are read, so that a
+/// gigapixel DZI needs no gigapixel file first (issue 8's streaming benchmarks).
+class ProceduralRowSource final : public RowSource {
+public:
+    explicit ProceduralRowSource(const patterns::ProceduralSize& size) : row_(size_t(size.width) * 4) {
+        width_ = int(size.width);
+        height_ = int(size.height);
+    }
+    const float* NextRow(const uint8_t** codes) override {
+        *codes = nullptr;
+        const int64_t y = next_++;
+        // Each texel is a pure function of its position: any split gives the same row.
+        tbb::parallel_for(tbb::blocked_range<int64_t>(0, width_, 4096), [&](const tbb::blocked_range<int64_t>& r) {
+            for (int64_t x = r.begin(); x < r.end(); ++x) patterns::PanoramaTexel(width_, height_, x, y, &row_[size_t(x) * 4]);
+        });
+        return row_.data();
+    }
+    uint64_t BufferBytes() const override { return row_.size() * sizeof(float); }
+    uint64_t SanitizedCount() const override { return 0; }
+
+private:
+    std::vector<float> row_;
+    int64_t next_ = 0;
+};
+
+}  // namespace
+
+ImageInfo ProbeDziInput(const std::string& input) {
+    const std::optional<patterns::ProceduralSize> size = patterns::ParseProceduralInput(input);
+    if (!size) return ProbeImage(input);
+    if (size->width > kMaxDziSide || size->height > kMaxDziSide) throw FormatError(input + ": unsupported size for a DZI pyramid");
+    // PanoramaTexel's linear RGB, a full sphere.
+    ImageInfo info;
+    info.path = input;
+    info.format = "procedural";
+    info.width = int(size->width);
+    info.height = int(size->height);
+    info.channels = 3;
+    info.pixelType = "float";
+    info.colorSpace = "linear";
+    info.attributes["softcam:projection"] = "spherical";
+    return info;
+}
+
+namespace {
+
 std::unique_ptr<RowSource> OpenRowSource(const std::string& path, const ImageInfo& info) {
+    if (const auto size = patterns::ParseProceduralInput(path)) return std::make_unique<ProceduralRowSource>(*size);
     if (info.format == "jpeg" && info.srgbEncoded) {
         if (auto s = JpegRowSource::Open(path, info.width, info.height)) return s;
     }
@@ -1535,7 +1583,7 @@ DziBuildResult BuildDziUnguarded(const std::string& input, const std::string& ou
                       paths.dzi.filename().string() + " beside it); remove it or choose another name");
     }
 
-    const ImageInfo info = ProbeImage(input);
+    const ImageInfo info = ProbeDziInput(input);
     if (info.width < 1 || info.height < 1 || info.width > kMaxDziSide || info.height > kMaxDziSide) {
         throw FormatError(input + ": unsupported size for a DZI pyramid");
     }

@@ -107,7 +107,12 @@ struct DziBuildResult {
     uint64_t sanitizedCount = 0;   ///< input values D6 replaced
 };
 
-/// Builds NAME.dzi, NAME_files/ and NAME.softcam.json from `input` (anything ReadImage reads),
+/// What BuildDzi knows of its input: ProbeImage's ImageInfo, or for `procedural:WxH`
+/// (core/patterns.h) PanoramaTexel's panorama as linear RGB tagged spherical.
+ImageInfo ProbeDziInput(const std::string& input);
+
+/// Builds NAME.dzi, NAME_files/ and NAME.softcam.json from `input` (anything ReadImage reads, or
+/// `procedural:WxH`, its rows computed as they are read),
 /// streaming it top to bottom: memory O(width x tile height) (D17), whatever the height.
 /// `outputDzi` must end in ".dzi". Everything is built in a hidden temporary folder beside the
 /// target and renamed into place at the end (the .dzi last); a failed build leaves nothing, and

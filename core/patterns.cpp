@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <sstream>
 #include <string>
 
 #include "core/error.h"
@@ -323,6 +324,20 @@ void PanoramaTexel(int64_t width, int64_t height, int64_t x, int64_t y, float rg
     const int line = cx < 0 ? cy : (cy < 0 ? cx : std::min(cx, cy));
     if (line >= 0) r *= kLineShade[line], g *= kLineShade[line], b *= kLineShade[line];
     rgba[0] = r, rgba[1] = g, rgba[2] = b, rgba[3] = 1.0f;
+}
+
+std::optional<ProceduralSize> ParseProceduralInput(const std::string& input) {
+    if (input.rfind(kProceduralPrefix, 0) != 0) return std::nullopt;
+    const std::string size = input.substr(std::char_traits<char>::length(kProceduralPrefix));
+    ProceduralSize result;
+    char x = 0, rest = 0;
+    std::istringstream in(size);
+    if (!(in >> result.width >> x >> result.height) || x != 'x' || (in >> rest) || result.width < 1 ||
+        result.height < 1 || result.width > kMaxProceduralSide || result.height > kMaxProceduralSide) {
+        throw UsageError(input + ": a procedural input is procedural:WIDTHxHEIGHT, each side 1 to " +
+                         std::to_string(kMaxProceduralSide) + " texels (e.g. procedural:65536x32768)");
+    }
+    return result;
 }
 
 }  // namespace softcam::patterns

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -126,5 +127,16 @@ ImageRGBA LuminanceRamp(int width, int height, double stops = kRampDefaultStops,
 /// exposure. Positions are texel centres, computed in integer micro-degrees, so the pixels are the
 /// same bits everywhere. W and H: 1 to 2^24.
 void PanoramaTexel(int64_t width, int64_t height, int64_t x, int64_t y, float rgba[4]);
+
+/// `procedural:WIDTHxHEIGHT` names PanoramaTexel's panorama at that size as an input (the viewer
+/// and render compute its tiles on demand; build streams its rows), each side 1 to 2^24.
+inline constexpr const char* kProceduralPrefix = "procedural:";
+inline constexpr int64_t kMaxProceduralSide = int64_t(1) << 24;
+struct ProceduralSize {
+    int64_t width = 0, height = 0;
+};
+/// The size in a `procedural:WxH` input; nullopt for any other input. Throws UsageError for a
+/// malformed or out-of-range size.
+std::optional<ProceduralSize> ParseProceduralInput(const std::string& input);
 
 }  // namespace softcam::patterns

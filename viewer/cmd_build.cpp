@@ -11,6 +11,7 @@
 #include <string>
 
 #include "core/dzi.h"
+#include "core/patterns.h"
 #include "core/error.h"
 #include "core/image_io.h"
 #include "core/pyramid_builder.h"
@@ -52,7 +53,7 @@ void RunDziBuild(const BuildArgs& a) {
     if (a.half || a.floatChannels) throw UsageError("--half and --float apply to --format exr only");
     RefuseToOverwriteInputs(a.output, {a.input});
 
-    const ImageInfo info = ProbeImage(a.input);
+    const ImageInfo info = ProbeDziInput(a.input);
     std::vector<std::string> notes;
     DziBuildOptions options;
     options.mapping = ResolveInputMapping(info, a.mapping, &notes);
@@ -90,6 +91,9 @@ void RunBuild(const BuildArgs& a) {
     const std::string format = !a.format.empty() ? a.format : LowerExtension(a.output) == ".dzi" ? "dzi" : "exr";
     if (format == "dzi") return RunDziBuild(a);
     if (format != "exr") throw UsageError("--format must be exr or dzi, not '" + format + "'");
+    if (patterns::ParseProceduralInput(a.input)) {
+        throw UsageError(a.input + ": a procedural input builds a DZI pyramid only (-o NAME.dzi)");
+    }
     if (a.exposure || a.white) throw UsageError("--exposure and --white apply to --format dzi only (an EXR keeps radiance)");
     if (LowerExtension(a.output) != ".exr") throw UsageError("-o " + a.output + ": an OpenEXR pyramid's name must end in .exr");
     if (!ParseExrCompression(a.compression)) throw UsageError("unknown --compression '" + a.compression + "'");

@@ -268,17 +268,9 @@ Scene LoadScene(const std::string& path, const InputMappingOptions& options, con
     cacheOptions.loaderThreads = sceneOptions.loaderThreads;
 
     Scene scene;
-    if (path.rfind(kProceduralPrefix, 0) == 0) {
+    if (const std::optional<patterns::ProceduralSize> size = patterns::ParseProceduralInput(path)) {
         // procedural:WxH, a spherical panorama of any size computed tile by tile (no file).
-        const std::string size = path.substr(std::strlen(kProceduralPrefix));
-        int64_t w = 0, h = 0;
-        char x = 0, rest = 0;
-        std::istringstream in(size);
-        if (!(in >> w >> x >> h) || x != 'x' || (in >> rest) || w < 1 || h < 1 || w > kMaxProceduralSide ||
-            h > kMaxProceduralSide) {
-            throw UsageError(path + ": a procedural input is procedural:WIDTHxHEIGHT, each side 1 to " +
-                             std::to_string(kMaxProceduralSide) + " texels (e.g. procedural:65536x32768)");
-        }
+        const int64_t w = size->width, h = size->height;
         // The pattern at each level's own size: the procedural pyramid's floor chain.
         const int levels = PyramidInfo::FullChainLength(int(w), int(h));
         const std::vector<int> widths = PyramidInfo::FloorChain(int(w), levels);

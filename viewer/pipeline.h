@@ -14,6 +14,7 @@
 #include "core/image_io.h"
 #include "core/input_mapping.h"
 #include "core/mip.h"
+#include "core/patterns.h"
 #include "core/pyramid_builder.h"
 #include "core/tile_cache.h"
 #include "core/view.h"
@@ -102,12 +103,9 @@ struct Scene {
     std::shared_ptr<TileCache> cache;
     std::vector<std::string> notes;
 };
-/// `procedural:WIDTHxHEIGHT`: patterns::PanoramaTexel's spherical panorama of that size, its tiles
-/// computed on demand (a gigapixel or terapixel source without a file, for the viewer, renders and
-/// benchmarks).
-inline constexpr const char* kProceduralPrefix = "procedural:";
-inline constexpr int64_t kMaxProceduralSide = int64_t(1) << 24;
-/// Opens an input: `procedural:WxH` (above); an http(s):// or file:// DZI manifest (issue 8); a tiled, mip-mapped OpenEXR or a DZI as a pyramid; any other image decoded whole when
+/// Opens an input: `procedural:WxH` (patterns::ParseProceduralInput: PanoramaTexel's spherical
+/// panorama of that size, its tiles computed on demand, a gigapixel or terapixel source without a
+/// file, for the viewer, renders and benchmarks); an http(s):// or file:// DZI manifest (issue 8); a tiled, mip-mapped OpenEXR or a DZI as a pyramid; any other image decoded whole when
 /// its mip chain fits the cache budget, else built into a temporary pyramid first (D19). The
 /// mapping and primaries are resolved as ResolveInputMapping and ResolveInputPrimaries say.
 Scene LoadScene(const std::string& path, const InputMappingOptions& options, const SceneOptions& sceneOptions = {});

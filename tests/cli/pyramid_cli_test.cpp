@@ -184,3 +184,25 @@ TEST_CASE("procedural:WxH renders as softcam pattern panorama's image of the sam
         CHECK(r.output.find(bad + ": a procedural input is procedural:WIDTHxHEIGHT") != std::string::npos);
     }
 }
+
+TEST_CASE("build procedural:WxH streams the panorama's rows into a DZI: the same tiles as building the pattern's EXR") {
+    const std::string dir = softcam::test::FreshDir("dzi-procedural");
+    REQUIRE(softcam::test::RunSoftcam({"pattern", "panorama", "--size", "1024x512", "-o", dir + "/p.exr"}).exitCode == 0);
+    REQUIRE(softcam::test::RunSoftcam({"build", dir + "/p.exr", "-o", dir + "/file.dzi", "-q"}).exitCode == 0);
+    REQUIRE(softcam::test::RunSoftcam({"build", "procedural:1024x512", "-o", dir + "/rows.dzi", "-q"}).exitCode == 0);
+    size_t tiles = 0;
+    for (const auto& e : std::filesystem::recursive_directory_iterator(dir + "/file_files")) {
+        if (!e.is_regular_file()) continue;
+        const std::string relative = std::filesystem::relative(e.path(), dir + "/file_files").string();
+        CHECK_MESSAGE(softcam::test::FileBytes(e.path().string()) == softcam::test::FileBytes(dir + "/rows_files/" + relative), relative);
+        ++tiles;
+    }
+    CHECK(tiles > 10);
+    const softcam::test::ProcessResult info = softcam::test::RunSoftcam({"info", dir + "/rows.dzi"});
+    CHECK(info.output.find("spherical") != std::string::npos);
+    // Only DZI: an EXR pyramid of a procedural input is refused before anything is written.
+    const softcam::test::ProcessResult exr = softcam::test::RunSoftcam({"build", "procedural:1024x512", "-o", dir + "/p2.exr"});
+    CHECK(exr.exitCode == 2);
+    CHECK(exr.output.find("DZI pyramid only") != std::string::npos);
+    CHECK(softcam::test::RunSoftcam({"build", "procedural:0x512", "-o", dir + "/bad.dzi"}).exitCode == 2);
+}
