@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -32,6 +33,12 @@ bool IsEntryName(const std::string& name) {
     if (name.size() != 16 + n || name.compare(16, n, kSuffix) != 0) return false;
     return std::all_of(name.begin(), name.begin() + 16,
                        [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); });
+}
+
+// ".NAME.XXXXXX": Put's temporary for the entry NAME.
+bool IsTemporaryName(const std::string& name) {
+    return name.size() == 1 + 16 + std::char_traits<char>::length(kSuffix) + 7 && name[0] == '.' &&
+           IsEntryName(name.substr(1, name.size() - 8)) && name[name.size() - 7] == '.';
 }
 
 }  // namespace
@@ -117,11 +124,23 @@ DiskCache::DiskCache(std::string folder, uint64_t maxBytes) : state_(std::make_u
         fs::file_time_type time;
     };
     std::vector<Found> found;
+    const auto now = fs::file_time_type::clock::now();
     for (fs::directory_iterator it(s.folder, ec), end; !ec && it != end; it.increment(ec)) {
         const std::string name = it->path().filename().string();
         std::error_code e;
-        if (!IsEntryName(name) || !it->is_regular_file(e)) continue;
-        found.push_back({name, it->file_size(e), it->last_write_time(e)});
+        if (!it->is_regular_file(e)) continue;
+        if (IsTemporaryName(name)) {
+            // A write that a crash interrupted an hour or more ago (a live one is renamed at once).
+            const auto time = it->last_write_time(e);
+            if (!e && now - time > std::chrono::hours(1)) fs::remove(it->path(), e);
+            continue;
+        }
+        if (!IsEntryName(name)) continue;
+        const uint64_t bytes = it->file_size(e);
+        if (e) continue;
+        const auto time = it->last_write_time(e);
+        if (e) continue;
+        found.push_back({name, bytes, time});
     }
     std::sort(found.begin(), found.end(), [](const Found& a, const Found& b) { return a.time < b.time; });
     std::lock_guard<std::mutex> lock(s.mutex);
@@ -157,10 +176,12 @@ std::optional<std::string> DiskCache::Get(const std::string& key) {
         storedKey == key) {
         uint64_t length = 0;
         std::istringstream parse(header.substr(std::char_traits<char>::length(kMagic)));
-        std::error_code ec;
-        const uint64_t fileSize = fs::file_size(path, ec);
-        const uint64_t offset = uint64_t(in.tellg());
-        if ((parse >> length) && !ec && offset + length == fileSize) {
+        // The open file's own size: a rename over the path meanwhile does not change it.
+        const std::streamoff offset = in.tellg();
+        in.seekg(0, std::ios::end);
+        const std::streamoff fileSize = in.tellg();
+        in.seekg(offset);
+        if ((parse >> length) && offset >= 0 && fileSize >= offset && uint64_t(fileSize - offset) == length) {
             std::string data(length, '\0');
             if (in.read(data.data(), std::streamsize(length))) body = std::move(data);
         }

@@ -1061,6 +1061,10 @@ public:
         return owned;
     }
 
+    void Close() const override {
+        if (fetcher_) fetcher_->Shutdown();
+    }
+
     void Prefetch(const std::vector<TileKey>& wanted) const override {
         if (!fetcher_) return;
         std::vector<HttpFetcher::Request> requests;

@@ -10,6 +10,7 @@
 #include <mutex>
 #include <thread>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "core/disk_cache.h"
 
@@ -85,18 +86,33 @@ struct Outcome {
 };
 
 Outcome Classify(CURLcode rc, long status, const Sink& sink) {
+    // A 404 says so even when its page is larger than the bound.
+    if (status == 404 || status == 410) return {Outcome::kNotFound, "not found (HTTP " + std::to_string(status) + ")"};
     if (sink.overflow || rc == CURLE_FILESIZE_EXCEEDED) return {Outcome::kTooLarge, ""};
     if (rc != CURLE_OK) {
         std::string cause = sink.error[0] ? sink.error : curl_easy_strerror(rc);
-        const bool tls = rc == CURLE_SSL_CONNECT_ERROR || rc == CURLE_PEER_FAILED_VERIFICATION ||
-                         rc == CURLE_SSL_CERTPROBLEM || rc == CURLE_SSL_CACERT_BADFILE;
-        if (tls) return {Outcome::kFailed, "TLS: " + cause};
-        // Refused, reset, timed out, DNS: may pass. A protocol or redirect loop: will not.
-        const bool permanent = rc == CURLE_UNSUPPORTED_PROTOCOL || rc == CURLE_TOO_MANY_REDIRECTS;
-        return {permanent ? Outcome::kFailed : Outcome::kRetryable, cause};
+        switch (rc) {
+            // The handshake or the certificate: a configuration that will not change by itself
+            // (a server that is merely down refuses the connection instead).
+            case CURLE_SSL_CONNECT_ERROR: case CURLE_PEER_FAILED_VERIFICATION: case CURLE_SSL_CERTPROBLEM:
+            case CURLE_SSL_CACERT_BADFILE: case CURLE_SSL_CIPHER: case CURLE_SSL_ISSUER_ERROR:
+            case CURLE_SSL_PINNEDPUBKEYNOTMATCH: case CURLE_SSL_CRL_BADFILE: case CURLE_SSL_CLIENTCERT:
+            case CURLE_SSL_INVALIDCERTSTATUS: case CURLE_SSL_ENGINE_NOTFOUND: case CURLE_SSL_ENGINE_SETFAILED:
+            case CURLE_USE_SSL_FAILED:
+                return {Outcome::kFailed, "TLS: " + cause};
+            // The URL, a protocol or a redirect loop: will not pass either.
+            case CURLE_URL_MALFORMAT: case CURLE_NOT_BUILT_IN: case CURLE_UNSUPPORTED_PROTOCOL:
+            case CURLE_TOO_MANY_REDIRECTS:
+                return {Outcome::kFailed, cause};
+            // Refused, reset, timed out, too slow, DNS: may pass.
+            default:
+                return {Outcome::kRetryable, cause};
+        }
     }
-    if (status == 404 || status == 410) return {Outcome::kNotFound, "not found (HTTP " + std::to_string(status) + ")"};
-    if (status >= 500) return {Outcome::kRetryable, "server error (HTTP " + std::to_string(status) + ")"};
+    // A server that is overloaded or rate-limits (408 request timeout, 429 too many requests).
+    if (status >= 500 || status == 408 || status == 429) {
+        return {Outcome::kRetryable, (status >= 500 ? "server error (HTTP " : "server busy (HTTP ") + std::to_string(status) + ")"};
+    }
     if (status < 200 || status >= 300) return {Outcome::kFailed, "HTTP " + std::to_string(status)};
     return {Outcome::kBody, ""};
 }
@@ -137,6 +153,8 @@ std::string HttpGet(const std::string& url, uint64_t maxBytes, const HttpOptions
         long status = 0;
         curl_easy_getinfo(curl, CURLINFO_RESPONSE_CODE, &status);
         const Outcome outcome = Classify(rc, status, sink);
+        // The handle outlives `sink`: it must not point into it (the reset keeps the connection).
+        curl_easy_reset(curl);
         if (outcome.kind == Outcome::kBody) return std::move(sink.body);
         if (outcome.kind != Outcome::kRetryable || attempt > options.retries) {
             std::rethrow_exception(ErrorFor(outcome, url, maxBytes, attempt));
@@ -175,6 +193,11 @@ struct HttpFetcher::State {
     std::unordered_map<std::string, std::unique_ptr<Transfer>> transfers;
     int running = 0;
     size_t unread = 0;  // done, with a body nobody has read yet
+    // Bodies handed to a Get whose URL the latest list still names: the caller is decoding them,
+    // so fetching them again would be waste. Trimmed to the list on every Prefetch.
+    std::unordered_set<std::string> delivered;
+    // Bodies for the disk cache, written by the worker with the lock released.
+    std::vector<std::pair<std::string, std::string>> toStore;
     bool stopping = false;
     Stats stats;
     std::thread worker;
@@ -206,12 +229,33 @@ struct HttpFetcher::State {
             }
         }
         const int maxConnections = options.maxConnections;
-        if (running >= maxConnections) return;
         std::vector<Transfer*> ready;
         const Clock::time_point now = Clock::now();
+        size_t readyWaited = 0;
         for (auto& [url, t] : transfers) {
-            if (!t->easy && !t->done && t->notBefore <= now) ready.push_back(t.get());
+            if (!t->easy && !t->done && t->notBefore <= now && !Unwanted(*t)) {
+                ready.push_back(t.get());
+                readyWaited += t->waiters > 0;
+            }
         }
+        // A Get must not wait behind prefetches: with every connection busy, the least wanted
+        // prefetch nobody waits for goes back to the list (it starts again later, its attempt
+        // not counted).
+        while (readyWaited > 0 && running >= maxConnections) {
+            Transfer* victim = nullptr;
+            for (auto& [url, t] : transfers) {
+                if (t->easy && t->waiters == 0 && (!victim || t->priority > victim->priority)) victim = t.get();
+            }
+            if (!victim) break;
+            curl_multi_remove_handle(multi, victim->easy);
+            curl_easy_cleanup(victim->easy);
+            victim->easy = nullptr;
+            --victim->attempt;
+            --running;
+            --readyWaited;  // one connection freed for one waiter
+            ++stats.preempted;
+        }
+        if (running >= maxConnections) return;
         std::sort(ready.begin(), ready.end(), [](const Transfer* a, const Transfer* b) {
             if ((a->waiters > 0) != (b->waiters > 0)) return a->waiters > 0;
             return a->priority < b->priority;
@@ -271,10 +315,10 @@ struct HttpFetcher::State {
             ++stats.completed;
             stats.bytes += t.sink.body.size();
             t.body = std::move(t.sink.body);
-            if (options.diskCache) {
-                options.diskCache->Put(t.request.cacheKey.empty() ? t.request.url : t.request.cacheKey, t.body);
-            }
+            if (options.diskCache) toStore.emplace_back(t.request.cacheKey.empty() ? t.request.url : t.request.cacheKey, t.body);
             Finish(t, nullptr);
+        } else if (outcome.kind == Outcome::kRetryable && Unwanted(t)) {
+            Erase(t.request.url);  // nobody would read the retry's body
         } else if (outcome.kind == Outcome::kRetryable && t.attempt <= options.http.retries) {
             t.backoff = t.backoff == 0 ? options.http.backoffSeconds : 2 * t.backoff;
             t.notBefore = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(t.backoff));
@@ -298,6 +342,14 @@ struct HttpFetcher::State {
                 Transfer* t = nullptr;
                 curl_easy_getinfo(message->easy_handle, CURLINFO_PRIVATE, &t);
                 Completed(*t, message->data.result);
+            }
+            if (!toStore.empty()) {
+                // Waiters already have their bodies; the disk is written without blocking them.
+                std::vector<std::pair<std::string, std::string>> store;
+                store.swap(toStore);
+                lock.unlock();
+                for (const auto& [key, body] : store) options.diskCache->Put(key, body);
+                lock.lock();
             }
             Schedule();
             // Sleep until a socket is ready, a Prefetch or Get wakes us, or the next retry is due.
@@ -344,13 +396,16 @@ HttpFetcher::HttpFetcher(Options options) : state_(std::make_unique<State>()) {
     s.worker = std::thread([&s] { s.Run(); });
 }
 
+void HttpFetcher::Shutdown() {
+    State& s = *state_;
+    std::lock_guard<std::mutex> lock(s.mutex);
+    s.stopping = true;
+    s.Wake();
+}
+
 HttpFetcher::~HttpFetcher() {
     State& s = *state_;
-    {
-        std::lock_guard<std::mutex> lock(s.mutex);
-        s.stopping = true;
-        s.Wake();
-    }
+    Shutdown();
     s.worker.join();  // it cancels every transfer and marks it done
     // Get calls still waiting hold references into `transfers`: let them leave first.
     std::unique_lock<std::mutex> lock(s.mutex);
@@ -370,8 +425,13 @@ void HttpFetcher::Prefetch(const std::vector<Request>& wanted) {
     std::lock_guard<std::mutex> lock(s.mutex);
     if (s.stopping) return;
     for (auto& [url, t] : s.transfers) t->wanted = false;
+    std::unordered_set<std::string> delivered;
     for (size_t i = 0; i < wanted.size(); ++i) {
         const Request& r = wanted[i];
+        if (s.delivered.count(r.url)) {
+            delivered.insert(r.url);
+            continue;
+        }
         auto it = s.transfers.find(r.url);
         if (it == s.transfers.end()) {
             if (s.options.diskCache && s.options.diskCache->Contains(r.cacheKey.empty() ? r.url : r.cacheKey)) continue;
@@ -395,6 +455,7 @@ void HttpFetcher::Prefetch(const std::vector<Request>& wanted) {
             ++it;
         }
     }
+    s.delivered.swap(delivered);
     s.Wake();
 }
 
@@ -424,7 +485,11 @@ std::string HttpFetcher::Get(const Request& request) {
     --t.waiters;
     std::exception_ptr error = t.error;
     std::string body = t.waiters == 0 ? std::move(t.body) : t.body;
-    if (t.waiters == 0 && !s.stopping) s.Erase(request.url);
+    if (t.waiters == 0 && !s.stopping) {
+        if (!error) s.delivered.insert(request.url);
+        s.Erase(request.url);
+        s.Wake();  // an unread slot is free: the next prefetch may start
+    }
     if (s.stopping) s.finished.notify_all();
     lock.unlock();
     if (error) std::rethrow_exception(error);

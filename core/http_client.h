@@ -72,6 +72,7 @@ public:
         uint64_t started = 0;    ///< transfers started (retries included)
         uint64_t completed = 0;  ///< bodies received whole
         uint64_t cancelled = 0;  ///< transfers stopped because nothing wanted them any more
+        uint64_t preempted = 0;  ///< prefetches stopped (and queued again) to make room for a Get
         uint64_t discarded = 0;  ///< prefetched bodies dropped unread (no longer wanted)
         uint64_t retried = 0;    ///< attempts repeated after a retryable failure
         uint64_t diskHits = 0;   ///< bodies the disk cache gave (no request)
@@ -81,7 +82,7 @@ public:
     };
 
     explicit HttpFetcher(Options options);
-    /// Cancels every transfer; a Get waiting then throws IoError.
+    /// Shutdown(), then waits for the Get calls still returning. No call may start after it.
     ~HttpFetcher();
     HttpFetcher(const HttpFetcher&) = delete;
     HttpFetcher& operator=(const HttpFetcher&) = delete;
@@ -92,8 +93,13 @@ public:
     /// ahead and not yet read are bounded by maxConnections, so memory stays bounded.
     void Prefetch(const std::vector<Request>& wanted);
     /// The body: from the disk cache, a finished prefetch, or a transfer that starts now ahead of
-    /// every prefetch; waits for it. Throws as HttpGet does.
+    /// every prefetch (with every connection busy, the least wanted prefetch makes room); waits
+    /// for it. Throws as HttpGet does.
     std::string Get(const Request& request);
+
+    /// Cancels every transfer: waiting and later Get calls throw IoError ("cancelled"), Prefetch
+    /// does nothing. For a pyramid being closed, so that its loaders stop at once.
+    void Shutdown();
 
     Stats GetStats() const;
 

@@ -78,7 +78,9 @@ struct TileCache::State {
         std::lock_guard<std::mutex> lock(mutex);
         inFlight.erase(key);
         stats.loadSeconds += seconds;
-        if (!tile && transient) {
+        if (!tile && stopping) {
+            // Closing: the source stopped its reads (TileSource::Close). Nothing to say.
+        } else if (!tile && transient) {
             Retry& r = retries[key];
             const bool first = r.waitSeconds == 0;
             r.waitSeconds = first ? kFirstRetryWait : std::min(2 * r.waitSeconds, kMaxRetryWait);
@@ -188,6 +190,7 @@ TileCache::~TileCache() {
     state_->stopping = true;
     state_->queue.clear();
     state_->queuedSet.clear();
+    state_->source->Close();  // a loader waiting on the network returns now
     state_->changed.wait(lock, [&] { return state_->activeWorkers == 0; });
 }
 
@@ -236,11 +239,16 @@ std::vector<std::shared_ptr<const ImageRGBA>> TileCache::LoadNow(const std::vect
     {
         // A remote source fetches them all in parallel, beyond the loader arena's concurrency.
         std::lock_guard<std::mutex> lock(s.mutex);
-        std::vector<TileKey> missing;
+        // Ahead of what loaders hold and the queue, which stay listed (not cancelled).
+        std::vector<TileKey> ahead;
         for (const TileKey& key : keys) {
-            if (!s.resident.count(key) && !s.failed.count(key) && !s.Waiting(key)) missing.push_back(key);
+            if (!s.resident.count(key) && !s.failed.count(key) && !s.Waiting(key)) ahead.push_back(key);
         }
-        if (!missing.empty()) s.source->Prefetch(missing);
+        if (!ahead.empty()) {
+            ahead.insert(ahead.end(), s.inFlight.begin(), s.inFlight.end());
+            ahead.insert(ahead.end(), s.queue.begin(), s.queue.end());
+            s.source->Prefetch(ahead);
+        }
     }
     std::vector<std::shared_ptr<const ImageRGBA>> result(keys.size());
     s.arena->execute([&] {

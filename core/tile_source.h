@@ -83,6 +83,9 @@ public:
     /// cancels fetches of tiles no longer listed, so that ReadTile then finds them fetched.
     /// Local sources ignore it.
     virtual void Prefetch(const std::vector<TileKey>& wanted) const { (void)wanted; }
+    /// The cache is closing: a remote source stops its transfers, so that reads in progress fail
+    /// at once instead of running to their timeouts. Reads after it may fail.
+    virtual void Close() const {}
 };
 
 /// An in-memory pyramid over a mip chain (plain images, D19 for images within the cache budget).

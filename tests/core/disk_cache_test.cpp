@@ -102,10 +102,18 @@ TEST_CASE("disk cache: a truncated, foreign or colliding entry is a miss and is 
     cache.Erase("b");
     CHECK_FALSE(cache.Contains("b"));
     cache.Put("d", Body(4, 3000));
+    // Temporaries of interrupted writes: an old one is removed on opening, a fresh one (another
+    // process writing now) is left alone.
+    const std::string stale = dir + "/." + DiskCache::HashHex("s") + ".softcam-cache.Ab12Cd";
+    const std::string fresh = dir + "/." + DiskCache::HashHex("f") + ".softcam-cache.Ef34Gh";
+    for (const std::string& t : {stale, fresh}) std::ofstream(t) << "partial";
+    fs::last_write_time(stale, fs::file_time_type::clock::now() - std::chrono::hours(2));
     // Reopening with a tiny limit evicts every entry, never the foreign file.
     DiskCache tiny(dir, 10);
     CHECK(tiny.GetStats().entries == 0);
     CHECK(fs::exists(dir + "/notes.txt"));
+    CHECK_FALSE(fs::exists(stale));
+    CHECK(fs::exists(fresh));
 }
 
 TEST_CASE("disk cache: a folder that is a file, or a zero limit, is refused with the cause") {

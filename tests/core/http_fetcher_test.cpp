@@ -31,7 +31,8 @@ const std::string kLocations =
     "    location /slow/ { limit_rate 16k; }\n"
     "    location /drip/ { limit_rate 64; }\n"
     "    location /to-file/ { return 302 file:///etc/passwd; }\n"
-    "    location /loop/ { return 302 /loop/; }\n";
+    "    location /loop/ { return 302 /loop/; }\n"
+    "    location /busy/ { return 429; }\n";
 
 std::string Body(const std::string& name, size_t bytes) {
     std::string b(bytes, '\0');
@@ -103,8 +104,17 @@ TEST_CASE("HttpFetcher: a Get goes first, a new list reorders, and transfers nob
     CHECK(fetcher.GetStats().cancelled == 1);
     std::vector<std::string> order;
     for (const auto& a : server->AccessLog()) order.push_back(a.uri);
-    // nginx logs a request when it ends: a's cancelled transfer ends first.
-    CHECK(order == std::vector<std::string>{"/slow/a", "/slow/d", "/slow/c", "/slow/b"});
+    // nginx logs a request when it ends: a's cancelled transfer ends first. c may have started
+    // before d's Get arrived and been preempted for it (then it is logged twice): the order of
+    // the transfers that delivered is d, c, b.
+    REQUIRE(!order.empty());
+    CHECK(order.front() == "/slow/a");
+    const auto last = [&](const std::string& uri) { return std::find(order.rbegin(), order.rend(), uri) - order.rbegin(); };
+    CHECK(last("/slow/d") > last("/slow/c"));
+    CHECK(last("/slow/c") > last("/slow/b"));
+    // A transfer preempted before its request reached nginx is not in the log.
+    CHECK(order.size() >= 4);
+    CHECK(order.size() <= 4 + fetcher.GetStats().preempted);
 }
 
 TEST_CASE("HttpFetcher: an empty list cancels every transfer at once, and the fetcher goes on") {
@@ -147,8 +157,9 @@ TEST_CASE("HttpFetcher: with a disk cache, bodies come back without the server")
         HttpFetcher::Request keyed = Req(*server, "t/3");
         keyed.cacheKey = keyed.url + "#v1";
         CHECK(fetcher.Get(keyed) == Body("t/3", 3000));
-        CHECK(options.diskCache->GetStats().writes == 3);
     }
+    // Written by the fetcher's thread after the bodies were handed over, at the latest when it stops.
+    CHECK(options.diskCache->GetStats().writes == 3);
     const std::string missing = server->Url("t/4");
     const std::string v2 = server->Url("t/3") + "#v2";
     server->Stop();
@@ -194,6 +205,7 @@ TEST_CASE("HTTP: hostile servers fail cleanly, naming the URL and the cause") {
         CHECK_THROWS_WITH_AS(get("big", 1000), doctest::Contains("response larger than 1000 bytes"), softcam::FormatError);
         CHECK_THROWS_AS(get("nothing", 1000), softcam::HttpNotFound);
         CHECK_THROWS_WITH_AS(get("unavailable/x", 1000), doctest::Contains("HTTP 503"), softcam::TransientIoError);
+        CHECK_THROWS_WITH_AS(get("busy/x", 1000), doctest::Contains("HTTP 429"), softcam::TransientIoError);
         // Redirects leave neither http(s) nor a loop.
         CHECK_THROWS_AS(get("to-file/x", 1000), softcam::IoError);
         try {
@@ -218,4 +230,33 @@ TEST_CASE("HTTP: hostile servers fail cleanly, naming the URL and the cause") {
     CHECK_THROWS_WITH_AS(fetcher.Get({https, 1 << 20, ""}), doctest::Contains("TLS: "), softcam::IoError);
     // Nothing waited for a timeout: the drips are cut after about a second each.
     CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(20));
+}
+
+TEST_CASE("HttpFetcher: a Get with every connection busy preempts the least wanted prefetch, and a body being decoded is not fetched again") {
+    const std::string dir = softcam::test::FreshDir("fetch-preempt");
+    const auto server = softcam::test::StartNginxOrSkip(dir + "/nginx", kLocations);
+    if (!server) return;
+    for (const char* n : {"slow/p0", "slow/p1", "now"}) WriteFile(server->Www() + "/" + n, Body(n, 16 << 10));
+    HttpFetcher::Options options;
+    options.maxConnections = 2;
+    HttpFetcher fetcher(options);
+    fetcher.Prefetch({Req(*server, "slow/p0"), Req(*server, "slow/p1")});
+    for (int i = 0; i < 100 && fetcher.GetStats().active < 2; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    REQUIRE(fetcher.GetStats().active == 2);
+    CHECK(fetcher.Get(Req(*server, "now")) == Body("now", 16 << 10));
+    CHECK(fetcher.GetStats().preempted == 1);
+    // The preempted prefetch (p1, the less wanted) is still wanted: it starts again and arrives.
+    CHECK(fetcher.Get(Req(*server, "slow/p1")) == Body("slow/p1", 16 << 10));
+    CHECK(fetcher.Get(Req(*server, "slow/p0")) == Body("slow/p0", 16 << 10));
+    // The cache lists tiles its loaders are decoding: those are not fetched again.
+    const size_t requests = server->AccessLog().size();
+    fetcher.Prefetch({Req(*server, "slow/p0"), Req(*server, "slow/p1"), Req(*server, "now")});
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    CHECK(fetcher.GetStats().active == 0);
+    CHECK(server->AccessLog().size() == requests);
+    std::vector<std::string> order;
+    for (const auto& a : server->AccessLog()) order.push_back(a.uri);
+    // p1's preempted transfer, if it reached nginx, was logged when it was cut.
+    CHECK(std::count(order.begin(), order.end(), "/slow/p1") >= 1);
+    CHECK(std::count(order.begin(), order.end(), "/now") == 1);
 }
