@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <sstream>
@@ -300,14 +301,35 @@ TEST_CASE("view under Xvfb over HTTP: nginx stopped mid-session leaves coarser d
                                    "lens=perspective,fov=90,yaw=30,pitch=10,roll=0", "--tonemap", "fixed", "--no-icons"},
                                   120, 0, env);
     });
+    // Whatever fails below, the viewer is told to quit and its thread joined.
+    struct Quit {
+        std::function<void()> f;
+        ~Quit() { f(); }
+    } quit{[&] {
+        if (!run.joinable()) return;
+        test::RunProcess({xdotool, "search", "--name", "softcam view", "key", "--window", "%1", "Escape"}, 10, 0, env);
+        run.join();
+    }};
     const auto keys = [&](std::vector<std::string> args) {
         args.insert(args.begin(), {xdotool, "search", "--sync", "--name", "softcam view", "windowfocus", "--sync"});
         return test::RunProcess(args, 60, 0, env).exitCode;
     };
+    std::string shotErrors;
     const auto shot = [&](const std::string& path) {
-        return test::RunProcess({SOFTCAM_XSHOT_EXE, "softcam view", path, "--wait", "30"}, 40, 0, env).exitCode;
+        // A window that exists but is not mapped yet cannot be read: try again shortly.
+        for (int attempt = 0; attempt < 5; ++attempt) {
+            const test::ProcessResult r = test::RunProcess({SOFTCAM_XSHOT_EXE, "softcam view", path, "--wait", "30"}, 40, 0, env);
+            if (r.exitCode == 0) return 0;
+            shotErrors += r.output;
+            std::this_thread::sleep_for(std::chrono::milliseconds(500));
+        }
+        return 1;
     };
-    REQUIRE(shot(dir + "/first.png") == 0);  // the window is up
+    const bool windowUp = shot(dir + "/first.png") == 0;
+    if (!windowUp) {
+        quit.f();
+        FAIL("no viewer window: " << shotErrors << "\n" << viewer.output);
+    }
     std::this_thread::sleep_for(std::chrono::seconds(2));
     nginx->Stop();
     // Zoom in 8 steps of 2^(1/4): fov 90 -> about 22 degrees, now needing finer tiles.
@@ -319,8 +341,9 @@ TEST_CASE("view under Xvfb over HTTP: nginx stopped mid-session leaves coarser d
     std::this_thread::sleep_for(std::chrono::seconds(9));
     const bool upShot = shot(dir + "/up.png") == 0;
     CHECK(keys({"key", "v", "sleep", "0.5", "key", "Escape"}) == 0);
-    run.join();
+    quit.f();
     INFO(viewer.output);
+    INFO(shotErrors);
     REQUIRE(downShot);
     REQUIRE(upShot);
     CHECK(viewer.exitCode == 0);
