@@ -4,6 +4,8 @@
 // body over the bound, TLS spoken to a plain server, redirects out of http, 404, 5xx).
 #include <doctest/doctest.h>
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
@@ -259,4 +261,45 @@ TEST_CASE("HttpFetcher: a Get with every connection busy preempts the least want
     // p1's preempted transfer, if it reached nginx, was logged when it was cut.
     CHECK(std::count(order.begin(), order.end(), "/slow/p1") >= 1);
     CHECK(std::count(order.begin(), order.end(), "/now") == 1);
+}
+
+TEST_CASE("HTTP: a server whose certificate does not verify fails with a TLS error, not retried") {
+    const std::string dir = softcam::test::FreshDir("fetch-tls");
+    if (!fs::exists("/usr/bin/openssl")) {
+        MESSAGE("openssl is not installed: skipping the certificate test");
+        return;
+    }
+    // A self-signed certificate for 127.0.0.1, and a free port for nginx's TLS listener.
+    const softcam::test::ProcessResult cert = softcam::test::RunProcess(
+        {"/usr/bin/openssl", "req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes", "-keyout",
+         dir + "/key.pem", "-out", dir + "/cert.pem", "-days", "2", "-subj", "/CN=127.0.0.1"},
+        60);
+    REQUIRE_MESSAGE(cert.exitCode == 0, cert.output);
+    int tlsPort = 0;
+    for (int p = 30000 + int(getpid() % 20000), tries = 0; tries < 100 && tlsPort == 0; ++p, ++tries) {
+        if (!softcam::test::PortAnswers(p)) tlsPort = p;
+    }
+    const auto server = softcam::test::StartNginxOrSkip(
+        dir + "/nginx", "    listen 127.0.0.1:" + std::to_string(tlsPort) + " ssl;\n    ssl_certificate " + dir +
+                            "/cert.pem;\n    ssl_certificate_key " + dir + "/key.pem;\n");
+    if (!server) return;
+    WriteFile(server->Www() + "/tile", "tile");
+    const std::string url = "https://127.0.0.1:" + std::to_string(tlsPort) + "/tile";
+    const auto start = std::chrono::steady_clock::now();
+    try {
+        softcam::HttpGet(url, 1 << 20);
+        FAIL("a self-signed certificate was accepted");
+    } catch (const softcam::TransientIoError& e) {
+        FAIL(e.what());
+    } catch (const softcam::IoError& e) {
+        const std::string message = e.what();
+        CHECK(message.find(url + ": TLS: ") == 0);
+        CHECK(message.find("certificate") != std::string::npos);
+        CHECK(message.find("attempts") == std::string::npos);  // not retried
+    }
+    HttpFetcher fetcher({});
+    CHECK_THROWS_WITH_AS(fetcher.Get({url, 1 << 20, ""}), doctest::Contains("TLS: "), softcam::IoError);
+    CHECK(std::chrono::steady_clock::now() - start < std::chrono::seconds(10));
+    // The plain listener of the same server answers.
+    CHECK(softcam::HttpGet(server->Url("tile"), 1 << 20) == "tile");
 }
