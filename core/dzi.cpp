@@ -1065,6 +1065,21 @@ public:
         if (fetcher_) fetcher_->Shutdown();
     }
 
+    std::string StatusLine() const override {
+        if (!fetcher_) return "";
+        const HttpFetcher::Stats f = fetcher_->GetStats();
+        char line[192];
+        int n = std::snprintf(line, sizeof line, "http %d active  %llu fetched  %.1f MiB  %llu cancelled  %llu retried",
+                              f.active, (unsigned long long)f.completed, double(f.bytes) / 1048576.0,
+                              (unsigned long long)f.cancelled, (unsigned long long)f.retried);
+        if (diskCache_ && n > 0 && size_t(n) < sizeof line) {
+            const DiskCache::Stats d = diskCache_->GetStats();
+            std::snprintf(line + n, sizeof line - size_t(n), "  disk %llu hits %.1f / %.0f MiB", (unsigned long long)f.diskHits,
+                          double(d.bytes) / 1048576.0, double(d.maxBytes) / 1048576.0);
+        }
+        return line;
+    }
+
     void Prefetch(const std::vector<TileKey>& wanted) const override {
         if (!fetcher_) return;
         std::vector<HttpFetcher::Request> requests;

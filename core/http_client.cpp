@@ -463,16 +463,23 @@ std::string HttpFetcher::Get(const Request& request) {
     if (!IsHttpUrl(request.url)) throw UsageError(request.url + ": not an http or https URL");
     State& s = *state_;
     const std::string& cacheKey = request.cacheKey.empty() ? request.url : request.cacheKey;
-    if (s.options.diskCache) {
-        if (std::optional<std::string> body = s.options.diskCache->Get(cacheKey)) {
-            std::lock_guard<std::mutex> lock(s.mutex);
-            ++s.stats.diskHits;
-            return std::move(*body);
-        }
-    }
     std::unique_lock<std::mutex> lock(s.mutex);
     if (s.stopping) throw IoError(request.url + ": cancelled (the pyramid was closed)");
     auto it = s.transfers.find(request.url);
+    // A body fetched or on its way is taken from memory; otherwise the disk cache comes first.
+    const bool underway = it != s.transfers.end() && (it->second->easy || it->second->done);
+    if (!underway && s.options.diskCache) {
+        lock.unlock();
+        std::optional<std::string> body = s.options.diskCache->Get(cacheKey);
+        lock.lock();
+        if (body) {
+            ++s.stats.diskHits;
+            s.delivered.insert(request.url);
+            return std::move(*body);
+        }
+        if (s.stopping) throw IoError(request.url + ": cancelled (the pyramid was closed)");
+        it = s.transfers.find(request.url);
+    }
     if (it == s.transfers.end()) {
         auto t = std::make_unique<State::Transfer>();
         t->request = request;

@@ -86,6 +86,9 @@ public:
     /// The cache is closing: a remote source stops its transfers, so that reads in progress fail
     /// at once instead of running to their timeouts. Reads after it may fail.
     virtual void Close() const {}
+    /// One line for the viewer's HUD about the source's own I/O (a remote source's requests and
+    /// disk cache); empty for sources with nothing to say.
+    virtual std::string StatusLine() const { return ""; }
 };
 
 /// An in-memory pyramid over a mip chain (plain images, D19 for images within the cache budget).

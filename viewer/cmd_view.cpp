@@ -243,6 +243,8 @@ private:
                           (unsigned long long)s.loads, s.inFlight, s.queued, (unsigned long long)s.failures,
                           (unsigned long long)s.transientFailures, tilesMissing_);
             text += line;
+            // A remote pyramid's requests (issue 8): what is in flight on the network.
+            if (const std::string remote = scene_.cache->Source().StatusLine(); !remote.empty()) text += remote + "\n";
         } else {
             text += scene_.storage + "\n";
         }

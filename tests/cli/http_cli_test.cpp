@@ -132,6 +132,9 @@ TEST_CASE("HTTP: tiles that fail while the server is down load once it is back")
     softcam::TileCache cache(source, {uint64_t{64} << 20, 2});
     const softcam::TileKey key{0, 1, 1};
     REQUIRE(cache.LoadNow({softcam::TileKey{0, 0, 0}})[0] != nullptr);  // up: loads
+    // The HUD's line about the requests (a local pyramid has none).
+    CHECK(source->StatusLine().find("http 0 active  1 fetched") == 0);
+    CHECK(softcam::OpenDzi(server->Www() + "/p.dzi")->StatusLine().empty());
     server->Stop();
     CHECK(cache.LoadNow({key})[0] == nullptr);  // down: refused (after the client's own retries)
     CHECK(cache.HasFailed(key));

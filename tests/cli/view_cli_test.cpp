@@ -340,8 +340,8 @@ TEST_CASE("view under Xvfb over HTTP: nginx stopped mid-session leaves coarser d
     // The cache asks for the failed tiles again after 1, 2, 4 s: all in by 8 s after the return.
     std::this_thread::sleep_for(std::chrono::seconds(9));
     const bool upShot = shot(dir + "/up.png") == 0;
-    CHECK(keys({"key", "v", "sleep", "0.5", "key", "Escape"}) == 0);
-    quit.f();
+    CHECK(keys({"key", "v", "sleep", "0.5"}) == 0);
+    quit.f();  // Escape (the window going away may make xdotool report an error: not checked)
     INFO(viewer.output);
     INFO(shotErrors);
     REQUIRE(downShot);
