@@ -206,6 +206,15 @@ struct HttpFetcher::State {
 
     void Wake() { curl_multi_wakeup(multi); }
 
+    // With the lock held, on the worker: ends a running transfer's attempt (finished, cancelled
+    // or preempted) and frees its connection slot.
+    void Detach(Transfer& t) {
+        curl_multi_remove_handle(multi, t.easy);
+        curl_easy_cleanup(t.easy);
+        t.easy = nullptr;
+        --running;
+    }
+
     // With the lock held: drops a transfer that is not running.
     void Erase(const std::string& url) {
         auto it = transfers.find(url);
@@ -219,9 +228,7 @@ struct HttpFetcher::State {
         for (auto it = transfers.begin(); it != transfers.end();) {
             Transfer& t = *it->second;
             if (t.easy && Unwanted(t)) {
-                curl_multi_remove_handle(multi, t.easy);
-                curl_easy_cleanup(t.easy);
-                --running;
+                Detach(t);
                 ++stats.cancelled;
                 it = transfers.erase(it);
             } else {
@@ -247,11 +254,8 @@ struct HttpFetcher::State {
                 if (t->easy && t->waiters == 0 && (!victim || t->priority > victim->priority)) victim = t.get();
             }
             if (!victim) break;
-            curl_multi_remove_handle(multi, victim->easy);
-            curl_easy_cleanup(victim->easy);
-            victim->easy = nullptr;
+            Detach(*victim);
             --victim->attempt;
-            --running;
             --readyWaited;  // one connection freed for one waiter
             ++stats.preempted;
         }
@@ -306,10 +310,7 @@ struct HttpFetcher::State {
     void Completed(Transfer& t, CURLcode rc) {
         long status = 0;
         curl_easy_getinfo(t.easy, CURLINFO_RESPONSE_CODE, &status);
-        curl_multi_remove_handle(multi, t.easy);
-        curl_easy_cleanup(t.easy);
-        t.easy = nullptr;
-        --running;
+        Detach(t);
         const Outcome outcome = Classify(rc, status, t.sink);
         if (outcome.kind == Outcome::kBody) {
             ++stats.completed;
@@ -367,17 +368,12 @@ struct HttpFetcher::State {
         }
         // Stopping: every running transfer is cancelled, every waiter told.
         for (auto& [url, t] : transfers) {
-            if (t->easy) {
-                curl_multi_remove_handle(multi, t->easy);
-                curl_easy_cleanup(t->easy);
-                t->easy = nullptr;
-            }
+            if (t->easy) Detach(*t);
             if (!t->done) {
                 t->done = true;
                 t->error = std::make_exception_ptr(IoError(url + ": cancelled (the pyramid was closed)"));
             }
         }
-        running = 0;
         finished.notify_all();
     }
 };
