@@ -1017,7 +1017,7 @@ public:
         // D18: the texels this tile owns, not the overlap its neighbours own.
         const int ox = static_cast<int>(key.x * t - x0), oy = static_cast<int>(key.y * t - y0);
         const int w = info_.TileWidthAt(key), h = info_.TileHeightAt(key);
-        ImageRGBA owned(w, h);
+        ImageRGBA owned = ImageStoragePool::ForTiles().Make(w, h);
         auto take = [&](int fileRow, const float* row) {
             if (fileRow >= oy && fileRow < oy + h) {
                 std::copy(row + 4 * static_cast<size_t>(ox), row + 4 * static_cast<size_t>(ox + w),

@@ -78,7 +78,7 @@ public:
     ImageRGBA ReadTile(const TileKey& key) const override {
         if (!info_.Contains(key)) throw FormatError(path_ + ": no " + key.ToString() + " in the pyramid");
         const int w = info_.TileWidthAt(key), h = info_.TileHeightAt(key);
-        ImageRGBA tile(w, h);
+        ImageRGBA tile = ImageStoragePool::ForTiles().Make(w, h);
         std::unique_ptr<Reader> reader = Acquire();
         try {
             Imf::TiledInputPart& part = *reader->part;

@@ -1,5 +1,6 @@
 #include "core/image.h"
 
+#include <algorithm>
 #include <sstream>
 
 #include "core/error.h"
@@ -40,6 +41,50 @@ std::string ImageRGBA::ToString() const {
     std::ostringstream s;
     s << "ImageRGBA[" << width_ << "x" << height_ << "]";
     return s.str();
+}
+
+ImageRGBA ImageStoragePool::Make(int width, int height) {
+    const size_t floats = size_t(std::max(width, 0)) * size_t(std::max(height, 0)) * ImageRGBA::kChannels;
+    std::vector<float> storage;
+    {
+        std::lock_guard<std::mutex> lock(mutex_);
+        // Most recently recycled first: its pages are the likeliest to be in cache.
+        for (size_t k = idle_.size(); k-- > 0;) {
+            if (idle_[k].size() != floats) continue;
+            storage = std::move(idle_[k]);
+            idle_.erase(idle_.begin() + std::ptrdiff_t(k));
+            idleBytes_ -= floats * sizeof(float);
+            break;
+        }
+    }
+    if (storage.empty()) return ImageRGBA(width, height);  // validates the size, zero-filled
+    std::fill(storage.begin(), storage.end(), 0.0f);
+    ImageRGBA image;
+    image.width_ = width;
+    image.height_ = height;
+    image.data_ = std::move(storage);
+    return image;
+}
+
+void ImageStoragePool::Recycle(ImageRGBA&& image) {
+    const size_t bytes = image.data_.size() * sizeof(float);
+    if (bytes == 0) return;
+    std::vector<float> storage = std::move(image.data_);
+    image.width_ = image.height_ = 0;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (idleBytes_ + bytes > maxBytes_) return;  // full: `storage` is freed on return
+    idle_.push_back(std::move(storage));
+    idleBytes_ += bytes;
+}
+
+size_t ImageStoragePool::IdleBytes() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return idleBytes_;
+}
+
+ImageStoragePool& ImageStoragePool::ForTiles() {
+    static ImageStoragePool pool(size_t{64} << 20);
+    return pool;
 }
 
 }  // namespace softcam

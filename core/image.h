@@ -3,6 +3,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,7 @@ public:
     std::string ToString() const;
 
 private:
+    friend class ImageStoragePool;
     size_t Offset(int x, int y) const {
         return (static_cast<size_t>(y) * static_cast<size_t>(width_) + static_cast<size_t>(x)) *
                kChannels;
@@ -53,6 +55,34 @@ private:
     int width_ = 0;
     int height_ = 0;
     std::vector<float> data_;
+};
+
+/// Idle storage for images of recurring sizes (the tile cache's tiles, docs/pyramids.md): an
+/// image given back keeps its memory for the next image with as many pixels, so a stream of tiles
+/// does not pay a fresh allocation per tile (zero pages faulted in one by one: about 4 ms a 1-MiB
+/// tile on the development VM, measured with perf) . Thread-safe. Holds at most maxBytes of idle
+/// storage; beyond that a recycled image is freed.
+class ImageStoragePool {
+public:
+    explicit ImageStoragePool(size_t maxBytes) : maxBytes_(maxBytes) {}
+    ImageStoragePool(const ImageStoragePool&) = delete;
+    ImageStoragePool& operator=(const ImageStoragePool&) = delete;
+
+    /// As ImageRGBA(width, height) (zero-filled; the same errors), on idle storage when there is
+    /// some of that size.
+    ImageRGBA Make(int width, int height);
+    /// Keeps the image's storage for a later Make (or frees it when the pool is full).
+    void Recycle(ImageRGBA&& image);
+    size_t IdleBytes() const;
+
+    /// The process's pool for tiles (TileSource::ReadTile's images; 64 MiB).
+    static ImageStoragePool& ForTiles();
+
+private:
+    const size_t maxBytes_;
+    mutable std::mutex mutex_;
+    std::vector<std::vector<float>> idle_;
+    size_t idleBytes_ = 0;
 };
 
 }  // namespace softcam

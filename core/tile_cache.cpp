@@ -67,7 +67,12 @@ struct TileCache::State {
         std::string error;
         bool transient = false;
         try {
-            tile = std::make_shared<const ImageRGBA>(source->ReadTile(key));
+            // An evicted tile's storage goes back to the pool the sources draw from.
+            tile = std::shared_ptr<const ImageRGBA>(new ImageRGBA(source->ReadTile(key)), [](const ImageRGBA* t) {
+                auto* owned = const_cast<ImageRGBA*>(t);  // allocated non-const just above
+                ImageStoragePool::ForTiles().Recycle(std::move(*owned));
+                delete owned;
+            });
         } catch (const TransientIoError& e) {
             error = e.what();
             transient = true;

@@ -77,7 +77,7 @@ public:
     ImageRGBA ReadTile(const TileKey& key) const override {
         if (!info_.Contains(key)) throw FormatError("memory pyramid: no " + key.ToString());
         const int w = info_.TileWidthAt(key), h = info_.TileHeightAt(key);
-        ImageRGBA tile(w, h);
+        ImageRGBA tile = ImageStoragePool::ForTiles().Make(w, h);
         const ImageRGBA& level = chain_.Level(key.level);
         for (int y = 0; y < h; ++y) {
             const float* src = level.Pixel(key.x * info_.tileWidth, key.y * info_.tileHeight + y);
@@ -113,7 +113,7 @@ public:
     ImageRGBA ReadTile(const TileKey& key) const override {
         if (!info_.Contains(key)) throw FormatError(info_.metadata.path + ": no " + key.ToString());
         const int w = info_.TileWidthAt(key), h = info_.TileHeightAt(key);
-        ImageRGBA tile(w, h);
+        ImageRGBA tile = ImageStoragePool::ForTiles().Make(w, h);
         for (int y = 0; y < h; ++y)
             for (int x = 0; x < w; ++x)
                 f_(key.level, int64_t(key.x) * info_.tileWidth + x, int64_t(key.y) * info_.tileHeight + y,

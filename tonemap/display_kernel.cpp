@@ -89,8 +89,13 @@ HWY_INLINE Encoded EncodeVector(DF df, const DisplayKernel& k, const float* HWY_
     const VF zero = hn::Zero(df), one = hn::Set(df, 1.0f);
     a = hn::IfThenElse(hn::IsNaN(a), zero, a);
     a = hn::Add(hn::Min(hn::Max(a, zero), one), zero);
-    const VF denominator = hn::IfThenElse(hn::Gt(a, zero), a, one);
-    VF in[3] = {hn::Div(r, denominator), hn::Div(g, denominator), hn::Div(b, denominator)};
+    // Un-premultiply. Division by 1 is exact, so an opaque vector (the usual case) skips the
+    // three divisions and gives the same bits.
+    VF in[3] = {r, g, b};
+    if (!hn::AllTrue(df, hn::Eq(a, one))) {
+        const VF denominator = hn::IfThenElse(hn::Gt(a, zero), a, one);
+        for (VF& c : in) c = hn::Div(c, denominator);
+    }
     const VF huge = hn::Set(df, detail::kHuge), minusHuge = hn::Set(df, -detail::kHuge);
     for (VF& c : in) {
         c = hn::IfThenElse(hn::IsNaN(c), zero, c);
