@@ -402,6 +402,10 @@ void ColorPipeline::EncodeRgba8(const ImageRGBA& toned, uint8_t* rgba) const {
     const int shift = std::max(0, bits_ - 8);
     tbb::parallel_for(0, toned.Height(), [&](int y) {
         ScopedFpEnvironment fp;
+        if (path_ == Path::Kernel) {  // the same codes, straight to 8 bits
+            EncodeRowRgba8(impl_->kernel, toned.Row(y), width, 0, uint32_t(y), shift, rgba + size_t(y) * width * 4);
+            return;
+        }
         thread_local std::vector<uint16_t> codes;
         codes.resize(width * 4);
         EncodeRow(toned, y, codes.data());

@@ -114,30 +114,69 @@ HWY_INLINE Encoded EncodeVector(DF df, const DisplayKernel& k, const float* HWY_
     return out;
 }
 
-HWY_INLINE void CodesVector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, uint32_t x,
-                            const uint32_t rowSeeds[3], uint16_t* HWY_RESTRICT out) {
+// One vector of pixels' codes (0..maxCode): colour channels dithered where D15 allows, alpha.
+struct Codes {
+    VI colour[3];
+    VI alpha;
+};
+
+HWY_INLINE Codes CodesOf(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, uint32_t x,
+                         const uint32_t rowSeeds[3]) {
     const DI di;
     const DU du;
-    const hn::Rebind<uint16_t, DI> d16;
     const Encoded e = EncodeVector(df, k, rgba);
     const VF maxCode = hn::Set(df, float(k.maxCode)), half = hn::Set(df, 0.5f), zero = hn::Zero(df),
              one = hn::Set(df, 1.0f);
     const VI maxCodeI = hn::Set(di, k.maxCode), zeroI = hn::Zero(di);
     const auto visible = hn::Gt(e.alpha, zero);
     const VU xs = hn::Iota(du, x);
-    hn::Vec<decltype(d16)> codes[4];
+    Codes codes;
     for (int c = 0; c < 3; ++c) {
         VF q = hn::Add(hn::Mul(e.encoded[c], maxCode), half);
         if (k.dither) {
             const auto noisy = hn::And(visible, hn::And(hn::Ne(e.clipped[c], zero), hn::Ne(e.clipped[c], one)));
             q = hn::Add(q, hn::IfThenElseZero(noisy, Noise(df, xs, rowSeeds[c])));
         }
-        const VI qi = hn::Min(hn::Max(hn::ConvertTo(di, hn::Floor(q)), zeroI), maxCodeI);
-        codes[c] = hn::DemoteTo(d16, qi);
+        codes.colour[c] = hn::Min(hn::Max(hn::ConvertTo(di, hn::Floor(q)), zeroI), maxCodeI);
     }
     const VI ai = hn::ConvertTo(di, hn::Floor(hn::Add(hn::Mul(e.alpha, maxCode), half)));
-    codes[3] = hn::DemoteTo(d16, hn::Min(hn::Max(ai, zeroI), maxCodeI));
-    hn::StoreInterleaved4(codes[0], codes[1], codes[2], codes[3], d16, out);
+    codes.alpha = hn::Min(hn::Max(ai, zeroI), maxCodeI);
+    return codes;
+}
+
+HWY_INLINE void CodesVector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, uint32_t x,
+                            const uint32_t rowSeeds[3], uint16_t* HWY_RESTRICT out) {
+    const hn::Rebind<uint16_t, DI> d16;
+    const Codes c = CodesOf(df, k, rgba, x, rowSeeds);
+    hn::StoreInterleaved4(hn::DemoteTo(d16, c.colour[0]), hn::DemoteTo(d16, c.colour[1]), hn::DemoteTo(d16, c.colour[2]),
+                          hn::DemoteTo(d16, c.alpha), d16, out);
+}
+
+// The window's pixels: the colour codes' top 8 bits (codes >> shift), alpha 255.
+HWY_INLINE void Rgba8Vector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, uint32_t x,
+                            const uint32_t rowSeeds[3], int shift, uint8_t* HWY_RESTRICT out) {
+    const hn::Rebind<uint8_t, DI> d8;
+    const Codes c = CodesOf(df, k, rgba, x, rowSeeds);
+    const auto narrow = [&](VI v) { return hn::DemoteTo(d8, hn::ShiftRightSame(v, shift)); };
+    hn::StoreInterleaved4(narrow(c.colour[0]), narrow(c.colour[1]), narrow(c.colour[2]), hn::Set(d8, uint8_t{255}), d8,
+                          out);
+}
+
+void EncodeRowRgba8Kernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
+                          uint8_t* out) {
+    const DF df;
+    const size_t lanes = hn::Lanes(df);
+    const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
+    size_t i = 0;
+    for (; i + lanes <= n; i += lanes) Rgba8Vector(df, k, rgba + 4 * i, uint32_t(x0 + i), rowSeeds, shift, out + 4 * i);
+    if (i < n) {
+        HWY_ALIGN float in[4 * detail::kMaxLanes] = {};
+        HWY_ALIGN uint8_t pixels[4 * detail::kMaxLanes];
+        const size_t rest = n - i;
+        for (size_t j = 0; j < 4 * rest; ++j) in[j] = rgba[4 * i + j];
+        Rgba8Vector(df, k, in, uint32_t(x0 + i), rowSeeds, shift, pixels);
+        for (size_t j = 0; j < 4 * rest; ++j) out[4 * i + j] = pixels[j];
+    }
 }
 
 void EncodeRowCodesKernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y,
@@ -195,6 +234,7 @@ namespace softcam::tonemap {
 
 HWY_EXPORT(EncodeRowCodesKernel);
 HWY_EXPORT(EncodeRowFloatKernel);
+HWY_EXPORT(EncodeRowRgba8Kernel);
 
 static_assert(HWY_MAX_BYTES / sizeof(float) <= detail::kMaxLanes, "kMaxLanes must cover the widest vector");
 
@@ -309,6 +349,12 @@ uint16_t QuantiseEncoded(float v, int maxCode, bool dither, uint32_t x, uint32_t
 void EncodeRowCodes(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, uint16_t* out) {
     if (n == 0) return;
     HWY_DYNAMIC_DISPATCH(EncodeRowCodesKernel)(k, rgba, n, x0, y, out);
+}
+
+void EncodeRowRgba8(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
+                    uint8_t* out) {
+    if (n == 0) return;
+    HWY_DYNAMIC_DISPATCH(EncodeRowRgba8Kernel)(k, rgba, n, x0, y, shift, out);
 }
 
 void EncodeRowFloat(const DisplayKernel& k, const float* rgba, size_t n, float* out) {

@@ -4,6 +4,7 @@
 #include <lcms2.h>
 #include <tbb/global_control.h>
 
+#include <bit>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -287,7 +288,13 @@ TEST_CASE("ColorPipeline on the built-in config agrees with OCIO's CPU processor
 }
 
 TEST_CASE("The display kernel equals its scalar reference on every target, for every length and hazard") {
-    const std::vector<float> pixels = HostilePixels(1000, 17);
+    const std::vector<float> hostile = HostilePixels(1000, 17);
+    // The same colours opaque: whole vectors of alpha 1 take the kernel's no-division path.
+    const std::vector<float> opaque = [&] {
+        std::vector<float> p = hostile;
+        for (size_t i = 3; i < p.size(); i += 4) p[i] = 1.0f;
+        return p;
+    }();
     struct Variant {
         EncodingCurve curve;
         int maxCode;
@@ -302,24 +309,36 @@ TEST_CASE("The display kernel equals its scalar reference on every target, for e
             k.tables = &TablesFor(v.curve);
             k.maxCode = v.maxCode;
             k.dither = v.dither;
-            for (size_t n : {size_t{0}, size_t{1}, size_t{3}, size_t{4}, size_t{5}, size_t{7}, size_t{8}, size_t{9},
-                             size_t{15}, size_t{16}, size_t{17}, size_t{33}, size_t{1000}}) {
-                CAPTURE(target);
-                CAPTURE(n);
-                CAPTURE(v.maxCode);
-                std::vector<uint16_t> simd(4 * n + 4, 7), scalar(4 * n + 4, 7);
-                EncodeRowCodes(k, pixels.data(), n, 5, 11, simd.data());
-                EncodeRowCodesScalar(k, pixels.data(), n, 5, 11, scalar.data());
-                CHECK(simd == scalar);  // the sentinel after the row is untouched too
-                std::vector<float> fs(4 * n + 4, 7), fr(4 * n + 4, 7);
-                EncodeRowFloat(k, pixels.data(), n, fs.data());
-                EncodeRowFloatScalar(k, pixels.data(), n, fr.data());
-                CHECK(std::memcmp(fs.data(), fr.data(), fs.size() * sizeof(float)) == 0);
-                for (size_t i = 0; i < 4 * n; ++i) {
-                    CHECK(simd[i] <= v.maxCode);
-                    CHECK_FALSE(std::isnan(fs[i]));
-                    CHECK(fs[i] >= 0.0f);
-                    CHECK(fs[i] <= 1.0f);
+            for (const std::vector<float>* input : {&hostile, &opaque}) {
+                for (size_t n : {size_t{0}, size_t{1}, size_t{3}, size_t{4}, size_t{5}, size_t{7}, size_t{8}, size_t{9},
+                                 size_t{15}, size_t{16}, size_t{17}, size_t{33}, size_t{1000}}) {
+                    const std::vector<float>& pixels = *input;
+                    CAPTURE(target);
+                    CAPTURE(n);
+                    CAPTURE(v.maxCode);
+                    CAPTURE(input == &opaque);
+                    std::vector<uint16_t> simd(4 * n + 4, 7), scalar(4 * n + 4, 7);
+                    EncodeRowCodes(k, pixels.data(), n, 5, 11, simd.data());
+                    EncodeRowCodesScalar(k, pixels.data(), n, 5, 11, scalar.data());
+                    CHECK(simd == scalar);  // the sentinel after the row is untouched too
+                    // The window's 8-bit pixels: the same codes' top 8 bits, alpha 255.
+                    const int shift = std::bit_width(unsigned(v.maxCode)) - 8;
+                    std::vector<uint8_t> window(4 * n + 4, 7);
+                    EncodeRowRgba8(k, pixels.data(), n, 5, 11, shift, window.data());
+                    size_t differ = 0;
+                    for (size_t i = 0; i < 4 * n; ++i) differ += window[i] != (i % 4 == 3 ? 255 : uint8_t(scalar[i] >> shift));
+                    for (size_t i = 4 * n; i < window.size(); ++i) differ += window[i] != 7;
+                    CHECK(differ == 0);
+                    std::vector<float> fs(4 * n + 4, 7), fr(4 * n + 4, 7);
+                    EncodeRowFloat(k, pixels.data(), n, fs.data());
+                    EncodeRowFloatScalar(k, pixels.data(), n, fr.data());
+                    CHECK(std::memcmp(fs.data(), fr.data(), fs.size() * sizeof(float)) == 0);
+                    for (size_t i = 0; i < 4 * n; ++i) {
+                        CHECK(simd[i] <= v.maxCode);
+                        CHECK_FALSE(std::isnan(fs[i]));
+                        CHECK(fs[i] >= 0.0f);
+                        CHECK(fs[i] <= 1.0f);
+                    }
                 }
             }
         }
