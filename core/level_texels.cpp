@@ -34,7 +34,11 @@ struct LastTiles {
 thread_local LastTiles lastRecorded;
 }  // namespace
 
-TileAxes::TileAxes(const PyramidInfo& info) : tileWidth(std::max(1, info.tileWidth)), tileHeight(std::max(1, info.tileHeight)) {
+TileAxes::TileAxes(const PyramidInfo& info)
+    : tileWidth(std::max(1, info.tileWidth)),
+      tileHeight(std::max(1, info.tileHeight)),
+      divideX(tileWidth),
+      divideY(tileHeight) {
     if (std::has_single_bit(unsigned(tileWidth))) shiftX = std::countr_zero(unsigned(tileWidth));
     if (std::has_single_bit(unsigned(tileHeight))) shiftY = std::countr_zero(unsigned(tileHeight));
 }

@@ -51,12 +51,31 @@ private:
 
 /// One pyramid level's tile geometry, for turning a texel index into its tile and the offset in
 /// it: shifts when the tile side is a power of two (every pyramid softcam builds), else division.
+/// x / d (C++'s truncating division) for a fixed divisor d >= 1, without a division instruction
+/// for x >= 0: with M = floor((2^64 - 1) / d) + 1, floor(x / d) = (M x) >> 64 for every x below
+/// 2^32 (D. Lemire, O. Kaser, N. Kurz, "Faster remainder by direct computation", 2019, Theorem 1).
+/// The sampler finds each texel's tile this way when the tile side is not a power of two (Deep
+/// Zoom's 254): an integer division per fetch was a sixth of a frame.
+class ConstantDivider {
+public:
+    explicit ConstantDivider(int d) : d_(d < 1 ? 1 : d), m_(d_ == 1 ? 0 : UINT64_MAX / uint64_t(d_) + 1) {}
+    int operator()(int x) const {
+        if (x < 0 || d_ == 1) return x / d_;
+        return int(uint64_t((static_cast<unsigned __int128>(m_) * uint32_t(x)) >> 64));
+    }
+
+private:
+    int d_;
+    uint64_t m_;
+};
+
 struct TileAxes {
     int tileWidth = 1, tileHeight = 1;
     int shiftX = -1, shiftY = -1;  ///< log2 of the tile side, or -1
+    ConstantDivider divideX{1}, divideY{1};
     explicit TileAxes(const PyramidInfo& info);
-    int TileX(int x) const { return shiftX >= 0 ? x >> shiftX : x / tileWidth; }
-    int TileY(int y) const { return shiftY >= 0 ? y >> shiftY : y / tileHeight; }
+    int TileX(int x) const { return shiftX >= 0 ? x >> shiftX : divideX(x); }
+    int TileY(int y) const { return shiftY >= 0 ? y >> shiftY : divideY(y); }
 };
 
 /// LevelTexels over a fixed set of resident tiles (a frame's working set, D1). A texel whose tile

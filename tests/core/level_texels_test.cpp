@@ -4,6 +4,7 @@
 // tile's texel comes from the covering texel of its finest resident ancestor.
 #include <doctest/doctest.h>
 
+#include <cstdint>
 #include <cstring>
 #include <memory>
 #include <set>
@@ -175,4 +176,34 @@ TEST_CASE("RecordingTileTexels reads as its tile set does and records what it re
     texels.Footprint(1, 31, 32, 3, 4, b);
     for (int k = 0; k < 4; ++k) CHECK(SameTexel(a[k], b[k]));
     CHECK(recorder.Touched() == std::vector<TileKey>{{1, 0, 0}, {1, 1, 0}, {0, 0, 0}, {0, 1, 0}});
+}
+
+TEST_CASE("ConstantDivider divides as C++ does, for every divisor shape and the edges of int") {
+    std::vector<int> divisors = {1, 2, 3, 5, 7, 254, 255, 256, 257, 1000, 4095, 65535, 65537, (1 << 20) + 1, 1 << 30,
+                                 INT32_MAX - 1, INT32_MAX};
+    uint64_t state = 0x9e3779b97f4a7c15ULL;
+    const auto next = [&] {
+        state ^= state << 13, state ^= state >> 7, state ^= state << 17;
+        return state;
+    };
+    for (int k = 0; k < 200; ++k) divisors.push_back(int(next() % uint64_t(INT32_MAX)) + 1);
+    size_t wrong = 0;
+    for (const int d : divisors) {
+        const ConstantDivider divide(d);
+        std::vector<int> xs = {0, 1, -1, d - 1, d, d + 1, -d, -d - 1, INT32_MAX, INT32_MAX - 1, INT32_MIN, INT32_MIN + 1};
+        for (int64_t m = 1; m * d <= INT32_MAX && m < 5000; ++m) {
+            for (int64_t x : {m * d - 1, m * d, m * d + 1}) {
+                if (x <= INT32_MAX) xs.push_back(int(x));
+            }
+        }
+        for (int k = 0; k < 2000; ++k) xs.push_back(int(uint32_t(next())));
+        for (const int x : xs) wrong += divide(x) != x / d;
+    }
+    CHECK(wrong == 0);
+    // Every x below 2^21 for the tile sides softcam meets.
+    for (const int d : {254, 255, 510, 1000}) {
+        const ConstantDivider divide(d);
+        for (int x = 0; x < (1 << 21); ++x) wrong += divide(x) != x / d;
+    }
+    CHECK(wrong == 0);
 }
