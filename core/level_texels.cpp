@@ -90,24 +90,34 @@ const ImageRGBA* TileSetTexels::Find(const TileKey& key) const {
     return cell ? cell->tile : nullptr;
 }
 
-const float* TileSetTexels::Fallback(int level, int x, int y) const {
+namespace {
+
+// The index of the texel of a coarser level (size `coarse`, k levels up) that covers texel i of
+// a level of size `size` (D5: coordinates scale as u_l = u_0 W_l / W_0): floor((i + 1/2) coarse /
+// size), exactly, in integers. Where the coarser size is this one halved k times exactly
+// (power-of-two floor chains), that is i >> k: (2i + 1) / 2^(k+1) lies in [i >> k, (i >> k) + 1).
+int CoveringIndex(int64_t i, int64_t size, int64_t coarse, int k) {
+    if (k < 31 && (coarse << k) == size) return int(i >> k);
+    return int(std::clamp<int64_t>((2 * i + 1) * coarse / (2 * size), 0, coarse - 1));
+}
+
+}  // namespace
+
+void TileSetTexels::CountFallbacks(unsigned n) const {
     // Counted on one of a few cache lines chosen per thread: threads falling back pixel by pixel
     // (progressive frames while tiles stream in) would otherwise contend for one counter.
     static std::atomic<unsigned> nextStripe{0};
     thread_local const unsigned stripe = nextStripe.fetch_add(1, std::memory_order_relaxed) % kFallbackStripes;
-    fallbacks_[stripe].count.fetch_add(1, std::memory_order_relaxed);
-    // The covering texel of each coarser level, finest first (D5: coordinates scale as
-    // u_l = u_0 W_l / W_0): floor((x + 1/2) W_l / W_level), exactly, in integers.
-    // Where a coarser size is this one halved k times exactly (power-of-two floor chains), that
-    // is x >> k: (2x + 1) / 2^(k+1) lies in [x >> k, (x >> k) + 1).
+    fallbacks_[stripe].count.fetch_add(n, std::memory_order_relaxed);
+}
+
+const float* TileSetTexels::Fallback(int level, int x, int y) const {
+    CountFallbacks(1);
+    // The covering texel of each coarser level, finest first.
     const int64_t w = info_.Width(level), h = info_.Height(level);
-    auto covering = [](int64_t i, int64_t size, int64_t coarse, int k) {
-        if (k < 31 && (coarse << k) == size) return int(i >> k);
-        return int(std::clamp<int64_t>((2 * i + 1) * coarse / (2 * size), 0, coarse - 1));
-    };
     for (int l = level + 1; l < info_.LevelCount(); ++l) {
-        const int xl = covering(x, w, info_.Width(l), l - level);
-        const int yl = covering(y, h, info_.Height(l), l - level);
+        const int xl = CoveringIndex(x, w, info_.Width(l), l - level);
+        const int yl = CoveringIndex(y, h, info_.Height(l), l - level);
         if (const float* texel = ResidentTexelAnyLevel(l, xl, yl)) return texel;
     }
     return kBlack;
@@ -127,9 +137,39 @@ const float* TileSetTexels::Texel(int level, int x, int y) const {
 }
 
 void TileSetTexels::Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
-    // A hashed level has no grid cells: FootprintInOneTile declines and Texel looks it up.
-    if (level >= 0 && size_t(level) < grids_.size() && FootprintInOneTile(level, x0, x1, y0, y1, out)) return;
-    LevelTexels::Footprint(level, x0, x1, y0, y1, out);
+    if (level < 0 || size_t(level) >= grids_.size()) {
+        for (int k = 0; k < 4; ++k) out[k] = kBlack;
+        return;
+    }
+    // A hashed level has no grid cells: FootprintInOneTile declines and the texels are looked up.
+    if (FootprintInOneTile(level, x0, x1, y0, y1, out)) return;
+    // Each texel as Texel finds it (straddling tiles, or in a tile not in the set), with the
+    // coarser levels walked once for the four and the fallbacks counted at once: while tiles
+    // stream in, whole frames of footprints come this way.
+    const int xs[2] = {x0, x1}, ys[2] = {y0, y1};
+    unsigned missing = 0;
+    for (int k = 0; k < 4; ++k) {
+        out[k] = ResidentTexelAnyLevel(level, xs[k & 1], ys[k >> 1]);
+        if (!out[k]) missing |= 1u << k;
+    }
+    if (!missing) return;
+    CountFallbacks(unsigned(std::popcount(missing)));
+    const int64_t w = info_.Width(level), h = info_.Height(level);
+    for (int l = level + 1; l < info_.LevelCount() && missing; ++l) {
+        const int64_t wl = info_.Width(l), hl = info_.Height(l);
+        const int xl[2] = {CoveringIndex(x0, w, wl, l - level), CoveringIndex(x1, w, wl, l - level)};
+        const int yl[2] = {CoveringIndex(y0, h, hl, l - level), CoveringIndex(y1, h, hl, l - level)};
+        for (int k = 0; k < 4; ++k) {
+            if (!(missing & (1u << k))) continue;
+            if (const float* texel = ResidentTexelAnyLevel(l, xl[k & 1], yl[k >> 1])) {
+                out[k] = texel;
+                missing &= ~(1u << k);
+            }
+        }
+    }
+    for (int k = 0; k < 4; ++k) {
+        if (missing & (1u << k)) out[k] = kBlack;
+    }
 }
 
 size_t TileSetTexels::FallbackCount() const {

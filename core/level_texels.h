@@ -142,6 +142,7 @@ private:
     }
     const ImageRGBA* Find(const TileKey& key) const;
     const float* Fallback(int level, int x, int y) const;
+    void CountFallbacks(unsigned n) const;
     const float* ResidentTexelAnyLevel(int level, int x, int y) const;  ///< grid or hashed level
 
     const PyramidInfo& info_;

@@ -111,6 +111,48 @@ TEST_CASE("A texel of a tile not in the set comes from the covering texel of its
     }
 }
 
+TEST_CASE("A footprint over missing tiles gives each texel what Texel gives it, and counts the same fallbacks") {
+    for (int tile : {32, 24}) {
+        CAPTURE(tile);
+        const auto source = MakeMemoryPyramid(MipChain(Numbered(201, 93)), tile);
+        const PyramidInfo& info = source->Info();
+        // A scattered set: about half the tiles of every level but the coarsest, which is whole,
+        // so fallbacks land on several levels and footprints straddle present and absent tiles.
+        const TileSetTexels::TileMap tiles = AllTiles(*source, [](const TileKey& k) {
+            return k.level >= 5 || ((k.x * 7 + k.y * 3 + k.level) % 5) < 2;
+        });
+        // Two sets over the same tiles: one read by footprints, one texel by texel.
+        const TileSetTexels texels(info, tiles), reference(info, tiles);
+        size_t fallbacks = 0, straddling = 0;
+        for (int l = 0; l < info.LevelCount(); ++l) {
+            const int w = info.Width(l), h = info.Height(l);
+            for (int y = 0; y < h; ++y)
+                for (int x = 0; x < w; ++x) {
+                    // Neighbours to the right and below (straddling tile edges), and the edge
+                    // texel twice (a clamped footprint).
+                    for (const auto& [x1, y1] : {std::pair{std::min(x + 1, w - 1), std::min(y + 1, h - 1)}, std::pair{x, y}}) {
+                        const float* f[4];
+                        texels.Footprint(l, x, x1, y, y1, f);
+                        const float* want[4] = {reference.Texel(l, x, y), reference.Texel(l, x1, y),
+                                                reference.Texel(l, x, y1), reference.Texel(l, x1, y1)};
+                        CAPTURE(l);
+                        CAPTURE(x);
+                        CAPTURE(y);
+                        REQUIRE(std::equal(f, f + 4, want));  // the same texels, not only the same values
+                        straddling += x / tile != x1 / tile || y / tile != y1 / tile;
+                    }
+                }
+        }
+        fallbacks = reference.FallbackCount();
+        CHECK(straddling > 0);
+        CHECK(fallbacks > 0);
+        CHECK(texels.FallbackCount() == fallbacks);
+        const float* outside[4];
+        texels.Footprint(info.LevelCount(), 0, 0, 0, 0, outside);  // no such level: black
+        for (const float* t : outside) CHECK((t[0] == 0 && t[1] == 0 && t[2] == 0 && t[3] == 0));
+    }
+}
+
 TEST_CASE("A level whose tiles span more than a grid holds is looked up by hashing, with the same answers") {
     // A terapixel procedural pyramid: level 0 has 4096 x 4096 tiles of 256.
     const auto source = MakeProceduralPyramid(int64_t(1) << 20, int64_t(1) << 20, 256, ProceduralTexel);
