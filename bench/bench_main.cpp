@@ -543,6 +543,19 @@ void BenchKernels() {
                      {"display", "srgb 8-bit dithered"},
                      {"ns_per_pixel", nsDisplay / double(kPixels)},
                      {"checksum", codeSum}});
+        // The same codes as the viewer's window takes them: 8-bit RGBA, alpha 255.
+        std::vector<uint8_t> window(4 * kPixels);
+        const double nsWindow =
+            BestNsPerPass([&] { tonemap::EncodeRowRgba8(display, toned.data(), kPixels, 0, 7, 0, window.data()); });
+        int64_t windowSum = 0;
+        for (uint8_t c : window) windowSum += c;
+        PrintKernel({{"benchmark", "kernel"},
+                     {"kernel", "display_encode_rgba8"},
+                     {"target", name},
+                     {"pixels", kPixels},
+                     {"display", "srgb 8-bit dithered, window RGBA"},
+                     {"ns_per_pixel", nsWindow / double(kPixels)},
+                     {"checksum", windowSum}});
 
         for (const QuadRow& row : quadRows) {
             raster::FrameSampler::QuadBatch batch;

@@ -232,7 +232,10 @@ TEST_CASE("ConstantDivider divides as C++ does, for every divisor shape and the 
     size_t wrong = 0;
     for (const int d : divisors) {
         const ConstantDivider divide(d);
-        std::vector<int> xs = {0, 1, -1, d - 1, d, d + 1, -d, -d - 1, INT32_MAX, INT32_MAX - 1, INT32_MIN, INT32_MIN + 1};
+        std::vector<int> xs = {0, 1, -1, INT32_MAX, INT32_MAX - 1, INT32_MIN, INT32_MIN + 1};
+        for (const int64_t x : {int64_t{d} - 1, int64_t{d}, int64_t{d} + 1, -int64_t{d}, -int64_t{d} - 1}) {
+            if (x >= INT32_MIN && x <= INT32_MAX) xs.push_back(int(x));
+        }
         for (int64_t m = 1; m * d <= INT32_MAX && m < 5000; ++m) {
             for (int64_t x : {m * d - 1, m * d, m * d + 1}) {
                 if (x <= INT32_MAX) xs.push_back(int(x));
