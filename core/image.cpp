@@ -18,15 +18,16 @@ ImageRGBA::ImageRGBA(int width, int height) {
         throw FormatError("image size " + std::to_string(width) + "x" + std::to_string(height) +
                           " is negative");
     }
-    const uint64_t bytes = static_cast<uint64_t>(width) * static_cast<uint64_t>(height) *
-                           kChannels * sizeof(float);
-    if (bytes > kMaxInMemoryBytes) {
+    // Pixels first: width * height < 2^62 cannot overflow, the byte count could (2^30 x 2^30
+    // pixels are 2^64 bytes, which wrapped to 0 and passed this check before).
+    const uint64_t pixels = static_cast<uint64_t>(width) * static_cast<uint64_t>(height);
+    if (pixels > kMaxInMemoryBytes / (kChannels * sizeof(float))) {
         throw FormatError("image size " + std::to_string(width) + "x" + std::to_string(height) +
                           " is too large to hold in memory");
     }
     width_ = width;
     height_ = height;
-    data_.assign(static_cast<size_t>(bytes / sizeof(float)), 0.0f);
+    data_.assign(static_cast<size_t>(pixels * kChannels), 0.0f);
 }
 
 ImageRGBA ImageRGBA::Clone() const {

@@ -1,8 +1,11 @@
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <thread>
+#include <vector>
 
 #include "core/error.h"
 #include "core/tile_cache.h"
@@ -179,4 +182,58 @@ TEST_CASE("TileCache decodes each tile once when several threads load the same t
     for (auto& t : threads) t.join();
     cache.WaitIdle();
     CHECK(source->decodes == int(keys.size()));
+}
+
+TEST_CASE("ImageStoragePool reuses a recycled image's storage, zero-filled, for the same size and up to its limit") {
+    constexpr size_t kTileBytes = 64 * 64 * 4 * sizeof(float);
+    ImageStoragePool pool(3 * kTileBytes);
+    ImageRGBA a = pool.Make(64, 64);
+    std::fill(a.Data(), a.Data() + a.PixelCount() * 4, 7.0f);
+    const float* storage = a.Data();
+    pool.Recycle(std::move(a));
+    CHECK(a.Empty());
+    CHECK(pool.IdleBytes() == kTileBytes);
+    const ImageRGBA other = pool.Make(32, 32);  // another size: new storage
+    CHECK(other.Data() != storage);
+    CHECK(pool.IdleBytes() == kTileBytes);
+    const ImageRGBA reused = pool.Make(64, 64);
+    CHECK(reused.Data() == storage);
+    CHECK(reused.Width() == 64);
+    CHECK(reused.Height() == 64);
+    CHECK(std::all_of(reused.Data(), reused.Data() + reused.PixelCount() * 4, [](float v) { return v == 0.0f; }));
+    CHECK(pool.IdleBytes() == 0);
+    // The limit: of four recycled images the pool keeps three.
+    for (int k = 0; k < 4; ++k) pool.Recycle(pool.Make(64, 64));
+    CHECK(pool.IdleBytes() == kTileBytes);  // each Make took back what the last Recycle left
+    std::vector<ImageRGBA> held;
+    for (int k = 0; k < 4; ++k) held.push_back(pool.Make(64, 64));
+    for (ImageRGBA& image : held) pool.Recycle(std::move(image));
+    CHECK(pool.IdleBytes() == 3 * kTileBytes);
+    pool.Recycle(ImageRGBA());  // nothing to keep
+    CHECK(pool.IdleBytes() == 3 * kTileBytes);
+    CHECK_THROWS_AS(pool.Make(-1, 4), FormatError);
+    CHECK_THROWS_AS(pool.Make(1 << 30, 1 << 30), FormatError);
+    // ImageRGBA's own bound (2^34 bytes), also where the byte count would overflow 64 bits.
+    CHECK_THROWS_AS(ImageRGBA(1 << 30, 1 << 30), FormatError);
+    CHECK_THROWS_AS(ImageRGBA(INT32_MAX, INT32_MAX), FormatError);
+    CHECK_THROWS_AS(ImageRGBA(65536, 65537), FormatError);
+    CHECK_THROWS_AS(ImageRGBA(-3, 5), FormatError);
+}
+
+TEST_CASE("TileCache gives an evicted tile's storage back to the tile pool") {
+    auto source = std::make_shared<CountingSource>(4096, 64);  // procedural: ReadTile takes from the pool
+    const uint64_t tileBytes = 64 * 64 * 16;
+    ImageStoragePool& pool = ImageStoragePool::ForTiles();
+    size_t before = 0;
+    {
+        TileCache cache(source, {20 * tileBytes, 2});
+        const auto keys = AllTiles(source->Info(), 0);
+        for (size_t i = 0; i < 100; ++i) cache.LoadNow({keys[i]});
+        CHECK(cache.Stats().evictions >= 80);
+        before = pool.IdleBytes();
+    }
+    // Closing the cache frees its 20 resident tiles: their storage is idle in the pool now
+    // (the pool keeps at most 64 MiB).
+    const size_t after = pool.IdleBytes();
+    CHECK((after >= before + 20 * tileBytes || after > (size_t{64} << 20) - tileBytes));
 }
