@@ -162,59 +162,50 @@ HWY_INLINE void Rgba8Vector(DF df, const DisplayKernel& k, const float* HWY_REST
                           out);
 }
 
-void EncodeRowRgba8Kernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
-                          uint8_t* out) {
-    const DF df;
-    const size_t lanes = hn::Lanes(df);
-    const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
+HWY_INLINE void FloatVector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, float* HWY_RESTRICT out) {
+    const Encoded e = EncodeVector(df, k, rgba);
+    hn::StoreInterleaved4(e.encoded[0], e.encoded[1], e.encoded[2], e.alpha, df, out);
+}
+
+// vector(in, x, out) over a row of n pixels: whole vectors in place, the tail through padded
+// copies (STYLE C4: zeros beyond the row, the results beyond it not stored). Out: the output
+// element type, four per pixel.
+template <typename Out, typename Vector>
+HWY_INLINE void ForEachVector(const float* rgba, size_t n, uint32_t x0, Out* out, const Vector& vector) {
+    const size_t lanes = hn::Lanes(DF());
     size_t i = 0;
-    for (; i + lanes <= n; i += lanes) Rgba8Vector(df, k, rgba + 4 * i, uint32_t(x0 + i), rowSeeds, shift, out + 4 * i);
+    for (; i + lanes <= n; i += lanes) vector(rgba + 4 * i, uint32_t(x0 + i), out + 4 * i);
     if (i < n) {
         HWY_ALIGN float in[4 * detail::kMaxLanes] = {};
-        HWY_ALIGN uint8_t pixels[4 * detail::kMaxLanes];
+        HWY_ALIGN Out padded[4 * detail::kMaxLanes];
         const size_t rest = n - i;
         for (size_t j = 0; j < 4 * rest; ++j) in[j] = rgba[4 * i + j];
-        Rgba8Vector(df, k, in, uint32_t(x0 + i), rowSeeds, shift, pixels);
-        for (size_t j = 0; j < 4 * rest; ++j) out[4 * i + j] = pixels[j];
+        vector(in, uint32_t(x0 + i), padded);
+        for (size_t j = 0; j < 4 * rest; ++j) out[4 * i + j] = padded[j];
     }
 }
 
 void EncodeRowCodesKernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y,
                           uint16_t* out) {
     const DF df;
-    const size_t lanes = hn::Lanes(df);
     const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
-    size_t i = 0;
-    for (; i + lanes <= n; i += lanes) CodesVector(df, k, rgba + 4 * i, uint32_t(x0 + i), rowSeeds, out + 4 * i);
-    if (i < n) {
-        // The tail: through a padded copy (STYLE C4), zeros beyond the row.
-        HWY_ALIGN float in[4 * detail::kMaxLanes] = {};
-        HWY_ALIGN uint16_t codes[4 * detail::kMaxLanes];
-        const size_t rest = n - i;
-        for (size_t j = 0; j < 4 * rest; ++j) in[j] = rgba[4 * i + j];
-        CodesVector(df, k, in, uint32_t(x0 + i), rowSeeds, codes);
-        for (size_t j = 0; j < 4 * rest; ++j) out[4 * i + j] = codes[j];
-    }
+    ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint16_t* codes) {
+        CodesVector(df, k, in, x, rowSeeds, codes);
+    });
 }
 
-HWY_INLINE void FloatVector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, float* HWY_RESTRICT out) {
-    const Encoded e = EncodeVector(df, k, rgba);
-    hn::StoreInterleaved4(e.encoded[0], e.encoded[1], e.encoded[2], e.alpha, df, out);
+void EncodeRowRgba8Kernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
+                          uint8_t* out) {
+    const DF df;
+    const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
+    ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint8_t* pixels) {
+        Rgba8Vector(df, k, in, x, rowSeeds, shift, pixels);
+    });
 }
 
 void EncodeRowFloatKernel(const DisplayKernel& k, const float* rgba, size_t n, float* out) {
     const DF df;
-    const size_t lanes = hn::Lanes(df);
-    size_t i = 0;
-    for (; i + lanes <= n; i += lanes) FloatVector(df, k, rgba + 4 * i, out + 4 * i);
-    if (i < n) {
-        HWY_ALIGN float in[4 * detail::kMaxLanes] = {};
-        HWY_ALIGN float encoded[4 * detail::kMaxLanes];
-        const size_t rest = n - i;
-        for (size_t j = 0; j < 4 * rest; ++j) in[j] = rgba[4 * i + j];
-        FloatVector(df, k, in, encoded);
-        for (size_t j = 0; j < 4 * rest; ++j) out[4 * i + j] = encoded[j];
-    }
+    ForEachVector(rgba, n, 0, out, [&](const float* in, uint32_t, float* encoded) { FloatVector(df, k, in, encoded); });
 }
 
 }  // namespace HWY_NAMESPACE
