@@ -103,24 +103,32 @@ int CoveringIndex(int64_t i, int64_t size, int64_t coarse, int k) {
 
 }  // namespace
 
-void TileSetTexels::CountFallbacks(unsigned n) const {
+void TileSetTexels::FallBack(int level, const int xs[2], const int ys[2], unsigned missing, const float* out[4]) const {
     // Counted on one of a few cache lines chosen per thread: threads falling back pixel by pixel
     // (progressive frames while tiles stream in) would otherwise contend for one counter.
     static std::atomic<unsigned> nextStripe{0};
     thread_local const unsigned stripe = nextStripe.fetch_add(1, std::memory_order_relaxed) % kFallbackStripes;
-    fallbacks_[stripe].count.fetch_add(n, std::memory_order_relaxed);
-}
-
-const float* TileSetTexels::Fallback(int level, int x, int y) const {
-    CountFallbacks(1);
-    // The covering texel of each coarser level, finest first.
+    fallbacks_[stripe].count.fetch_add(unsigned(std::popcount(missing)), std::memory_order_relaxed);
+    // The covering texels of each coarser level, finest first; the second column and row only
+    // where a texel there is still missing.
+    const bool secondColumn = missing & 0b1010u, secondRow = missing & 0b1100u;
     const int64_t w = info_.Width(level), h = info_.Height(level);
-    for (int l = level + 1; l < info_.LevelCount(); ++l) {
-        const int xl = CoveringIndex(x, w, info_.Width(l), l - level);
-        const int yl = CoveringIndex(y, h, info_.Height(l), l - level);
-        if (const float* texel = ResidentTexelAnyLevel(l, xl, yl)) return texel;
+    for (int l = level + 1; l < info_.LevelCount() && missing; ++l) {
+        const int64_t wl = info_.Width(l), hl = info_.Height(l);
+        const int k = l - level;
+        const int xl[2] = {CoveringIndex(xs[0], w, wl, k), secondColumn ? CoveringIndex(xs[1], w, wl, k) : 0};
+        const int yl[2] = {CoveringIndex(ys[0], h, hl, k), secondRow ? CoveringIndex(ys[1], h, hl, k) : 0};
+        for (unsigned t = 0; t < 4; ++t) {
+            if (!(missing & (1u << t))) continue;
+            if (const float* texel = ResidentTexelAnyLevel(l, xl[t & 1], yl[t >> 1])) {
+                out[t] = texel;
+                missing &= ~(1u << t);
+            }
+        }
     }
-    return kBlack;
+    for (unsigned t = 0; t < 4; ++t) {
+        if (missing & (1u << t)) out[t] = kBlack;
+    }
 }
 
 const float* TileSetTexels::ResidentTexelAnyLevel(int level, int x, int y) const {
@@ -133,43 +141,32 @@ const float* TileSetTexels::ResidentTexelAnyLevel(int level, int x, int y) const
 const float* TileSetTexels::Texel(int level, int x, int y) const {
     if (level < 0 || size_t(level) >= grids_.size()) return kBlack;
     if (const float* texel = ResidentTexelAnyLevel(level, x, y)) return texel;
-    return Fallback(level, x, y);
+    const int xs[2] = {x, x}, ys[2] = {y, y};
+    const float* out[4];
+    FallBack(level, xs, ys, 1u, out);
+    return out[0];
 }
 
 void TileSetTexels::Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
+    // A hashed level has no grid cells: FootprintInOneTile declines and the texels are looked up.
+    if (level >= 0 && size_t(level) < grids_.size() && FootprintInOneTile(level, x0, x1, y0, y1, out)) return;
+    FootprintTexelByTexel(level, x0, x1, y0, y1, out);
+}
+
+void TileSetTexels::FootprintTexelByTexel(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
     if (level < 0 || size_t(level) >= grids_.size()) {
         for (int k = 0; k < 4; ++k) out[k] = kBlack;
         return;
     }
-    // A hashed level has no grid cells: FootprintInOneTile declines and the texels are looked up.
-    if (FootprintInOneTile(level, x0, x1, y0, y1, out)) return;
-    // Each texel as Texel finds it (straddling tiles, or in a tile not in the set), with the
-    // coarser levels walked once for the four and the fallbacks counted at once: while tiles
-    // stream in, whole frames of footprints come this way.
+    // Straddling tiles, or in a tile not in the set: while tiles stream in, whole frames of
+    // footprints come this way.
     const int xs[2] = {x0, x1}, ys[2] = {y0, y1};
     unsigned missing = 0;
-    for (int k = 0; k < 4; ++k) {
+    for (unsigned k = 0; k < 4; ++k) {
         out[k] = ResidentTexelAnyLevel(level, xs[k & 1], ys[k >> 1]);
         if (!out[k]) missing |= 1u << k;
     }
-    if (!missing) return;
-    CountFallbacks(unsigned(std::popcount(missing)));
-    const int64_t w = info_.Width(level), h = info_.Height(level);
-    for (int l = level + 1; l < info_.LevelCount() && missing; ++l) {
-        const int64_t wl = info_.Width(l), hl = info_.Height(l);
-        const int xl[2] = {CoveringIndex(x0, w, wl, l - level), CoveringIndex(x1, w, wl, l - level)};
-        const int yl[2] = {CoveringIndex(y0, h, hl, l - level), CoveringIndex(y1, h, hl, l - level)};
-        for (int k = 0; k < 4; ++k) {
-            if (!(missing & (1u << k))) continue;
-            if (const float* texel = ResidentTexelAnyLevel(l, xl[k & 1], yl[k >> 1])) {
-                out[k] = texel;
-                missing &= ~(1u << k);
-            }
-        }
-    }
-    for (int k = 0; k < 4; ++k) {
-        if (missing & (1u << k)) out[k] = kBlack;
-    }
+    if (missing) FallBack(level, xs, ys, missing, out);
 }
 
 size_t TileSetTexels::FallbackCount() const {

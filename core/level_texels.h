@@ -49,13 +49,12 @@ private:
     const MipChain& chain_;
 };
 
-/// One pyramid level's tile geometry, for turning a texel index into its tile and the offset in
-/// it: shifts when the tile side is a power of two (every pyramid softcam builds), else division.
 /// x / d (C++'s truncating division) for a fixed divisor d >= 1, without a division instruction
 /// for x >= 0: with M = floor((2^64 - 1) / d) + 1, floor(x / d) = (M x) >> 64 for every x below
 /// 2^32 (D. Lemire, O. Kaser, N. Kurz, "Faster remainder by direct computation", 2019, Theorem 1).
 /// The sampler finds each texel's tile this way when the tile side is not a power of two (Deep
-/// Zoom's 254): an integer division per fetch was a sixth of a frame.
+/// Zoom's 254): the four integer divisions of a footprint were 7% of the sampler's time on a DZI
+/// (perf annotate).
 class ConstantDivider {
 public:
     explicit ConstantDivider(int d) : d_(d < 1 ? 1 : d), m_(d_ == 1 ? 0 : UINT64_MAX / uint64_t(d_) + 1) {}
@@ -69,6 +68,9 @@ private:
     uint64_t m_;
 };
 
+/// One pyramid level's tile geometry, for turning a texel index into its tile and the offset in
+/// it: shifts when the tile side is a power of two (every pyramid softcam builds), else a
+/// ConstantDivider.
 struct TileAxes {
     int tileWidth = 1, tileHeight = 1;
     int shiftX = -1, shiftY = -1;  ///< log2 of the tile side, or -1
@@ -97,6 +99,9 @@ public:
     int Height(int level) const override { return info_.Height(level); }
     const float* Texel(int level, int x, int y) const override;
     void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const override;
+    /// Footprint where FootprintInOneTile declined: each texel as Texel finds it (its tile's, or
+    /// its finest resident ancestor's covering texel), the coarser levels walked once for all four.
+    void FootprintTexelByTexel(int level, int x0, int x1, int y0, int y1, const float* out[4]) const;
     /// The common case of Footprint: all four texels in one resident tile. False (out untouched)
     /// when they straddle tiles, the tile is absent, or the level has no grid; then Footprint.
     bool FootprintInOneTile(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
@@ -141,8 +146,10 @@ private:
         return &g.cells[size_t(cy) * g.columns + cx];
     }
     const ImageRGBA* Find(const TileKey& key) const;
-    const float* Fallback(int level, int x, int y) const;
-    void CountFallbacks(unsigned n) const;
+    /// Fills out[k] (k = 0..3: (xs[0], ys[0]), (xs[1], ys[0]), (xs[0], ys[1]), (xs[1], ys[1])) for
+    /// each bit k of `missing` with the covering texel of the finest coarser level that holds it,
+    /// or black; counts them as fallbacks.
+    void FallBack(int level, const int xs[2], const int ys[2], unsigned missing, const float* out[4]) const;
     const float* ResidentTexelAnyLevel(int level, int x, int y) const;  ///< grid or hashed level
 
     const PyramidInfo& info_;

@@ -68,10 +68,9 @@ struct TileCache::State {
         bool transient = false;
         try {
             // An evicted tile's storage goes back to the pool the sources draw from.
-            tile = std::shared_ptr<const ImageRGBA>(new ImageRGBA(source->ReadTile(key)), [](const ImageRGBA* t) {
-                auto* owned = const_cast<ImageRGBA*>(t);  // allocated non-const just above
-                ImageStoragePool::ForTiles().Recycle(std::move(*owned));
-                delete owned;
+            tile = std::shared_ptr<ImageRGBA>(new ImageRGBA(source->ReadTile(key)), [](ImageRGBA* t) {
+                ImageStoragePool::ForTiles().Recycle(std::move(*t));
+                delete t;
             });
         } catch (const TransientIoError& e) {
             error = e.what();

@@ -375,7 +375,7 @@ struct SamplerTexels {
         if (tiles) {
             // Straddling tiles or absent (an ancestor): texel by texel.
             if (!tiles->FootprintInOneTile(level, x0, x1, y0, y1, out))
-                tiles->Footprint(level, x0, x1, y0, y1, out);
+                tiles->FootprintTexelByTexel(level, x0, x1, y0, y1, out);
             return;
         }
         if (recorder) {
