@@ -66,14 +66,33 @@ bool NginxServer::Restart() {
     return port_ != 0;
 }
 
-std::vector<NginxServer::Access> NginxServer::AccessLog() const {
-    std::vector<Access> log;
-    std::ifstream in(dir_ + "/access.log");
+namespace {
+
+std::vector<NginxServer::Access> ReadAccessLog(const std::string& path) {
+    std::vector<NginxServer::Access> log;
+    std::ifstream in(path);
     std::string line;
     while (std::getline(in, line)) {
         std::istringstream fields(line);
-        Access a;
+        NginxServer::Access a;
         if (fields >> a.connection >> a.status >> a.uri) log.push_back(a);
+    }
+    return log;
+}
+
+}  // namespace
+
+std::vector<NginxServer::Access> NginxServer::AccessLog(size_t atLeast) const {
+    using Clock = std::chrono::steady_clock;
+    const auto deadline = Clock::now() + std::chrono::seconds(10);
+    const auto quiet = std::chrono::milliseconds(250);
+    std::vector<Access> log = ReadAccessLog(dir_ + "/access.log");
+    auto grew = Clock::now();
+    while (Clock::now() < deadline && (log.size() < atLeast || Clock::now() - grew < quiet)) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(25));
+        std::vector<Access> now = ReadAccessLog(dir_ + "/access.log");
+        if (now.size() != log.size()) grew = Clock::now();
+        log = std::move(now);
     }
     return log;
 }

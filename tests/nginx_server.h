@@ -34,7 +34,10 @@ public:
         int status = 0;
         std::string uri;
     };
-    std::vector<Access> AccessLog() const;
+    /// The log once it has settled: nginx writes a request's line when it finalises the request,
+    /// which can be a moment after the client has read the whole body, so this waits (at most 10
+    /// s) until the log holds at least `atLeast` lines and has not grown for 250 ms.
+    std::vector<Access> AccessLog(size_t atLeast = 0) const;
 
 private:
     void Spawn(int port);

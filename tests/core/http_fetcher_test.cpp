@@ -80,7 +80,7 @@ TEST_CASE("HttpFetcher: prefetches run in parallel within the connection bound, 
     CHECK(s.peakActive == 4);
     CHECK(s.completed == 12);
     CHECK(s.cancelled == 0);
-    const auto log = server->AccessLog();
+    const auto log = server->AccessLog(12);
     REQUIRE(log.size() == 12);
     CHECK(std::all_of(log.begin(), log.end(), [](const auto& a) { return a.status == 200; }));
     // Connections kept alive: 12 requests over at most 4 connections.
@@ -105,7 +105,7 @@ TEST_CASE("HttpFetcher: a Get goes first, a new list reorders, and transfers nob
     CHECK(fetcher.Get(Req(*server, "slow/b")) == Body("slow/b", 16 << 10));
     CHECK(fetcher.GetStats().cancelled == 1);
     std::vector<std::string> order;
-    for (const auto& a : server->AccessLog()) order.push_back(a.uri);
+    for (const auto& a : server->AccessLog(4)) order.push_back(a.uri);
     // nginx logs a request when it ends: a's cancelled transfer ends first. c may have started
     // before d's Get arrived and been preempted for it (then it is logged twice): the order of
     // the transfers that delivered is d, c, b.
