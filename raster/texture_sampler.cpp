@@ -369,7 +369,9 @@ struct SamplerTexels {
     const std::optional<DirectLevels>& direct;
     const TileSetTexels* tiles;
     const TileRecorder* recorder;
-    void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
+    // Inlined into the tight loops below (GCC kept it out of line: 6% of a magnified frame's time
+    // in the call alone, perf).
+    __attribute__((always_inline)) void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
         if (direct) return direct->Footprint(level, x0, x1, y0, y1, out);
         if (recorder) recorder->RecordFootprint(level, x0, x1, y0, y1);
         if (tiles) {
@@ -473,18 +475,22 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
             texels.Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
         };
         const bool inlineTexels = direct_ || (tiles_ && !recorder_);
+        // The tight loops' inputs as locals, by value: their pixel stores (memcpy) may alias any
+        // memory as far as the compiler knows, which otherwise reloads every pointer per pixel.
+        const uint8_t* const masks = batch.masks;
+        float* const* const out = batch.out;
         if (fast && !anyBlended && inlineTexels) {
             // The common case (every magnified pixel, and bilinear sampling) as a tight loop:
             // the same filter as BilinearInto.
-            const TexelAddresses& a = scratch.level[0];
+            const TexelAddresses a = scratch.level[0];
             for (size_t q = q0; q < q1; ++q) {
-                const unsigned mask = batch.masks[q];
+                const unsigned mask = masks[q];
                 for (int p = 0; p < 4; ++p) {
                     if (!(mask & (1u << p))) continue;
                     const size_t k = 4 * (q - q0) + size_t(p);
                     const float* c[4];
                     fetch(l, a, k, c);
-                    StoreRgba(batch.out[4 * q + size_t(p)], BilinearTexels(c[0], c[1], c[2], c[3], a.alpha[k], a.beta[k]));
+                    StoreRgba(out[4 * q + size_t(p)], BilinearTexels(c[0], c[1], c[2], c[3], a.alpha[k], a.beta[k]));
                 }
             }
             q0 = q1;
@@ -493,8 +499,8 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         if (fast && inlineTexels) {
             // Minification (trilinear: anyBlended implies trilinear_) as a tight loop: the same
             // filter as the general loop below (BilinearRgba twice, then the level lerp).
-            const TexelAddresses& a = scratch.level[0];
-            const TexelAddresses& b = scratch.level[1];
+            const TexelAddresses a = scratch.level[0];
+            const TexelAddresses b = scratch.level[1];
             // Minified texels are read once per frame (a frame's footprint outgrows the caches),
             // and the filter below waits on each miss in turn: first ask for the run's lines, the
             // two texel rows of each quad's first pixel on both levels, so that the misses
@@ -514,9 +520,10 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                 prefetch(l, a, 4 * (q - q0));
                 prefetch(l + 1, b, 4 * (q - q0));
             }
+            const LevelSelection* const selection = selections.data();
             for (size_t q = q0; q < q1; ++q) {
-                const unsigned mask = batch.masks[q];
-                const int delta = selections[q].delta;
+                const unsigned mask = masks[q];
+                const int delta = selection[q].delta;
                 const float weight = static_cast<float>(delta) * (1.0f / 256.0f);
                 for (int p = 0; p < 4; ++p) {
                     if (!(mask & (1u << p))) continue;
@@ -525,12 +532,12 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                     fetch(l, a, k, c);
                     const Rgba f = BilinearTexels(c[0], c[1], c[2], c[3], a.alpha[k], a.beta[k]);
                     if (delta == 0) {
-                        StoreRgba(batch.out[4 * q + size_t(p)], f);
+                        StoreRgba(out[4 * q + size_t(p)], f);
                         continue;
                     }
                     fetch(l + 1, b, k, c);
                     const Rgba g = BilinearTexels(c[0], c[1], c[2], c[3], b.alpha[k], b.beta[k]);
-                    StoreRgba(batch.out[4 * q + size_t(p)], Lerp(f, g, weight));
+                    StoreRgba(out[4 * q + size_t(p)], Lerp(f, g, weight));
                 }
             }
             q0 = q1;
@@ -555,19 +562,19 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
             continue;
         }
         for (size_t q = q0; q < q1; ++q) {
-            const unsigned mask = batch.masks[q];
-            float* const* out = batch.out + 4 * q;
+            const unsigned mask = masks[q];
+            float* const* quadOut = out + 4 * q;
             for (int p = 0; p < 4; ++p) {
                 if (!(mask & (1u << p))) continue;
                 const size_t k = 4 * q + size_t(p);
                 const TexelFootprint fine = fast ? FootprintAt(scratch.level[0], k - k0) : scalarAddress(l, k);
                 if (!blended(q)) {
-                    BilinearInto(texels, l, fine, out[p]);
+                    BilinearInto(texels, l, fine, quadOut[p]);
                     continue;
                 }
                 const TexelFootprint coarse = fast ? FootprintAt(scratch.level[1], k - k0) : scalarAddress(l + 1, k);
                 const Rgba f = BilinearRgba(texels, l, fine), c = BilinearRgba(texels, l + 1, coarse);
-                StoreRgba(out[p], Lerp(f, c, static_cast<float>(selections[q].delta) * (1.0f / 256.0f)));
+                StoreRgba(quadOut[p], Lerp(f, c, static_cast<float>(selections[q].delta) * (1.0f / 256.0f)));
             }
         }
         q0 = q1;
