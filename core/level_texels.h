@@ -117,6 +117,29 @@ public:
         out[3] = cell->data + 4 * (row1 + size_t(x1 - ox));
         return true;
     }
+    /// A resident tile as a window of its level: the texel (x, y) for x in [x0, x0 + width) and
+    /// y in [y0, y0 + height) (coordinates within the level) is Texel(x, y), the same pointer
+    /// FootprintInOneTile gives. The sampler keeps the last one per level, so that the footprints
+    /// of a run of quads (which mostly share a tile) skip the tile lookup and its recording.
+    struct TileWindow {
+        int x0 = 0, y0 = 0;
+        unsigned width = 0, height = 0;  ///< 0: the empty window, which contains nothing
+        const float* data = nullptr;
+        size_t rowLength = 0;            ///< texels per row of the tile (clipped at the level's edge)
+        bool Contains(int x, int y) const { return unsigned(x - x0) < width && unsigned(y - y0) < height; }
+        const float* Texel(int x, int y) const { return data + 4 * (size_t(y - y0) * rowLength + size_t(x - x0)); }
+    };
+    /// The window of the resident tile that holds texel (x, y) of the level (in range); false
+    /// (out untouched) when the tile is absent or the level has no grid.
+    bool ResidentWindow(int level, int x, int y, TileWindow* out) const {
+        const int tx = axes_.TileX(x), ty = axes_.TileY(y);
+        const Cell* cell = CellAt(level, tx, ty);
+        if (!cell || !cell->data) return false;
+        // x and y are inside the level, so a tile clipped at its edge needs no smaller window.
+        *out = {tx * axes_.tileWidth, ty * axes_.tileHeight, unsigned(axes_.tileWidth), unsigned(axes_.tileHeight),
+                cell->data, size_t(cell->width)};
+        return true;
+    }
     /// Texel's common case: the texel when its tile is resident, else null (then Texel).
     const float* ResidentTexel(int level, int x, int y) const {
         const int tx = axes_.TileX(x), ty = axes_.TileY(y);

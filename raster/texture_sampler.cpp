@@ -456,6 +456,13 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                AddressTexels(addressing, batch.qu + k0, batch.qv + k0, n, out);
     };
 
+    // The tile each level's last footprint in the tight loops read, for a tile set (fetch below).
+    struct TileWindowMemo {
+        int level = -1;
+        TileSetTexels::TileWindow window;
+    };
+    TileWindowMemo windows[2];
+
     for (size_t q0 = 0; q0 < batch.quads;) {
         // A run of quads that share their (first) level.
         const int l = primaryLevel(q0);
@@ -470,11 +477,31 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         const bool fast = kernelAddress(l, k0, n, scratch.level[0]) &&
                           (!anyBlended || kernelAddress(l + 1, k0, n, scratch.level[1]));
         // The addressed footprint k of a level, through SamplerTexels (inline for an in-memory
-        // chain or a tile set: the tight loops below).
+        // chain or a tile set, recording too when the pass also records: the tight loops below).
+        // The viewer's progressive frames draw and record in one pass: before that pass took
+        // the tight loops, its every pixel went through the general loop below (perf: 31% of a
+        // streaming session in the general loop's filter).
         const auto fetch = [&](int level, const TexelAddresses& t, size_t k, const float* c[4]) {
-            texels.Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
+            const int x0 = t.i0[k], x1 = t.i1[k], y0 = t.j0[k], y1 = t.j1[k];
+            if (direct_ || !tiles_) return texels.Footprint(level, x0, x1, y0, y1, c);
+            // A tile set: the footprint usually lies in the tile the last one of its level read
+            // (already looked up and recorded); else SamplerTexels::Footprint's path, remembering
+            // the tile. The same pointers either way.
+            TileWindowMemo& memo = windows[level & 1];  // a run reads levels l and l + 1
+            if (memo.level != level || !memo.window.Contains(x0, y0) || !memo.window.Contains(x1, y1)) {
+                if (recorder_) recorder_->RecordFootprint(level, x0, x1, y0, y1);
+                TileSetTexels::TileWindow window;
+                if (!tiles_->ResidentWindow(level, x0, y0, &window) || !window.Contains(x1, y1)) {
+                    return tiles_->FootprintTexelByTexel(level, x0, x1, y0, y1, c);  // straddling, or absent
+                }
+                memo = {level, window};
+            }
+            c[0] = memo.window.Texel(x0, y0);
+            c[1] = memo.window.Texel(x1, y0);
+            c[2] = memo.window.Texel(x0, y1);
+            c[3] = memo.window.Texel(x1, y1);
         };
-        const bool inlineTexels = direct_ || (tiles_ && !recorder_);
+        const bool inlineTexels = direct_ || tiles_;
         // The tight loops' inputs as locals, by value: their pixel stores (memcpy) may alias any
         // memory as far as the compiler knows, which otherwise reloads every pointer per pixel.
         const uint8_t* const masks = batch.masks;
@@ -506,12 +533,19 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
             // two texel rows of each quad's first pixel on both levels, so that the misses
             // overlap (1280x720 from a 16384x8192 chain, one thread: raster 38.5 -> 34.0 ms).
             // Texels that are not in one resident tile (rare) are not asked for early.
+            // A tile set's texels are asked for where they lie in the tile its level last read
+            // (looking each tile up here would cost as much as the fetch saves).
             const auto prefetch = [&](int level, const TexelAddresses& t, size_t k) {
                 const float* c[4];
                 if (direct_) {
                     direct_->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
-                } else if (!tiles_->FootprintInOneTile(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c)) {
-                    return;
+                } else {
+                    const TileWindowMemo& memo = windows[level & 1];
+                    if (memo.level != level || !memo.window.Contains(t.i0[k], t.j0[k]) ||
+                        !memo.window.Contains(t.i0[k], t.j1[k]))
+                        return;
+                    c[0] = memo.window.Texel(t.i0[k], t.j0[k]);
+                    c[2] = memo.window.Texel(t.i0[k], t.j1[k]);
                 }
                 __builtin_prefetch(c[0]);
                 __builtin_prefetch(c[2]);

@@ -32,6 +32,7 @@ struct BenchArgs {
     std::string renderer = "raster";
     std::string stage = "raster";
     std::string tonemap = "auto";
+    std::string mode = "complete";
     int frames = 20;
     int warmup = 2;
     int threads = 0;
@@ -56,6 +57,9 @@ struct CaseConfig {
     std::string renderer = "raster";
     std::string stage = "raster";
     std::string tonemap = "auto";
+    /// complete (every tile loaded first: render's path) or progressive (the viewer's: one pass
+    /// draws from the resident tiles and records what it touches; metered from resident tiles).
+    std::string mode = "complete";
     int frames = 20, warmup = 2, threads = 0, tileSize = 64;
 };
 
@@ -83,13 +87,26 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
 
     std::vector<double> total, mesh, setup, binning, rasterize, statisticsMs, toneMs, encodeMs;
     raster::RasterFrameStats stats;
-    ImageRGBA image;
+    ImageRGBA completeImage;
     const bool frameStage = c.stage == "frame";
+    const bool progressive = c.mode == "progressive" && scene.cache && c.renderer == "raster";
+    raster::ProgressiveFrame progressiveFrame;
+    if (progressive) {
+        // Every tile of the view resident first (the viewer at rest), so that each timed frame
+        // draws the same complete picture in the viewer's one pass.
+        completeImage = RenderScene(scene, view, rasterOptions, nullptr, &stats);
+        completeImage = ImageRGBA();
+    }
+    ImageRGBA& image = progressive ? progressiveFrame.image : completeImage;
     for (int frame = 0; frame < c.warmup + c.frames; ++frame) {
         double statisticsTime = 0, toneTime = 0, encodeTime = 0;
         const auto t0 = Clock::now();
         arena.execute([&] {
-            if (c.renderer == "raster" && scene.mips) {
+            if (progressive) {
+                raster::RenderRasterProgressiveInto(*scene.cache, scene.mapping, view, rasterOptions, progressiveFrame,
+                                                    &stats);
+                if (!progressiveFrame.complete) throw std::logic_error("bench: a progressive frame lacks tiles");
+            } else if (c.renderer == "raster" && scene.mips) {
                 // In-memory texels: one frame buffer reused, as the viewer does.
                 raster::RenderRasterInto(MipChainTexels(*scene.mips), scene.mapping, view, rasterOptions, image, &stats);
             } else {
@@ -98,7 +115,8 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
             }
             if (!frameStage) return;
             const auto s0 = Clock::now();
-            const tonemap::ExposureStatistics exposure = tonemap::AnalyseHistograms(MeterFrame(scene, view, image, luma));
+            const tonemap::ExposureStatistics exposure = tonemap::AnalyseHistograms(
+                progressive ? MeterFrameResident(scene, view, image, luma) : MeterFrame(scene, view, image, luma));
             const tonemap::ToneParameters params = controller.Update(exposure, frame / 60.0);
             statisticsTime = MsSince(s0);
             const auto m0 = Clock::now();
@@ -128,6 +146,7 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
         {"input", inputName},
         {"renderer", c.renderer},
         {"stage", c.stage},
+        {"mode", progressive ? "progressive" : "complete"},
         {"width", width},
         {"height", height},
         {"view", spec.ToString()},
@@ -430,7 +449,7 @@ void RunBench(const BenchArgs& a) {
     sceneOptions.remote = a.http.Options();
     Scene scene = LoadScene(a.input, a.mapping, sceneOptions);
     CaseConfig c;
-    c.renderer = a.renderer, c.stage = a.stage, c.tonemap = a.tonemap;
+    c.renderer = a.renderer, c.stage = a.stage, c.tonemap = a.tonemap, c.mode = a.mode;
     c.frames = a.frames, c.warmup = a.warmup, c.threads = a.threads, c.tileSize = a.raster.tileSize;
     const nlohmann::json j = TimeCase(scene, a.input, spec, width, height, c);
     if (a.json) {
@@ -466,6 +485,11 @@ void AddBenchCommand(CLI::App& app) {
     c->add_option("--stage", args->stage,
                   "raster (render only) or frame (render, statistics, tone and display encode: the full frame)")
         ->check(CLI::IsMember({"raster", "frame"}))->capture_default_str();
+    c->add_option("--mode", args->mode,
+                  "A pyramid's frames: complete (every tile loaded first, as render draws) or progressive (the "
+                  "viewer's one pass over the resident tiles, recording what it touches; its tiles loaded before "
+                  "the timing)")
+        ->check(CLI::IsMember({"complete", "progressive"}))->capture_default_str();
     c->add_option("--tonemap", args->tonemap, "The frame stage's tone mode")
         ->check(CLI::IsMember({"fixed", "auto", "compressive"}))->capture_default_str();
     c->add_option("--frames", args->frames, "Timed frames (--suite: 10 unless given)")

@@ -4,6 +4,7 @@
 // tile's texel comes from the covering texel of its finest resident ancestor.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <memory>
@@ -75,6 +76,36 @@ TEST_CASE("TileSetTexels reads every texel and footprint of a level as the level
                 }
         }
         CHECK(texels.FallbackCount() == 0);
+    }
+}
+
+TEST_CASE("A resident tile's window holds exactly its texels, at Texel's pointers, and an absent tile has none") {
+    for (int tile : {32, 24}) {
+        CAPTURE(tile);
+        const auto source = MakeMemoryPyramid(MipChain(Numbered(200, 90)), tile);
+        const PyramidInfo& info = source->Info();
+        // Every other tile of each level is in the set.
+        const TileSetTexels texels(info, AllTiles(*source, [](const TileKey& k) { return (k.x + k.y) % 2 == 0; }));
+        for (int l = 0; l < info.LevelCount(); ++l) {
+            for (int y = 0; y < info.Height(l); ++y)
+                for (int x = 0; x < info.Width(l); ++x) {
+                    TileSetTexels::TileWindow window;
+                    const bool resident = texels.ResidentWindow(l, x, y, &window);
+                    REQUIRE(resident == ((x / tile + y / tile) % 2 == 0));
+                    if (!resident) continue;
+                    REQUIRE(window.Contains(x, y));
+                    // Its texels (clipped to the level) are Texel's, and nothing beyond its tile.
+                    for (int wy = std::max(0, y - tile); wy < std::min(info.Height(l), y + tile + 1); ++wy)
+                        for (int wx = std::max(0, x - tile); wx < std::min(info.Width(l), x + tile + 1); ++wx) {
+                            const bool inside = wx / tile == x / tile && wy / tile == y / tile;
+                            REQUIRE(window.Contains(wx, wy) == inside);
+                            if (inside) REQUIRE(window.Texel(wx, wy) == texels.Texel(l, wx, wy));
+                        }
+                    x += tile / 3;  // a few texels per tile row keep the test fast
+                }
+        }
+        CHECK(texels.FallbackCount() == 0);
+        CHECK_FALSE(TileSetTexels::TileWindow{}.Contains(0, 0));
     }
 }
 
