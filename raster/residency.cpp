@@ -158,11 +158,15 @@ void RenderProgressiveFrameInto(TileCache& cache, const InputMapping& mapping, c
     ResidentSet& set = *needed;
     const std::vector<TileKey>& missing = set.missing;
 
-    // Priority (issue 3): missing ancestors, then the visible tiles, then a ring of prefetch
-    // around the visible ones at the same levels (where a pan goes next).
+    // Priority (issue 3): missing ancestors, then the visible tiles, then what the caller also
+    // wants (the metering's), then a ring of prefetch around the visible ones at the same levels
+    // (where a pan goes next).
     std::vector<TileKey> wanted = set.missingAncestors;
     wanted.insert(wanted.end(), missing.begin(), missing.end());
     std::unordered_set<TileKey, TileKeyHash> visible(touched.begin(), touched.end());
+    for (const TileKey& key : result.alsoWanted) {
+        if (info.Contains(key) && visible.insert(key).second) wanted.push_back(key);
+    }
     for (const TileKey& key : touched) {
         ForEachInRing(info, mapping, key, [&](const TileKey& n) {
             if (info.Contains(n) && visible.insert(n).second) wanted.push_back(n);

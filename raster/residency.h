@@ -54,6 +54,10 @@ struct ProgressiveFrame {
     /// The tiles this frame touched: rendering again into this ProgressiveFrame takes them as
     /// the prediction of the next frame's (RenderProgressiveFrameInto).
     std::vector<TileKey> touched;
+    /// Set by the caller: tiles wanted besides the frame's own, requested after its missing
+    /// tiles and before the prefetch ring (the viewer: what the last frame's metering lacked,
+    /// viewer/pipeline.h MeterFrameResident). They do not make the frame incomplete.
+    std::vector<TileKey> alsoWanted;
     /// Frames drawn into this ProgressiveFrame in one pass (the prediction held) and those drawn
     /// again because it missed a resident tile.
     uint64_t predictedFrames = 0, redrawnFrames = 0;

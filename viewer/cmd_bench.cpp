@@ -95,6 +95,7 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
         // Every tile of the view resident first (the viewer at rest), so that each timed frame
         // draws the same complete picture in the viewer's one pass.
         completeImage = RenderScene(scene, view, rasterOptions, nullptr, &stats);
+        if (frameStage) (void)MeterFrame(scene, view, completeImage, luma);  // and the metering's tiles
         completeImage = ImageRGBA();
     }
     ImageRGBA& image = progressive ? progressiveFrame.image : completeImage;

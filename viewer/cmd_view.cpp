@@ -90,7 +90,7 @@ struct FrameResult {
     int width = 0, height = 0;
     std::vector<uint8_t> rgba;  ///< width x height x 4, alpha 255
     PngImage png;               ///< when keepPng
-    bool complete = true;       ///< every tile the frame samples was resident
+    bool complete = true;       ///< every tile the frame samples and its metering reads was resident
     bool gliding = false;       ///< the exposure is still more than 1/64 stop from its target
     bool retrying = false;      ///< tiles it lacks will be asked for again (a server away)
     double renderMs = 0, meterMs = 0, toneMs = 0, encodeMs = 0, totalMs = 0;
@@ -180,6 +180,8 @@ public:
         // The frames live across calls: rendering into last frame's memory faults in no new pages.
         ImageRGBA& frame = progressive_.image;
         if (scene_.cache) {
+            // The last frame's metering lacked these (its context reaches beyond the view).
+            progressive_.alsoWanted = meterMissing_;
             raster::RenderRasterProgressiveInto(*scene_.cache, scene_.mapping, view, options_, progressive_);
             result.complete = progressive_.complete;
             result.retrying = progressive_.tilesRetrying > 0;
@@ -191,7 +193,9 @@ public:
         }
         result.renderMs = MsSince(start);
         auto t = Clock::now();
-        const tonemap::FrameHistograms histograms = MeterFrameResident(scene_, view, frame, luma_);
+        const tonemap::FrameHistograms histograms = MeterFrameResident(scene_, view, frame, luma_, {}, &meterMissing_);
+        // Exposure from coarser stand-ins is not the settled picture: draw again once they arrive.
+        result.complete = result.complete && meterMissing_.empty();
         const tonemap::ExposureStatistics stats = tonemap::AnalyseHistograms(histograms);
         // Where the exposure is going: the same statistics long after (beta = 1).
         tonemap::ExposureController probe = controller_;
@@ -277,6 +281,7 @@ private:
     tonemap::ExposureController controller_;
     raster::RasterRenderOptions options_;
     raster::ProgressiveFrame progressive_;  // the frame (and its recording pass), kept across calls
+    std::vector<TileKey> meterMissing_;     // the tiles the last frame's metering lacked
     FrameResult last_;
     size_t tilesMissing_ = 0;
 };

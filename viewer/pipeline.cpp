@@ -382,7 +382,9 @@ tonemap::FrameHistograms MeterFrame(Scene& scene, const View& view, const ImageR
 }
 
 tonemap::FrameHistograms MeterFrameResident(Scene& scene, const View& view, const ImageRGBA& frame,
-                                            const tonemap::LumaWeights& luma, const tonemap::StatisticsOptions& options) {
+                                            const tonemap::LumaWeights& luma, const tonemap::StatisticsOptions& options,
+                                            std::vector<TileKey>* missing) {
+    if (missing) missing->clear();
     if (scene.mips) return MeterFrame(scene, view, frame, luma, options);
     if (!scene.cache) throw std::logic_error("MeterFrameResident: the scene holds no texels");
     tonemap::FrameHistograms histograms;
@@ -394,7 +396,14 @@ tonemap::FrameHistograms MeterFrameResident(Scene& scene, const View& view, cons
     const tonemap::StatisticsPlan plan = tonemap::PlanStatistics(scene.mapping, view, recorder, options);
     tonemap::FrameHistograms recording;
     tonemap::CollectTexelHistograms(recorder, plan, luma, &recording);
-    const TileSetTexels texels(info, raster::GatherResident(*scene.cache, recorder.Touched()).tiles);
+    raster::ResidentSet resident = raster::GatherResident(*scene.cache, recorder.Touched());
+    if (missing) {
+        *missing = std::move(resident.missingAncestors);
+        missing->insert(missing->end(), resident.missing.begin(), resident.missing.end());
+        std::stable_sort(missing->begin(), missing->end(),
+                         [](const TileKey& a, const TileKey& b) { return a.level > b.level; });
+    }
+    const TileSetTexels texels(info, std::move(resident.tiles));
     tonemap::CollectTexelHistograms(texels, plan, luma, &histograms);
     return histograms;
 }

@@ -128,10 +128,14 @@ tonemap::FrameHistograms MeterFrame(Scene& scene, const View& view, const ImageR
 
 /// The viewer's metering for a pyramid in progressive mode: the context's and gradients'
 /// histograms from the resident tiles only (TileCache::Find; a missing tile is read from its
-/// finest resident ancestor), so it never waits for I/O and requests nothing. For an in-memory
-/// image it is MeterFrame.
+/// finest resident ancestor), so it never waits for I/O and requests nothing. `missing` (if not
+/// null) receives the tiles it lacked, coarsest first (the tiles it read and the ancestors that
+/// would stand in for them; none that failed for good): the viewer asks for them with its next frame
+/// (ProgressiveFrame::alsoWanted), since the context reaches beyond the tiles a frame draws. For
+/// an in-memory image it is MeterFrame (and nothing is missing).
 tonemap::FrameHistograms MeterFrameResident(Scene& scene, const View& view, const ImageRGBA& frame,
                                             const tonemap::LumaWeights& luma,
-                                            const tonemap::StatisticsOptions& options = {});
+                                            const tonemap::StatisticsOptions& options = {},
+                                            std::vector<TileKey>* missing = nullptr);
 
 }  // namespace softcam

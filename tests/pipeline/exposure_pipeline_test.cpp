@@ -224,3 +224,42 @@ TEST_CASE("the viewer's metering reads resident tiles only, and meters as comple
         CHECK(resident.gradient == inMemory.gradient);
     }
 }
+
+TEST_CASE("the viewer's metering names the tiles it lacked, and a progressive frame that also wants them brings them in") {
+    const std::string source = test::SharedData("hdri/sunset.exr");
+    const std::string pyramid = test::FreshDir("meter-wanted") + "/sunset-pyramid.exr";
+    BuildOptions build;
+    build.halfFloat = false;
+    build.compression = "zip";
+    build.tileSize = 64;
+    BuildExrPyramid(source, pyramid, build);
+    Scene memory = LoadScene(source, {});
+    Scene tiled = LoadScene(pyramid, {});
+    REQUIRE(tiled.cache);
+    const View view = ResolveView(Spec(30, 10, 40), 320, 180, Projection::Spherical);
+    const ImageRGBA frame = RenderScene(memory, view, raster::RasterRenderOptions{});
+    const LumaWeights luma = WorkingSpaceLuma(memory.primaries);
+    const uint64_t loadsBefore = tiled.cache->Stats().loads;
+    std::vector<TileKey> missing;
+    (void)MeterFrameResident(tiled, view, frame, luma, {}, &missing);
+    REQUIRE_FALSE(missing.empty());  // cold: the context's tiles are not resident
+    CHECK(tiled.cache->Stats().loads == loadsBefore);
+    CHECK(tiled.cache->Stats().queued == 0);  // named, not asked for
+    for (size_t i = 1; i < missing.size(); ++i) CHECK(missing[i - 1].level >= missing[i].level);  // coarsest first
+    // The viewer's loop: each frame also wants what the last metering lacked.
+    raster::ProgressiveFrame progressive;
+    for (int round = 0; round < 20 && !(progressive.complete && missing.empty()); ++round) {
+        progressive.alsoWanted = missing;
+        raster::RenderRasterProgressiveInto(*tiled.cache, tiled.mapping, view, raster::RasterRenderOptions{}, progressive);
+        tiled.cache->WaitIdle();
+        (void)MeterFrameResident(tiled, view, frame, luma, {}, &missing);
+    }
+    CHECK(progressive.complete);
+    CHECK(missing.empty());
+    // Every tile in: the resident metering equals complete mode's and the in-memory image's.
+    const FrameHistograms resident = MeterFrameResident(tiled, view, frame, luma, {}, &missing);
+    const FrameHistograms inMemory = MeterFrame(memory, view, frame, luma);
+    CHECK(missing.empty());
+    CHECK(resident.context == inMemory.context);
+    CHECK(resident.gradient == inMemory.gradient);
+}
