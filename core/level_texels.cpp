@@ -169,6 +169,36 @@ void TileSetTexels::FootprintTexelByTexel(int level, int x0, int x1, int y0, int
     if (missing) FallBack(level, xs, ys, missing, out);
 }
 
+bool TileSetTexels::AbsentTileFallback(int level, int x, int y, FallbackWindow* out) const {
+    if (axes_.shiftX < 0 || axes_.shiftY < 0 || level < 0 || size_t(level) >= grids_.size()) return false;
+    const int tx = x >> axes_.shiftX, ty = y >> axes_.shiftY;
+    const Grid& grid = grids_[size_t(level)];
+    if (grid.hashed) return false;
+    if (const Cell* cell = CellAt(level, tx, ty); cell && cell->data) return false;  // resident
+    // With tiles of 2^s texels and levels that halve exactly, every texel of the absent tile has
+    // its covering texel k levels up (x >> k, CoveringIndex) in the one tile (tx >> k, ty >> k):
+    // the finest resident ancestor, which FallBack finds per texel, is the same for them all.
+    const int64_t w = info_.Width(level), h = info_.Height(level);
+    for (int l = level + 1; l < info_.LevelCount() && l - level < 31; ++l) {
+        const int k = l - level;
+        if ((int64_t(info_.Width(l)) << k) != w || (int64_t(info_.Height(l)) << k) != h) return false;
+        if (grids_[size_t(l)].hashed) return false;
+        TileWindow ancestor;
+        if (!ResidentWindow(l, x >> k, y >> k, &ancestor)) continue;
+        out->absent = {tx << axes_.shiftX, ty << axes_.shiftY, unsigned(axes_.tileWidth), unsigned(axes_.tileHeight),
+                       nullptr, 0};
+        out->shift = k;
+        out->ancestor = ancestor;
+        return true;
+    }
+    return false;  // no resident ancestor: black, through Footprint
+}
+
+void TileSetTexels::AddFallbacks(size_t n) const {
+    if (n == 0) return;
+    fallbacks_[0].count.fetch_add(n, std::memory_order_relaxed);
+}
+
 size_t TileSetTexels::FallbackCount() const {
     size_t total = 0;
     for (const FallbackStripe& s : fallbacks_) total += s.count.load(std::memory_order_relaxed);

@@ -140,6 +140,24 @@ public:
                 cell->data, size_t(cell->width)};
         return true;
     }
+    /// An absent tile whose texels all come from one resident ancestor tile: texel (x, y) of the
+    /// absent tile reads the ancestor's (x >> shift, y >> shift), as Texel and Footprint find it.
+    /// While tiles stream in, whole screens of footprints lie in absent tiles; the sampler keeps
+    /// the last such window per level instead of walking the coarser levels per footprint.
+    struct FallbackWindow {
+        TileWindow absent;    ///< the absent tile's texels (nothing is read through it)
+        int shift = 0;        ///< levels from the absent tile's up to the ancestor's
+        TileWindow ancestor;  ///< the finest resident ancestor tile
+        const float* Texel(int x, int y) const { return ancestor.Texel(x >> shift, y >> shift); }
+    };
+    /// The fallback window of texel (x, y)'s tile (x, y in range) when that tile is absent and
+    /// the answer is the same for all its texels: power-of-two tiles and levels that halve exactly
+    /// from this one up to the ancestor (every pyramid softcam builds), grids on those levels,
+    /// and a resident ancestor. False otherwise (then Footprint). Fetches read through it are
+    /// fallbacks: count them with AddFallbacks.
+    bool AbsentTileFallback(int level, int x, int y, FallbackWindow* out) const;
+    /// Adds n texel fetches to FallbackCount (what the sampler read through a FallbackWindow).
+    void AddFallbacks(size_t n) const;
     /// Texel's common case: the texel when its tile is resident, else null (then Texel).
     const float* ResidentTexel(int level, int x, int y) const {
         const int tx = axes_.TileX(x), ty = axes_.TileY(y);

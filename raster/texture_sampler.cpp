@@ -462,6 +462,12 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         TileSetTexels::TileWindow window;
     };
     TileWindowMemo windows[2];
+    struct FallbackMemo {
+        int level = -1;
+        TileSetTexels::FallbackWindow window;
+    };
+    FallbackMemo absentWindows[2];
+    size_t fallbackFetches = 0;  // read through absentWindows, counted once at the end
 
     for (size_t q0 = 0; q0 < batch.quads;) {
         // A run of quads that share their (first) level.
@@ -487,13 +493,33 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
             // A tile set: the footprint usually lies in the tile the last one of its level read
             // (already looked up and recorded); else SamplerTexels::Footprint's path, remembering
             // the tile. The same pointers either way.
+            // Likewise for an absent tile (tiles streaming in): the ancestor tile its texels come
+            // from, found once.
             TileWindowMemo& memo = windows[level & 1];  // a run reads levels l and l + 1
+            FallbackMemo& absent = absentWindows[level & 1];
+            const auto fromAbsent = [&] {
+                c[0] = absent.window.Texel(x0, y0);
+                c[1] = absent.window.Texel(x1, y0);
+                c[2] = absent.window.Texel(x0, y1);
+                c[3] = absent.window.Texel(x1, y1);
+                fallbackFetches += 4;
+            };
             if (memo.level != level || !memo.window.Contains(x0, y0) || !memo.window.Contains(x1, y1)) {
+                if (absent.level == level && absent.window.absent.Contains(x0, y0) &&
+                    absent.window.absent.Contains(x1, y1)) {
+                    return fromAbsent();
+                }
                 if (recorder_) recorder_->RecordFootprint(level, x0, x1, y0, y1);
                 TileSetTexels::TileWindow window;
-                if (!tiles_->ResidentWindow(level, x0, y0, &window) || !window.Contains(x1, y1)) {
-                    return tiles_->FootprintTexelByTexel(level, x0, x1, y0, y1, c);  // straddling, or absent
+                if (!tiles_->ResidentWindow(level, x0, y0, &window)) {
+                    TileSetTexels::FallbackWindow fallback;
+                    if (tiles_->AbsentTileFallback(level, x0, y0, &fallback) && fallback.absent.Contains(x1, y1)) {
+                        absent = {level, fallback};
+                        return fromAbsent();
+                    }
+                    return tiles_->FootprintTexelByTexel(level, x0, x1, y0, y1, c);
                 }
+                if (!window.Contains(x1, y1)) return tiles_->FootprintTexelByTexel(level, x0, x1, y0, y1, c);
                 memo = {level, window};
             }
             c[0] = memo.window.Texel(x0, y0);
@@ -613,6 +639,7 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         }
         q0 = q1;
     }
+    if (fallbackFetches) tiles_->AddFallbacks(fallbackFetches);
 }
 
 }  // namespace softcam::raster

@@ -184,6 +184,49 @@ TEST_CASE("A footprint over missing tiles gives each texel what Texel gives it, 
     }
 }
 
+TEST_CASE("An absent tile's fallback window reads every one of its texels as Texel does") {
+    // 256x128 with 32-texel tiles halves exactly down the chain: every absent tile with a resident
+    // ancestor has a window. 201x93 does not everywhere, and 24-texel tiles never: no window
+    // there, and where there is one it must still agree texel for texel.
+    for (const auto& [w0, h0, tile] : {std::tuple{256, 128, 32}, std::tuple{201, 93, 32}, std::tuple{256, 128, 24}}) {
+        CAPTURE(w0);
+        CAPTURE(tile);
+        const auto source = MakeMemoryPyramid(MipChain(Numbered(w0, h0)), tile);
+        const PyramidInfo& info = source->Info();
+        const TileSetTexels::TileMap tiles = AllTiles(*source, [](const TileKey& k) {
+            return k.level >= 4 || ((k.x * 7 + k.y * 3 + k.level) % 5) < 2;
+        });
+        const TileSetTexels texels(info, tiles), reference(info, tiles);
+        size_t windows = 0, absentTexels = 0;
+        for (int l = 0; l < info.LevelCount(); ++l)
+            for (int y = 0; y < info.Height(l); ++y)
+                for (int x = 0; x < info.Width(l); ++x) {
+                    CAPTURE(l);
+                    CAPTURE(x);
+                    CAPTURE(y);
+                    const bool absent = tiles.count(TileKey{l, x / tile, y / tile}) == 0;
+                    absentTexels += absent;
+                    TileSetTexels::FallbackWindow window;
+                    if (!texels.AbsentTileFallback(l, x, y, &window)) {
+                        // Exact halving and power-of-two tiles: an absent tile always has one.
+                        if (w0 == 256 && tile == 32) REQUIRE_FALSE(absent);
+                        continue;
+                    }
+                    REQUIRE(absent);
+                    REQUIRE(tile == 32);
+                    REQUIRE(window.absent.Contains(x, y));
+                    REQUIRE(window.Texel(x, y) == reference.Texel(l, x, y));  // the same texel
+                    ++windows;
+                }
+        CHECK(absentTexels > 0);
+        if (w0 == 256 && tile == 32) CHECK(windows > 0);
+        if (tile == 24) CHECK(windows == 0);
+        CHECK(texels.FallbackCount() == 0);  // the window lookup itself counts nothing
+        texels.AddFallbacks(5);
+        CHECK(texels.FallbackCount() == 5);
+    }
+}
+
 TEST_CASE("A level whose tiles span more than a grid holds is looked up by hashing, with the same answers") {
     // A terapixel procedural pyramid: level 0 has 4096 x 4096 tiles of 256.
     const auto source = MakeProceduralPyramid(int64_t(1) << 20, int64_t(1) << 20, 256, ProceduralTexel);

@@ -278,3 +278,60 @@ TEST_CASE("Predicted progressive frames draw failed tiles from their resident an
     }
     CHECK(frame.predictedFrames >= 1);
 }
+
+namespace {
+
+/// A tile set seen only through LevelTexels' virtual interface: the sampler cannot recognise it,
+/// so every footprint takes the general path (TileSetTexels::Footprint, texel by texel where
+/// tiles are absent) instead of the tight loops' tile windows.
+class OpaqueTexels final : public LevelTexels {
+public:
+    explicit OpaqueTexels(const LevelTexels& inner) : inner_(inner) {}
+    int LevelCount() const override { return inner_.LevelCount(); }
+    int Width(int level) const override { return inner_.Width(level); }
+    int Height(int level) const override { return inner_.Height(level); }
+    const float* Texel(int level, int x, int y) const override { return inner_.Texel(level, x, y); }
+    void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const override {
+        inner_.Footprint(level, x0, x1, y0, y1, out);
+    }
+
+private:
+    const LevelTexels& inner_;
+};
+
+}  // namespace
+
+TEST_CASE("The sampler's tile windows over resident and absent tiles draw what the general path draws, with the same fallbacks") {
+    const auto source = MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32);
+    const PyramidInfo& info = source->Info();
+    // A scattered set (about two tiles in five below the coarse levels, which are whole).
+    TileSetTexels::TileMap tiles;
+    for (int l = 0; l < info.LevelCount(); ++l)
+        for (int ty = 0; ty < info.TilesY(l); ++ty)
+            for (int tx = 0; tx < info.TilesX(l); ++tx)
+                if (l >= 4 || (tx * 7 + ty * 3 + l) % 5 < 2)
+                    tiles.emplace(TileKey{l, tx, ty}, std::make_shared<const ImageRGBA>(source->ReadTile({l, tx, ty})));
+    for (const char* text : {"lens=perspective,fov=8,yaw=10", "lens=perspective,fov=50,yaw=-30,pitch=20",
+                             "lens=spherical,fov=360", "lens=fisheye,fov=200,pitch=-40"}) {
+        CAPTURE(text);
+        const View view = MakeView(text);
+        for (const bool trilinear : {true, false}) {
+            RasterRenderOptions options;
+            options.trilinear = trilinear;
+            const TileSetTexels windowed(info, tiles), general(info, tiles);
+            ImageRGBA a, b;
+            RenderRasterInto(windowed, kMapping, view, options, a);
+            RenderRasterInto(OpaqueTexels(general), kMapping, view, options, b);
+            CHECK(Identical(a, b));
+            CHECK(windowed.FallbackCount() > 0);
+            CHECK(windowed.FallbackCount() == general.FallbackCount());
+            // Recording while drawing (the viewer's one pass) records what a recording pass does.
+            TileRecorder drawn(info), recorded(info);
+            ImageRGBA c, d;
+            RenderRasterInto(RecordingTileTexels(windowed, drawn), kMapping, view, options, c);
+            RenderRasterInto(recorded, kMapping, view, options, d);
+            CHECK(Identical(a, c));
+            CHECK(drawn.Touched() == recorded.Touched());
+        }
+    }
+}
