@@ -188,7 +188,12 @@ TEST_CASE("An absent tile's fallback window reads every one of its texels as Tex
     // 256x128 with 32-texel tiles halves exactly down the chain: every absent tile with a resident
     // ancestor has a window. 201x93 does not everywhere, and 24-texel tiles never: no window
     // there, and where there is one it must still agree texel for texel.
-    for (const auto& [w0, h0, tile] : {std::tuple{256, 128, 32}, std::tuple{201, 93, 32}, std::tuple{256, 128, 24}}) {
+    struct Case {
+        int w0, h0, tile;
+    };
+    for (const Case& c : {Case{256, 128, 32}, Case{201, 93, 32}, Case{256, 128, 24}}) {
+        // Plain variables: clang 14 cannot capture structured bindings in doctest's lambdas.
+        const int w0 = c.w0, h0 = c.h0, tile = c.tile;
         CAPTURE(w0);
         CAPTURE(tile);
         const auto source = MakeMemoryPyramid(MipChain(Numbered(w0, h0)), tile);
