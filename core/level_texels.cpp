@@ -104,11 +104,7 @@ int CoveringIndex(int64_t i, int64_t size, int64_t coarse, int k) {
 }  // namespace
 
 void TileSetTexels::FallBack(int level, const int xs[2], const int ys[2], unsigned missing, const float* out[4]) const {
-    // Counted on one of a few cache lines chosen per thread: threads falling back pixel by pixel
-    // (progressive frames while tiles stream in) would otherwise contend for one counter.
-    static std::atomic<unsigned> nextStripe{0};
-    thread_local const unsigned stripe = nextStripe.fetch_add(1, std::memory_order_relaxed) % kFallbackStripes;
-    fallbacks_[stripe].count.fetch_add(unsigned(std::popcount(missing)), std::memory_order_relaxed);
+    AddFallbacks(unsigned(std::popcount(missing)));
     // The covering texels of each coarser level, finest first; the second column and row only
     // where a texel there is still missing.
     const bool secondColumn = missing & 0b1010u, secondRow = missing & 0b1100u;
@@ -196,7 +192,11 @@ bool TileSetTexels::AbsentTileFallback(int level, int x, int y, FallbackWindow* 
 
 void TileSetTexels::AddFallbacks(size_t n) const {
     if (n == 0) return;
-    fallbacks_[0].count.fetch_add(n, std::memory_order_relaxed);
+    // Counted on one of a few cache lines chosen per thread: threads falling back pixel by pixel
+    // (progressive frames while tiles stream in) would otherwise contend for one counter.
+    static std::atomic<unsigned> nextStripe{0};
+    thread_local const unsigned stripe = nextStripe.fetch_add(1, std::memory_order_relaxed) % kFallbackStripes;
+    fallbacks_[stripe].count.fetch_add(n, std::memory_order_relaxed);
 }
 
 size_t TileSetTexels::FallbackCount() const {

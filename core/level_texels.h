@@ -156,7 +156,8 @@ public:
     /// and a resident ancestor. False otherwise (then Footprint). Fetches read through it are
     /// fallbacks: count them with AddFallbacks.
     bool AbsentTileFallback(int level, int x, int y, FallbackWindow* out) const;
-    /// Adds n texel fetches to FallbackCount (what the sampler read through a FallbackWindow).
+    /// Adds n texel fetches to FallbackCount (FallBack's, and what the sampler read through a
+    /// FallbackWindow).
     void AddFallbacks(size_t n) const;
     /// Texel's common case: the texel when its tile is resident, else null (then Texel).
     const float* ResidentTexel(int level, int x, int y) const {

@@ -369,8 +369,7 @@ struct SamplerTexels {
     const std::optional<DirectLevels>& direct;
     const TileSetTexels* tiles;
     const TileRecorder* recorder;
-    // Inlined into the tight loops below (GCC kept it out of line: 6% of a magnified frame's time
-    // in the call alone, perf).
+    // Inlined into the general loop of SampleQuads (GCC kept it out of line).
     __attribute__((always_inline)) void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) const {
         if (direct) return direct->Footprint(level, x0, x1, y0, y1, out);
         if (recorder) recorder->RecordFootprint(level, x0, x1, y0, y1);
@@ -386,6 +385,74 @@ struct SamplerTexels {
         }
         texels.Footprint(level, x0, x1, y0, y1, out);
     }
+};
+
+// The four texels of a footprint from a window (TileSetTexels::TileWindow, FallbackWindow).
+template <class Window>
+inline void WindowFootprint(const Window& window, int x0, int x1, int y0, int y1, const float* out[4]) {
+    out[0] = window.Texel(x0, y0);
+    out[1] = window.Texel(x1, y0);
+    out[2] = window.Texel(x0, y1);
+    out[3] = window.Texel(x1, y1);
+}
+
+// A tile set's footprints in SampleQuads' tight loops: a footprint usually lies in the tile its
+// level read last (already looked up and recorded), or, while tiles stream in, in the absent tile
+// whose ancestor window its level found last; only the others are looked up (and recorded, in a
+// pass that records too). The same pointers as SamplerTexels::Footprint. A run reads levels l and
+// l + 1, so one window of each kind per level parity suffices. Fetches through an ancestor window
+// are counted as the tile set's fallbacks when this goes out of scope.
+class TileSetFootprints {
+public:
+    TileSetFootprints(const TileSetTexels& tiles, const TileRecorder* recorder) : tiles_(tiles), recorder_(recorder) {}
+    ~TileSetFootprints() { tiles_.AddFallbacks(fallbacks_); }
+    TileSetFootprints(const TileSetFootprints&) = delete;
+    TileSetFootprints& operator=(const TileSetFootprints&) = delete;
+
+    __attribute__((always_inline)) void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) {
+        Resident& resident = resident_[level & 1];
+        if (resident.level == level && resident.window.Contains(x0, y0) && resident.window.Contains(x1, y1)) {
+            return WindowFootprint(resident.window, x0, x1, y0, y1, out);
+        }
+        Absent& absent = absent_[level & 1];
+        if (absent.level != level || !absent.window.absent.Contains(x0, y0) || !absent.window.absent.Contains(x1, y1)) {
+            if (recorder_) recorder_->RecordFootprint(level, x0, x1, y0, y1);
+            TileSetTexels::TileWindow window;
+            if (tiles_.ResidentWindow(level, x0, y0, &window)) {
+                if (!window.Contains(x1, y1)) return tiles_.FootprintTexelByTexel(level, x0, x1, y0, y1, out);
+                resident = {level, window};
+                return WindowFootprint(window, x0, x1, y0, y1, out);
+            }
+            TileSetTexels::FallbackWindow fallback;
+            if (!tiles_.AbsentTileFallback(level, x0, y0, &fallback) || !fallback.absent.Contains(x1, y1)) {
+                return tiles_.FootprintTexelByTexel(level, x0, x1, y0, y1, out);
+            }
+            absent = {level, fallback};
+        }
+        WindowFootprint(absent.window, x0, x1, y0, y1, out);
+        fallbacks_ += 4;
+    }
+    /// Texel (x, y) where it lies in the tile the level read last, else null (for prefetching:
+    /// looking each tile up there would cost as much as the fetch saves).
+    const float* LastTileTexel(int level, int x, int y) const {
+        const Resident& resident = resident_[level & 1];
+        return resident.level == level && resident.window.Contains(x, y) ? resident.window.Texel(x, y) : nullptr;
+    }
+
+private:
+    struct Resident {
+        int level = -1;
+        TileSetTexels::TileWindow window;
+    };
+    struct Absent {
+        int level = -1;
+        TileSetTexels::FallbackWindow window;
+    };
+    const TileSetTexels& tiles_;
+    const TileRecorder* recorder_;
+    Resident resident_[2];
+    Absent absent_[2];
+    size_t fallbacks_ = 0;
 };
 
 }  // namespace
@@ -456,18 +523,9 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                AddressTexels(addressing, batch.qu + k0, batch.qv + k0, n, out);
     };
 
-    // The tile each level's last footprint in the tight loops read, for a tile set (fetch below).
-    struct TileWindowMemo {
-        int level = -1;
-        TileSetTexels::TileWindow window;
-    };
-    TileWindowMemo windows[2];
-    struct FallbackMemo {
-        int level = -1;
-        TileSetTexels::FallbackWindow window;
-    };
-    FallbackMemo absentWindows[2];
-    size_t fallbackFetches = 0;  // read through absentWindows, counted once at the end
+    // A tile set's footprints for the tight loops (the windows they keep span the batch's runs).
+    std::optional<TileSetFootprints> tileFootprints;
+    if (tiles_ && !direct_) tileFootprints.emplace(*tiles_, recorder_);
 
     for (size_t q0 = 0; q0 < batch.quads;) {
         // A run of quads that share their (first) level.
@@ -482,50 +540,14 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // fine < levelCount - 1).
         const bool fast = kernelAddress(l, k0, n, scratch.level[0]) &&
                           (!anyBlended || kernelAddress(l + 1, k0, n, scratch.level[1]));
-        // The addressed footprint k of a level, through SamplerTexels (inline for an in-memory
-        // chain or a tile set, recording too when the pass also records: the tight loops below).
-        // The viewer's progressive frames draw and record in one pass: before that pass took
+        // The addressed footprint k of a level for the tight loops below: a tile set's through
+        // its windows (recording too when the pass also records), else through SamplerTexels
+        // (the in-memory arrays). The viewer's progressive frames draw and record in one pass: before that pass took
         // the tight loops, its every pixel went through the general loop below (perf: 31% of a
         // streaming session in the general loop's filter).
         const auto fetch = [&](int level, const TexelAddresses& t, size_t k, const float* c[4]) {
-            const int x0 = t.i0[k], x1 = t.i1[k], y0 = t.j0[k], y1 = t.j1[k];
-            if (direct_ || !tiles_) return texels.Footprint(level, x0, x1, y0, y1, c);
-            // A tile set: the footprint usually lies in the tile the last one of its level read
-            // (already looked up and recorded); else SamplerTexels::Footprint's path, remembering
-            // the tile. The same pointers either way.
-            // Likewise for an absent tile (tiles streaming in): the ancestor tile its texels come
-            // from, found once.
-            TileWindowMemo& memo = windows[level & 1];  // a run reads levels l and l + 1
-            FallbackMemo& absent = absentWindows[level & 1];
-            const auto fromAbsent = [&] {
-                c[0] = absent.window.Texel(x0, y0);
-                c[1] = absent.window.Texel(x1, y0);
-                c[2] = absent.window.Texel(x0, y1);
-                c[3] = absent.window.Texel(x1, y1);
-                fallbackFetches += 4;
-            };
-            if (memo.level != level || !memo.window.Contains(x0, y0) || !memo.window.Contains(x1, y1)) {
-                if (absent.level == level && absent.window.absent.Contains(x0, y0) &&
-                    absent.window.absent.Contains(x1, y1)) {
-                    return fromAbsent();
-                }
-                if (recorder_) recorder_->RecordFootprint(level, x0, x1, y0, y1);
-                TileSetTexels::TileWindow window;
-                if (!tiles_->ResidentWindow(level, x0, y0, &window)) {
-                    TileSetTexels::FallbackWindow fallback;
-                    if (tiles_->AbsentTileFallback(level, x0, y0, &fallback) && fallback.absent.Contains(x1, y1)) {
-                        absent = {level, fallback};
-                        return fromAbsent();
-                    }
-                    return tiles_->FootprintTexelByTexel(level, x0, x1, y0, y1, c);
-                }
-                if (!window.Contains(x1, y1)) return tiles_->FootprintTexelByTexel(level, x0, x1, y0, y1, c);
-                memo = {level, window};
-            }
-            c[0] = memo.window.Texel(x0, y0);
-            c[1] = memo.window.Texel(x1, y0);
-            c[2] = memo.window.Texel(x0, y1);
-            c[3] = memo.window.Texel(x1, y1);
+            if (tileFootprints) return tileFootprints->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
+            texels.Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
         };
         const bool inlineTexels = direct_ || tiles_;
         // The tight loops' inputs as locals, by value: their pixel stores (memcpy) may alias any
@@ -559,19 +581,15 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
             // two texel rows of each quad's first pixel on both levels, so that the misses
             // overlap (1280x720 from a 16384x8192 chain, one thread: raster 38.5 -> 34.0 ms).
             // Texels that are not in one resident tile (rare) are not asked for early.
-            // A tile set's texels are asked for where they lie in the tile its level last read
-            // (looking each tile up here would cost as much as the fetch saves).
+            // A tile set's texels are asked for where they lie in the tile their level read last.
             const auto prefetch = [&](int level, const TexelAddresses& t, size_t k) {
                 const float* c[4];
                 if (direct_) {
                     direct_->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
                 } else {
-                    const TileWindowMemo& memo = windows[level & 1];
-                    if (memo.level != level || !memo.window.Contains(t.i0[k], t.j0[k]) ||
-                        !memo.window.Contains(t.i0[k], t.j1[k]))
-                        return;
-                    c[0] = memo.window.Texel(t.i0[k], t.j0[k]);
-                    c[2] = memo.window.Texel(t.i0[k], t.j1[k]);
+                    c[0] = tileFootprints->LastTileTexel(level, t.i0[k], t.j0[k]);
+                    c[2] = tileFootprints->LastTileTexel(level, t.i0[k], t.j1[k]);
+                    if (!c[0] || !c[2]) return;
                 }
                 __builtin_prefetch(c[0]);
                 __builtin_prefetch(c[2]);
@@ -639,7 +657,6 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         }
         q0 = q1;
     }
-    if (fallbackFetches) tiles_->AddFallbacks(fallbackFetches);
 }
 
 }  // namespace softcam::raster

@@ -94,9 +94,8 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
     if (progressive) {
         // Every tile of the view resident first (the viewer at rest), so that each timed frame
         // draws the same complete picture in the viewer's one pass.
-        completeImage = RenderScene(scene, view, rasterOptions, nullptr, &stats);
-        if (frameStage) (void)MeterFrame(scene, view, completeImage, luma);  // and the metering's tiles
-        completeImage = ImageRGBA();
+        const ImageRGBA loading = RenderScene(scene, view, rasterOptions, nullptr, &stats);
+        if (frameStage) (void)MeterFrame(scene, view, loading, luma);  // and the metering's tiles
     }
     ImageRGBA& image = progressive ? progressiveFrame.image : completeImage;
     for (int frame = 0; frame < c.warmup + c.frames; ++frame) {
