@@ -409,28 +409,20 @@ public:
     TileSetFootprints(const TileSetFootprints&) = delete;
     TileSetFootprints& operator=(const TileSetFootprints&) = delete;
 
+    // The hit paths inline, the lookups out of line: inlining those too made the tight loops'
+    // fetch a call (perf: 9% of a streaming session in the out-of-line fetch).
     __attribute__((always_inline)) void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) {
-        Resident& resident = resident_[level & 1];
+        const Resident& resident = resident_[level & 1];
         if (resident.level == level && resident.window.Contains(x0, y0) && resident.window.Contains(x1, y1)) {
             return WindowFootprint(resident.window, x0, x1, y0, y1, out);
         }
-        Absent& absent = absent_[level & 1];
-        if (absent.level != level || !absent.window.absent.Contains(x0, y0) || !absent.window.absent.Contains(x1, y1)) {
-            if (recorder_) recorder_->RecordFootprint(level, x0, x1, y0, y1);
-            TileSetTexels::TileWindow window;
-            if (tiles_.ResidentWindow(level, x0, y0, &window)) {
-                if (!window.Contains(x1, y1)) return tiles_.FootprintTexelByTexel(level, x0, x1, y0, y1, out);
-                resident = {level, window};
-                return WindowFootprint(window, x0, x1, y0, y1, out);
-            }
-            TileSetTexels::FallbackWindow fallback;
-            if (!tiles_.AbsentTileFallback(level, x0, y0, &fallback) || !fallback.absent.Contains(x1, y1)) {
-                return tiles_.FootprintTexelByTexel(level, x0, x1, y0, y1, out);
-            }
-            absent = {level, fallback};
+        const Absent& absent = absent_[level & 1];
+        if (absent.level == level && absent.window.absent.Contains(x0, y0) && absent.window.absent.Contains(x1, y1)) {
+            WindowFootprint(absent.window, x0, x1, y0, y1, out);
+            fallbacks_ += 4;
+            return;
         }
-        WindowFootprint(absent.window, x0, x1, y0, y1, out);
-        fallbacks_ += 4;
+        LookUp(level, x0, x1, y0, y1, out);
     }
     /// Texel (x, y) where it lies in the tile the level read last, else null (for prefetching:
     /// looking each tile up there would cost as much as the fetch saves).
@@ -440,6 +432,24 @@ public:
     }
 
 private:
+    // A footprint outside both windows: look it up (recording it), and keep its tile's window.
+    __attribute__((noinline)) void LookUp(int level, int x0, int x1, int y0, int y1, const float* out[4]) {
+        if (recorder_) recorder_->RecordFootprint(level, x0, x1, y0, y1);
+        TileSetTexels::TileWindow window;
+        if (tiles_.ResidentWindow(level, x0, y0, &window)) {
+            if (!window.Contains(x1, y1)) return tiles_.FootprintTexelByTexel(level, x0, x1, y0, y1, out);
+            resident_[level & 1] = {level, window};
+            return WindowFootprint(window, x0, x1, y0, y1, out);
+        }
+        TileSetTexels::FallbackWindow fallback;
+        if (!tiles_.AbsentTileFallback(level, x0, y0, &fallback) || !fallback.absent.Contains(x1, y1)) {
+            return tiles_.FootprintTexelByTexel(level, x0, x1, y0, y1, out);
+        }
+        absent_[level & 1] = {level, fallback};
+        WindowFootprint(fallback, x0, x1, y0, y1, out);
+        fallbacks_ += 4;
+    }
+
     struct Resident {
         int level = -1;
         TileSetTexels::TileWindow window;
@@ -545,7 +555,8 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // (the in-memory arrays). The viewer's progressive frames draw and record in one pass: before that pass took
         // the tight loops, its every pixel went through the general loop below (perf: 31% of a
         // streaming session in the general loop's filter).
-        const auto fetch = [&](int level, const TexelAddresses& t, size_t k, const float* c[4]) {
+        const auto fetch = [&](int level, const TexelAddresses& t, size_t k, const float* c[4])
+                               __attribute__((always_inline)) {
             if (tileFootprints) return tileFootprints->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
             texels.Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
         };
