@@ -389,7 +389,7 @@ struct SamplerTexels {
 
 // The four texels of a footprint from a window (TileSetTexels::TileWindow, FallbackWindow).
 template <class Window>
-inline void WindowFootprint(const Window& window, int x0, int x1, int y0, int y1, const float* out[4]) {
+inline __attribute__((always_inline)) void WindowFootprint(const Window& window, int x0, int x1, int y0, int y1, const float* out[4]) {
     out[0] = window.Texel(x0, y0);
     out[1] = window.Texel(x1, y0);
     out[2] = window.Texel(x0, y1);
