@@ -2,12 +2,22 @@
 # Frames per second of softcam view under Xvfb at 1280x720, while it turns and zooms
 # (bench/view-pan-zoom.txt at real time), one JSON line per input:
 #
-#   bench/view_fps.sh [BUILD_DIR] [INPUT...]   (default: build, the sample and procedural:65536x32768)
+#   bench/view_fps.sh [--repeat N] [BUILD_DIR] [INPUT...]
+#       (default: build, the sample and procedural:65536x32768)
+#
+# With --repeat N each input runs N times (one line each) and then a line of their median, least
+# and greatest fps: the machine's speed drifts between runs, so one run says little.
 #
 # "fps" counts frames presented back to back (within 0.25 s of the one before) over the time
 # they took; the render thread's stage times are means over all presented frames.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+repeat=1
+if [ "${1:-}" = "--repeat" ]; then
+  repeat="${2:?--repeat needs a count}"
+  [[ "$repeat" =~ ^[1-9][0-9]*$ ]] || { echo "view_fps.sh: --repeat needs a positive count, not '$repeat'" >&2; exit 2; }
+  shift 2
+fi
 build="${1:-build}"
 shift || true
 inputs=("$@")
@@ -22,9 +32,11 @@ xvfb=$!
 trap 'kill $xvfb 2>/dev/null; wait 2>/dev/null || true' EXIT
 for _ in $(seq 50); do [ -e "/tmp/.X11-unix/X${display#:}" ] && break; sleep 0.1; done
 for input in "${inputs[@]}"; do
+ fps_runs=()
+ for _run in $(seq "$repeat"); do
   log=$(DISPLAY="$display" SDL_VIDEODRIVER=x11 "$build/viewer/softcam" view "$input" --size 1280x720 \
           --script bench/view-pan-zoom.txt 2>&1 >/dev/null)
-  python3 - "$input" "$log" <<'PY'
+  line=$(python3 - "$input" "$log" <<'PY'
 import json, re, sys
 name, log = sys.argv[1], sys.argv[2]
 m = re.search(r"(\d+) frames presented in ([\d.]+) s; ([\d.]+) fps while drawing; mean frame ([\d.]+) ms on the "
@@ -42,4 +54,16 @@ if mem:
     if mem[4]: out["tiles_loaded"] = int(mem[4])
 print(json.dumps(out))
 PY
+  )
+  echo "$line"
+  fps_runs+=("$(python3 -c 'import json,sys; print(json.loads(sys.argv[1])["fps"])' "$line")")
+ done
+ if [ "$repeat" -gt 1 ]; then
+  python3 - "$input" "${fps_runs[@]}" <<'PY'
+import json, statistics, sys
+fps = [float(v) for v in sys.argv[2:]]
+print(json.dumps({"bench": "softcam view", "input": sys.argv[1], "size": "1280x720", "runs": len(fps),
+                  "fps_median": statistics.median(fps), "fps_min": min(fps), "fps_max": max(fps)}))
+PY
+ fi
 done
