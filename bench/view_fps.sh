@@ -32,7 +32,7 @@ xvfb=$!
 trap 'kill $xvfb 2>/dev/null; wait 2>/dev/null || true' EXIT
 for _ in $(seq 50); do [ -e "/tmp/.X11-unix/X${display#:}" ] && break; sleep 0.1; done
 for input in "${inputs[@]}"; do
- fps_runs=()
+ lines=()
  for _run in $(seq "$repeat"); do
   log=$(DISPLAY="$display" SDL_VIDEODRIVER=x11 "$build/viewer/softcam" view "$input" --size 1280x720 \
           --script bench/view-pan-zoom.txt 2>&1 >/dev/null)
@@ -56,12 +56,12 @@ print(json.dumps(out))
 PY
   )
   echo "$line"
-  fps_runs+=("$(python3 -c 'import json,sys; print(json.loads(sys.argv[1])["fps"])' "$line")")
+  lines+=("$line")
  done
  if [ "$repeat" -gt 1 ]; then
-  python3 - "$input" "${fps_runs[@]}" <<'PY'
+  python3 - "$input" "${lines[@]}" <<'PY'
 import json, statistics, sys
-fps = [float(v) for v in sys.argv[2:]]
+fps = [json.loads(line)["fps"] for line in sys.argv[2:]]
 print(json.dumps({"bench": "softcam view", "input": sys.argv[1], "size": "1280x720", "runs": len(fps),
                   "fps_median": statistics.median(fps), "fps_min": min(fps), "fps_max": max(fps)}))
 PY

@@ -389,7 +389,8 @@ struct SamplerTexels {
 
 // The four texels of a footprint from a window (TileSetTexels::TileWindow, FallbackWindow).
 template <class Window>
-inline __attribute__((always_inline)) void WindowFootprint(const Window& window, int x0, int x1, int y0, int y1, const float* out[4]) {
+inline __attribute__((always_inline)) void WindowFootprint(const Window& window, int x0, int x1, int y0, int y1,
+                                                            const float* out[4]) {
     out[0] = window.Texel(x0, y0);
     out[1] = window.Texel(x1, y0);
     out[2] = window.Texel(x0, y1);
@@ -418,9 +419,7 @@ public:
         }
         const Absent& absent = absent_[level & 1];
         if (absent.level == level && absent.window.absent.Contains(x0, y0) && absent.window.absent.Contains(x1, y1)) {
-            WindowFootprint(absent.window, x0, x1, y0, y1, out);
-            fallbacks_ += 4;
-            return;
+            return FallbackFootprint(absent.window, x0, x1, y0, y1, out);
         }
         LookUp(level, x0, x1, y0, y1, out);
     }
@@ -446,7 +445,12 @@ private:
             return tiles_.FootprintTexelByTexel(level, x0, x1, y0, y1, out);
         }
         absent_[level & 1] = {level, fallback};
-        WindowFootprint(fallback, x0, x1, y0, y1, out);
+        FallbackFootprint(fallback, x0, x1, y0, y1, out);
+    }
+    // Four texels read through an ancestor's window: four fallbacks.
+    __attribute__((always_inline)) void FallbackFootprint(const TileSetTexels::FallbackWindow& window, int x0, int x1,
+                                                          int y0, int y1, const float* out[4]) {
+        WindowFootprint(window, x0, x1, y0, y1, out);
         fallbacks_ += 4;
     }
 
