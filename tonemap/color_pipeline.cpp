@@ -397,23 +397,24 @@ PngImage ColorPipeline::Encode(const ImageRGBA& toned) const {
     return png;
 }
 
-void ColorPipeline::EncodeRgba8(const ImageRGBA& toned, uint8_t* rgba) const {
+void ColorPipeline::EncodeRgba8(const ImageRGBA& toned, uint8_t* pixels, WindowByteOrder order) const {
     const size_t width = size_t(toned.Width());
     const int shift = std::max(0, bits_ - 8);
+    const size_t red = order == WindowByteOrder::Bgra ? 2 : 0, blue = 2 - red;
     tbb::parallel_for(0, toned.Height(), [&](int y) {
         ScopedFpEnvironment fp;
+        uint8_t* out = pixels + size_t(y) * width * 4;
         if (path_ == Path::Kernel) {  // the same codes, straight to 8 bits
-            EncodeRowRgba8(impl_->kernel, toned.Row(y), width, 0, uint32_t(y), shift, rgba + size_t(y) * width * 4);
+            EncodeRowRgba8(impl_->kernel, toned.Row(y), width, 0, uint32_t(y), shift, out, order);
             return;
         }
         thread_local std::vector<uint16_t> codes;
         codes.resize(width * 4);
         EncodeRow(toned, y, codes.data());
-        uint8_t* out = rgba + size_t(y) * width * 4;
         for (size_t x = 0; x < width; ++x) {
-            out[4 * x] = uint8_t(codes[4 * x] >> shift);
+            out[4 * x + red] = uint8_t(codes[4 * x] >> shift);
             out[4 * x + 1] = uint8_t(codes[4 * x + 1] >> shift);
-            out[4 * x + 2] = uint8_t(codes[4 * x + 2] >> shift);
+            out[4 * x + blue] = uint8_t(codes[4 * x + 2] >> shift);
             out[4 * x + 3] = 255;
         }
     });

@@ -19,6 +19,7 @@
 #include "core/color.h"
 #include "core/image.h"
 #include "core/image_io.h"
+#include "tonemap/display.h"
 
 namespace softcam::tonemap {
 
@@ -72,9 +73,9 @@ public:
     PngImage Encode(const ImageRGBA& toned) const;
     /// Encode's codes for a window: 8 bits a channel (a deeper display's codes shifted down to
     /// their top 8 bits) and alpha 255 (an opaque window: background pixels, alpha 0, have colour
-    /// codes 0), into `rgba` (width * height * 4 bytes). Encode's colour codes without its
-    /// 16-bit image.
-    void EncodeRgba8(const ImageRGBA& toned, uint8_t* rgba) const;
+    /// codes 0), into `pixels` (width * height * 4 bytes, in `order`). Encode's colour codes
+    /// without its 16-bit image.
+    void EncodeRgba8(const ImageRGBA& toned, uint8_t* pixels, WindowByteOrder order = WindowByteOrder::Rgba) const;
     /// Display-encoded float values in [0, 1], straight alpha, no dither.
     ImageRGBA EncodeFloat(const ImageRGBA& toned) const;
 

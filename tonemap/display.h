@@ -20,6 +20,10 @@ enum class EncodingCurve {
     Gamma24,   ///< inverse BT.1886 with zero black, V = L^(1/2.4) (Rec.2020 SDR displays)
 };
 
+/// The byte order of a window's 8-bit pixels (EncodeRowRgba8, ColorPipeline::EncodeRgba8): R, G, B,
+/// A in memory, or B, G, R, A (the X11 and Windows framebuffers' XRGB8888 on a little-endian CPU).
+enum class WindowByteOrder { Rgba, Bgra };
+
 struct DisplayTarget {
     std::string name;  ///< "srgb", "p3", "rec2020"
     color::Chromaticities primaries;

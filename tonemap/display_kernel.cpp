@@ -152,14 +152,15 @@ HWY_INLINE void CodesVector(DF df, const DisplayKernel& k, const float* HWY_REST
                           hn::DemoteTo(d16, c.alpha), d16, out);
 }
 
-// The window's pixels: the colour codes' top 8 bits (codes >> shift), alpha 255.
+// The window's pixels: the colour codes' top 8 bits (codes >> shift), alpha 255; red first, or
+// blue first (bgra).
 HWY_INLINE void Rgba8Vector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, uint32_t x,
-                            const uint32_t rowSeeds[3], int shift, uint8_t* HWY_RESTRICT out) {
+                            const uint32_t rowSeeds[3], int shift, bool bgra, uint8_t* HWY_RESTRICT out) {
     const hn::Rebind<uint8_t, DI> d8;
     const Codes c = CodesOf(df, k, rgba, x, rowSeeds);
     const auto narrow = [&](VI v) { return hn::DemoteTo(d8, hn::ShiftRightSame(v, shift)); };
-    hn::StoreInterleaved4(narrow(c.colour[0]), narrow(c.colour[1]), narrow(c.colour[2]), hn::Set(d8, uint8_t{255}), d8,
-                          out);
+    const auto first = narrow(c.colour[bgra ? 2 : 0]), third = narrow(c.colour[bgra ? 0 : 2]);
+    hn::StoreInterleaved4(first, narrow(c.colour[1]), third, hn::Set(d8, uint8_t{255}), d8, out);
 }
 
 HWY_INLINE void FloatVector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, float* HWY_RESTRICT out) {
@@ -195,11 +196,11 @@ void EncodeRowCodesKernel(const DisplayKernel& k, const float* rgba, size_t n, u
 }
 
 void EncodeRowRgba8Kernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
-                          uint8_t* out) {
+                          bool bgra, uint8_t* out) {
     const DF df;
     const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
     ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint8_t* pixels) {
-        Rgba8Vector(df, k, in, x, rowSeeds, shift, pixels);
+        Rgba8Vector(df, k, in, x, rowSeeds, shift, bgra, pixels);
     });
 }
 
@@ -343,9 +344,9 @@ void EncodeRowCodes(const DisplayKernel& k, const float* rgba, size_t n, uint32_
 }
 
 void EncodeRowRgba8(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
-                    uint8_t* out) {
+                    uint8_t* out, WindowByteOrder order) {
     if (n == 0) return;
-    HWY_DYNAMIC_DISPATCH(EncodeRowRgba8Kernel)(k, rgba, n, x0, y, shift, out);
+    HWY_DYNAMIC_DISPATCH(EncodeRowRgba8Kernel)(k, rgba, n, x0, y, shift, order == WindowByteOrder::Bgra, out);
 }
 
 void EncodeRowFloat(const DisplayKernel& k, const float* rgba, size_t n, float* out) {

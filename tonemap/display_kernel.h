@@ -68,10 +68,11 @@ struct DisplayKernel {
 /// straight alpha, 0..maxCode). x0 and y are the pixels' image coordinates (the dither's hash).
 /// Dispatches to the best Highway target (or the one hwy::SetSupportedTargetsForTest forces).
 void EncodeRowCodes(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, uint16_t* out);
-/// EncodeRowCodes' codes as a window's 8-bit RGBA: each colour code shifted right by `shift` (0
-/// for 8-bit codes, bits - 8 for deeper ones), alpha 255. The same codes, without the 16-bit row.
+/// EncodeRowCodes' codes as a window's 8-bit pixels: each colour code shifted right by `shift` (0
+/// for 8-bit codes, bits - 8 for deeper ones), alpha 255, in `order`. The same codes, without the
+/// 16-bit row.
 void EncodeRowRgba8(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
-                    uint8_t* out);
+                    uint8_t* out, WindowByteOrder order = WindowByteOrder::Rgba);
 /// As EncodeRowCodes, display-encoded float values in [0, 1] and straight alpha, no dither.
 void EncodeRowFloat(const DisplayKernel& k, const float* rgba, size_t n, float* out);
 

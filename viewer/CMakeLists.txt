@@ -24,7 +24,8 @@ add_executable(softcam
   cmd_validate.cpp
   cmd_version.cpp
   cmd_view.cpp
-  display_flags.cpp)
+  display_flags.cpp
+  presenter.cpp)
 target_link_libraries(softcam PRIVATE softcam::pipeline softcam::viewer_logic softcam::gl softcam_flags CLI11::CLI11
   nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO OpenEXR::OpenEXR OpenColorIO::OpenColorIO
   TBB::tbb hwy::hwy SDL2::SDL2)

@@ -2,7 +2,8 @@
 // viewer::Action values and applies them to the ViewerState; a render thread draws each frame
 // (the raster path, progressive over pyramids: it never waits for tiles), meters it, tones it,
 // draws the HUD, the icons and the help, encodes it for the display and hands the 8-bit codes
-// back to the event thread, which uploads them into a streaming texture and presents.
+// back to the event thread, which copies them into the window's framebuffer (or uploads them to
+// a streaming texture of an SDL renderer: viewer/presenter.h) and presents.
 #define SDL_MAIN_HANDLED
 #include <SDL.h>
 #include <sys/resource.h>
@@ -33,6 +34,7 @@
 #include "viewer/cli_common.h"
 #include "viewer/display_flags.h"
 #include "viewer/pipeline.h"
+#include "viewer/presenter.h"
 #include "viewer/viewer_script.h"
 #include "viewer/viewer_state.h"
 
@@ -66,6 +68,7 @@ struct ViewArgs {
     HttpFlags http;
     DisplayFlags display;
     bool quiet = false;
+    std::string present = "framebuffer";
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -81,6 +84,7 @@ struct FrameRequest {
     bool hud = false, help = false;
     std::vector<viewer::IconInfo> icons;
     double uiScale = 1;
+    tonemap::WindowByteOrder order = tonemap::WindowByteOrder::Rgba;  ///< the presenter's
     double time = 0;       ///< the exposure's clock, seconds
     bool keepPng = false;  ///< --record: keep the encoded image
     double fps = 0;        ///< for the HUD
@@ -88,7 +92,7 @@ struct FrameRequest {
 
 struct FrameResult {
     int width = 0, height = 0;
-    std::vector<uint8_t> rgba;  ///< width x height x 4, alpha 255
+    std::vector<uint8_t> rgba;  ///< width x height x 4 in the request's byte order, alpha 255
     PngImage png;               ///< when keepPng
     bool complete = true;       ///< every tile the frame samples and its metering reads was resident
     bool gliding = false;       ///< the exposure is still more than 1/64 stop from its target
@@ -221,7 +225,7 @@ public:
         result.height = frame.Height();
         result.rgba = std::move(spare);
         result.rgba.resize(frame.PixelCount() * 4);
-        colour_.EncodeRgba8(frame, result.rgba.data());
+        colour_.EncodeRgba8(frame, result.rgba.data(), r.order);
         if (r.keepPng) result.png = colour_.Encode(frame);  // --record: the same codes, at full depth
         result.encodeMs = MsSince(t);
         result.totalMs = MsSince(start);
@@ -330,12 +334,9 @@ std::optional<viewer::Key> MapKey(SDL_Keycode sym, bool shift) {
 
 struct SdlContext {
     SDL_Window* window = nullptr;
-    SDL_Renderer* renderer = nullptr;
-    SDL_Texture* texture = nullptr;
-    int textureW = 0, textureH = 0;
+    std::unique_ptr<Presenter> presenter;  ///< on the window: destroyed first
     ~SdlContext() {
-        if (texture) SDL_DestroyTexture(texture);
-        if (renderer) SDL_DestroyRenderer(renderer);
+        presenter.reset();
         if (window) SDL_DestroyWindow(window);
         SDL_Quit();
     }
@@ -412,10 +413,14 @@ void RunView(const ViewArgs& a) {
                                   SDL_WINDOWPOS_CENTERED, SDL_WINDOWPOS_CENTERED, width, height,
                                   SDL_WINDOW_RESIZABLE | SDL_WINDOW_ALLOW_HIGHDPI);
     if (!sdl.window) throw IoError(std::string("cannot open a window: ") + SDL_GetError());
-    sdl.renderer = SDL_CreateRenderer(sdl.window, -1, 0);
-    if (!sdl.renderer) throw IoError(std::string("cannot create an SDL renderer: ") + SDL_GetError());
+    const PresentPath presentPath = ParsePresentPath(a.present);
+    sdl.presenter = std::make_unique<Presenter>(sdl.window, presentPath);
+    if (sdl.presenter->Path() != presentPath && !a.quiet) {
+        Notice("the window has no framebuffer SDL can give (" + sdl.presenter->FallbackReason() + "); presenting through " +
+               sdl.presenter->Describe());
+    }
     int drawW = width, drawH = height;
-    SDL_GetRendererOutputSize(sdl.renderer, &drawW, &drawH);
+    sdl.presenter->DrawableSize(&drawW, &drawH);
     int winW = width, winH = height;
     SDL_GetWindowSize(sdl.window, &winW, &winH);
 
@@ -506,7 +511,7 @@ void RunView(const ViewArgs& a) {
     auto scaleX = [&]() {
         int ww = 1, wh = 1, dw = 1, dh = 1;
         SDL_GetWindowSize(sdl.window, &ww, &wh);
-        SDL_GetRendererOutputSize(sdl.renderer, &dw, &dh);
+        sdl.presenter->DrawableSize(&dw, &dh);
         return std::pair<double, double>(ww > 0 ? double(dw) / ww : 1.0, wh > 0 ? double(dh) / wh : 1.0);
     };
     auto handleEffects = [&](const viewer::Effects& fx) {
@@ -537,7 +542,7 @@ void RunView(const ViewArgs& a) {
                 // A resize, or a move to a screen of another pixel density (hi-DPI): the
                 // drawable size and its pixels per window unit, which scale the icons and text.
                 int dw = 1, dh = 1, ww = 1, wh = 1;
-                SDL_GetRendererOutputSize(sdl.renderer, &dw, &dh);
+                sdl.presenter->DrawableSize(&dw, &dh);
                 SDL_GetWindowSize(sdl.window, &ww, &wh);
                 apply(viewer::Resize{dw, dh, ww > 0 ? std::max(1.0, double(dw) / double(ww)) : 1.0});
             } else if (e.window.event == SDL_WINDOWEVENT_FOCUS_LOST) {
@@ -599,6 +604,7 @@ void RunView(const ViewArgs& a) {
         r.help = state.HelpVisible();
         r.icons = state.Icons();
         r.uiScale = state.UiScale();
+        r.order = sdl.presenter->Order();
         r.time = time;
         r.keepPng = recording;
         r.fps = fpsShown;
@@ -616,17 +622,7 @@ void RunView(const ViewArgs& a) {
         state.ClearRedraw();
     };
     auto present = [&](FrameResult& f) {
-        if (!sdl.texture || sdl.textureW != f.width || sdl.textureH != f.height) {
-            if (sdl.texture) SDL_DestroyTexture(sdl.texture);
-            sdl.texture = SDL_CreateTexture(sdl.renderer, SDL_PIXELFORMAT_RGBA32, SDL_TEXTUREACCESS_STREAMING, f.width, f.height);
-            if (!sdl.texture) throw IoError(std::string("cannot create an SDL texture: ") + SDL_GetError());
-            sdl.textureW = f.width, sdl.textureH = f.height;
-        }
-        SDL_UpdateTexture(sdl.texture, nullptr, f.rgba.data(), f.width * 4);
-        SDL_SetRenderDrawColor(sdl.renderer, 0, 0, 0, 255);
-        SDL_RenderClear(sdl.renderer);
-        SDL_RenderCopy(sdl.renderer, sdl.texture, nullptr, nullptr);
-        SDL_RenderPresent(sdl.renderer);
+        sdl.presenter->Present(f.rgba.data(), f.width, f.height);
         const auto now = Clock::now();
         const double interval = std::chrono::duration<double>(now - lastPresent).count();
         if (interval > 0) fpsShown = fpsShown == 0 ? 1 / interval : 0.9 * fpsShown + 0.1 / interval;
@@ -793,6 +789,11 @@ void AddViewCommand(CLI::App& app) {
     c->add_option("--cache-mb", args->cacheMb, "Tile cache budget in MiB (0 = a quarter of memory)")
         ->check(CLI::Range(0, 1 << 20));
     AddDisplayOptions(c, &args->display);
+    c->add_option("--present", args->present,
+                  "How frames reach the screen: framebuffer (the window's own, SDL_GetWindowSurface; the renderer "
+                  "where SDL has none) or renderer (an SDL renderer's streaming texture)")
+        ->check(CLI::IsMember({"framebuffer", "renderer"}))
+        ->capture_default_str();
     c->add_flag("-q,--quiet", args->quiet, "Print only what V prints");
     c->callback([args] { RunView(*args); });
 }

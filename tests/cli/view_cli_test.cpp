@@ -237,7 +237,7 @@ TEST_CASE("view under Xvfb: a recorded script equals softcam render and every co
 }
 
 #ifdef SOFTCAM_XSHOT_EXE
-TEST_CASE("view under Xvfb: a screenshot of the window (X11) equals softcam render of the same view within 1 LSB") {
+TEST_CASE("view under Xvfb: a screenshot of the window (X11) equals softcam render of the same view within 1 LSB, on both present paths") {
     const std::unique_ptr<XvfbServer> xvfb = StartXvfbOrSkip("the viewer's screenshot test");
     if (!xvfb) return;
     const XvfbServer& server = *xvfb;
@@ -249,32 +249,41 @@ TEST_CASE("view under Xvfb: a screenshot of the window (X11) equals softcam rend
         out << "0 tick\n6 tick\n";  // six seconds of the initial view
     }
     const std::string view = "lens=perspective,fov=75,yaw=-40,pitch=10,roll=0";
-    test::ProcessResult viewer;
-    std::thread run([&] {
-        viewer = test::RunProcess({SOFTCAM_EXE, "view", kSample, "--size", "320x180", "--view", view, "--tonemap",
-                                   "fixed", "--no-icons", "--script", script},
-                                  60, 0, env);
-    });
-    // The window appears (the first call waits for it), then its first frames are presented.
-    const std::string shot = dir + "/window.png";
-    const test::ProcessResult first = test::RunProcess({SOFTCAM_XSHOT_EXE, "softcam view", shot, "--wait", "30"}, 40, 0, env);
-    std::this_thread::sleep_for(std::chrono::seconds(2));
-    const test::ProcessResult second = test::RunProcess({SOFTCAM_XSHOT_EXE, "softcam view", shot}, 20, 0, env);
-    run.join();
-    INFO(first.output);
-    INFO(second.output);
-    INFO(viewer.output);
-    REQUIRE(first.exitCode == 0);
-    REQUIRE(second.exitCode == 0);
-    CHECK(viewer.exitCode == 0);
     const std::string rendered = dir + "/render.png";
     REQUIRE(test::RunSoftcam({"render", kSample, "-o", rendered, "--size", "320x180", "--view", view, "--tonemap", "fixed",
                               "-q"})
                 .exitCode == 0);
-    const Rgb8 window = ReadRgb8(shot), reference = ReadRgb8(rendered);
-    CHECK(window.width == 320);
-    CHECK(window.height == 180);
-    CHECK(MaxDifference(window, reference) <= 1);
+    const Rgb8 reference = ReadRgb8(rendered);
+    // The window's framebuffer (the default; X11's is blue first, so the render thread encodes
+    // BGRA) and an SDL renderer's texture (RGBA).
+    for (const std::string present : {"framebuffer", "renderer"}) {
+        CAPTURE(present);
+        test::ProcessResult viewer;
+        std::thread run([&] {
+            viewer = test::RunProcess({SOFTCAM_EXE, "view", kSample, "--size", "320x180", "--view", view, "--tonemap",
+                                       "fixed", "--no-icons", "--present", present, "--script", script},
+                                      60, 0, env);
+        });
+        // The window appears (the first call waits for it), then its first frames are presented.
+        const std::string shot = dir + "/window-" + present + ".png";
+        const test::ProcessResult first =
+            test::RunProcess({SOFTCAM_XSHOT_EXE, "softcam view", shot, "--wait", "30"}, 40, 0, env);
+        std::this_thread::sleep_for(std::chrono::seconds(2));
+        const test::ProcessResult second = test::RunProcess({SOFTCAM_XSHOT_EXE, "softcam view", shot}, 20, 0, env);
+        run.join();
+        INFO(first.output);
+        INFO(second.output);
+        INFO(viewer.output);
+        REQUIRE(first.exitCode == 0);
+        REQUIRE(second.exitCode == 0);
+        CHECK(viewer.exitCode == 0);
+        // Xvfb has a framebuffer to give: no fallback to the renderer.
+        CHECK(viewer.output.find("presenting through") == std::string::npos);
+        const Rgb8 window = ReadRgb8(shot);
+        CHECK(window.width == 320);
+        CHECK(window.height == 180);
+        CHECK(MaxDifference(window, reference) <= 1);
+    }
 }
 
 // Issue 8: the viewer over HTTP keeps running on coarser data while nginx is down, and recovers

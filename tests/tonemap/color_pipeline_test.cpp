@@ -329,6 +329,13 @@ TEST_CASE("The display kernel equals its scalar reference on every target, for e
                     for (size_t i = 0; i < 4 * n; ++i) differ += window[i] != (i % 4 == 3 ? 255 : uint8_t(scalar[i] >> shift));
                     for (size_t i = 4 * n; i < window.size(); ++i) differ += window[i] != 7;
                     CHECK(differ == 0);
+                    // Blue first (an XRGB8888 framebuffer): the same bytes with red and blue swapped.
+                    std::vector<uint8_t> bgra(4 * n + 4, 7);
+                    EncodeRowRgba8(k, pixels.data(), n, 5, 11, shift, bgra.data(), WindowByteOrder::Bgra);
+                    size_t swapped = 0;
+                    for (size_t i = 0; i < 4 * n; ++i) swapped += bgra[i] != window[i % 4 == 3 || i % 4 == 1 ? i : i ^ 2];
+                    for (size_t i = 4 * n; i < bgra.size(); ++i) swapped += bgra[i] != 7;
+                    CHECK(swapped == 0);
                     std::vector<float> fs(4 * n + 4, 7), fr(4 * n + 4, 7);
                     EncodeRowFloat(k, pixels.data(), n, fs.data());
                     EncodeRowFloatScalar(k, pixels.data(), n, fr.data());
@@ -369,7 +376,7 @@ TEST_CASE("ColorPipeline::Encode gives the same bits for any thread count and ev
     }
 }
 
-TEST_CASE("ColorPipeline::EncodeRgba8 gives Encode's codes, narrowed to 8 bits, alpha 255, for every path") {
+TEST_CASE("ColorPipeline::EncodeRgba8 gives Encode's codes, narrowed to 8 bits, alpha 255, in either byte order, for every path") {
     ScopedOcio noOcio(nullptr);
     const std::vector<float> pixels = HostilePixels(211 * 37, 5);
     ImageRGBA image(211, 37);
@@ -383,12 +390,16 @@ TEST_CASE("ColorPipeline::EncodeRgba8 gives Encode's codes, narrowed to 8 bits, 
         std::vector<uint8_t> rgba(image.PixelCount() * 4, 7);
         p.EncodeRgba8(image, rgba.data());
         const int shift = png.bits - 8;
-        size_t differ = 0;
+        std::vector<uint8_t> bgra(image.PixelCount() * 4, 7);
+        p.EncodeRgba8(image, bgra.data(), WindowByteOrder::Bgra);
+        size_t differ = 0, swapped = 0;
         for (size_t i = 0; i < rgba.size(); ++i) {
             const uint8_t want = i % 4 == 3 ? 255 : uint8_t(png.pixels[i] >> shift);
             differ += rgba[i] != want;
+            swapped += bgra[i % 4 == 3 || i % 4 == 1 ? i : i ^ 2] != want;
         }
         CHECK(differ == 0);
+        CHECK(swapped == 0);
     }
 }
 
