@@ -311,8 +311,20 @@ void CheckFrameOptions(const View& view, const RasterRenderOptions& options) {
 class SamplingSink final : public QuadSink {
 public:
     SamplingSink(const LevelTexels& texels, const std::vector<TriangleShading>& shading, bool wrapU, bool trilinear,
-                 ImageRGBA& out, RasterDebug* debug)
-        : sampler_(texels, wrapU, trilinear), shading_(shading), out_(out), debug_(debug) {}
+                 const std::array<float, 3>& background, ImageRGBA& out, RasterDebug* debug)
+        : sampler_(texels, wrapU, trilinear), shading_(shading), background_(background), out_(out), debug_(debug) {}
+
+    // The background (alpha 0: nothing seen) under the tile's triangles, tile by tile: a pass of
+    // its own over the frame wrote 15 MB at 1280x720 that shading then read back from memory.
+    void BeginTile(const PixelRect& tile) override {
+        for (int y = tile.y0; y < tile.y1; ++y) {
+            float* row = out_.Pixel(tile.x0, y);
+            for (int x = 0; x < tile.x1 - tile.x0; ++x) {
+                row[4 * x] = background_[0], row[4 * x + 1] = background_[1];
+                row[4 * x + 2] = background_[2], row[4 * x + 3] = 0.0f;
+            }
+        }
+    }
 
     void Shade(const TriangleSetup& triangle, std::span<const QuadFragment> quads, const PixelRect& /*tile*/) override {
         const TriangleShading& s = shading_[triangle.id];
@@ -378,6 +390,7 @@ public:
 private:
     const FrameSampler sampler_;
     const std::vector<TriangleShading>& shading_;
+    const std::array<float, 3> background_;
     ImageRGBA& out_;
     RasterDebug* debug_;
 };
@@ -409,23 +422,16 @@ void RenderFrame(const LevelTexels& source, const InputMapping& mapping, const V
     const AssembledTriangles assembled = MeshAndSetUp(mapping, view, options, stats, /*keepCorners=*/false);
 
     auto t0 = Clock::now();
+    // Every pixel is written: the background tile by tile (SamplingSink::BeginTile), then the
+    // triangles over it.
     if (out.Width() != view.width || out.Height() != view.height) out = ImageRGBA(view.width, view.height);
-    // Background everywhere first (alpha 0: nothing seen); the rows in parallel.
-    tbb::parallel_for(tbb::blocked_range<int>(0, view.height, 16), [&](const tbb::blocked_range<int>& rows) {
-        for (int y = rows.begin(); y < rows.end(); ++y) {
-            float* row = out.Row(y);
-            for (int x = 0; x < view.width; ++x) {
-                row[4 * x] = options.background[0], row[4 * x + 1] = options.background[1];
-                row[4 * x + 2] = options.background[2], row[4 * x + 3] = 0.0f;
-            }
-        }
-    });
     if (options.debug) {
         options.debug->coverage = ImageRGBA(view.width, view.height);
         options.debug->uv = ImageRGBA(view.width, view.height);
         options.debug->lod = ImageRGBA(view.width, view.height);
     }
-    SamplingSink sink(source, assembled.shading, mapping.WrapU(), options.trilinear, out, options.debug);
+    SamplingSink sink(source, assembled.shading, mapping.WrapU(), options.trilinear, options.background, out,
+                      options.debug);
     RasterOptions raster;
     raster.tileSize = options.tileSize;
     raster.threads = 0;  // the frame's arena

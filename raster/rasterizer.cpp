@@ -134,6 +134,7 @@ RasterStats Rasterize(std::span<const TriangleSetup> triangles, int width, int h
             for (int tile = range.begin(); tile < range.end(); ++tile) {
                 worker.stats = {};
                 const PixelRect rect = grid.Tile(tile);
+                sink.BeginTile(rect);
                 for (const uint32_t index : bins[size_t(tile)]) {
                     RasterizeTriangleInTile(triangles[index], rect, options.forceInt64, worker, sink);
                 }

@@ -40,6 +40,10 @@ struct QuadFragment {
 class QuadSink {
 public:
     virtual ~QuadSink() = default;
+    /// Called once for every tile of the grid, covered or not, on the thread that shades it,
+    /// before that tile's Shade calls: a sink that clears its pixels here writes each tile while
+    /// it is in cache, instead of the whole frame in a pass of its own.
+    virtual void BeginTile(const PixelRect& /*tile*/) {}
     virtual void Shade(const TriangleSetup& triangle, std::span<const QuadFragment> quads,
                        const PixelRect& tile) = 0;
 };
