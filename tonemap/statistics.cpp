@@ -102,6 +102,17 @@ public:
                     std::memcpy(buffer + 4 * run.begin, first, 4 * sizeof(float) * (run.end - run.begin));
                     continue;
                 }
+                // An absent tile read from one resident ancestor (the same texels Texel finds and
+                // counts, without walking the coarser levels per texel: 2% of a streaming
+                // session's time was that walk).
+                TileSetTexels::FallbackWindow fallback;
+                if (!first && tiles_->AbsentTileFallback(level_, columns_[run.begin], y, &fallback)) {
+                    for (size_t i = run.begin; i < run.end; ++i) {
+                        std::memcpy(buffer + 4 * i, fallback.Texel(columns_[i], y), 4 * sizeof(float));
+                    }
+                    tiles_->AddFallbacks(run.end - run.begin);
+                    continue;
+                }
                 for (size_t i = run.begin; i < run.end; ++i) {
                     const float* texel = first ? first + 4 * std::ptrdiff_t(columns_[i] - columns_[run.begin])
                                                : texels_.Texel(level_, columns_[i], y);  // its ancestor

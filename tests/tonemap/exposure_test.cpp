@@ -6,11 +6,14 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <memory>
 #include <random>
 
+#include "core/level_texels.h"
 #include "core/math.h"
 #include "core/mip.h"
 #include "core/patterns.h"
+#include "core/tile_source.h"
 #include "tonemap/exposure.h"
 #include "tonemap/histogram.h"
 #include "tonemap/histogram_kernel.h"
@@ -656,7 +659,7 @@ TEST_CASE("the histogram kernels give the scalar references' bits on every compi
     CHECK(targets.size() >= 2);
 }
 
-TEST_CASE("the row-based metering gives the per-sample definition's histograms: direct and virtual texels, wrap, strides") {
+TEST_CASE("the row-based metering gives the per-sample definition's histograms: direct and virtual texels, a tile set missing tiles, wrap, strides") {
     const LumaWeights luma = WorkingSpaceLuma(color::Rec709());
     const MipChain mips(HostileImage(203, 101, 9));
     const MipChainTexels direct(mips);
@@ -683,6 +686,29 @@ TEST_CASE("the row-based metering gives the per-sample definition's histograms: 
             CHECK(got.context == expected.context);
             CHECK(got.gradient == expected.gradient);
         }
+    }
+    // A tile set with tiles missing (read from their finest resident ancestor): the same
+    // histograms and the same fallback count as reading it texel by texel.
+    const auto source = MakeMemoryPyramid(MipChain(HostileImage(256, 128, 9)), 32);  // levels that halve
+    TileSetTexels::TileMap tiles;
+    for (int l = 0; l < source->Info().LevelCount(); ++l)
+        for (int ty = 0; ty < source->Info().TilesY(l); ++ty)
+            for (int tx = 0; tx < source->Info().TilesX(l); ++tx) {
+                const TileKey key{l, tx, ty};
+                if (l >= 2 || (tx * 7 + ty * 3 + l) % 4 < 2)
+                    tiles.emplace(key, std::make_shared<const ImageRGBA>(source->ReadTile(key)));
+            }
+    for (const Case& c : cases) {
+        StatisticsPlan plan;
+        plan.visible = true;
+        plan.context = c.context, plan.gradient = c.gradient;
+        const TileSetTexels fast(source->Info(), tiles), reference(source->Info(), tiles);
+        FrameHistograms expected, got;
+        ReferenceTexelHistograms(reference, plan, luma, &expected);
+        CollectTexelHistograms(fast, plan, luma, &got);
+        CHECK(got.context == expected.context);
+        CHECK(got.gradient == expected.gradient);
+        CHECK(fast.FallbackCount() > 0);  // the case reads absent tiles
     }
     const ImageRGBA frame = HostileImage(331, 197, 4);
     for (int stride : {1, 2, 3, 4}) {
