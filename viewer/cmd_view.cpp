@@ -22,8 +22,12 @@
 #include <thread>
 #include <vector>
 
+#include <tbb/task_arena.h>
+#include <tbb/task_group.h>
+
 #include "core/bitmap_font.h"
 #include "core/error.h"
+#include "core/fp_env.h"
 #include "core/image_io.h"
 #include "core/math.h"
 #include "raster/mesh_renderer.h"
@@ -171,11 +175,21 @@ class FrameRenderer {
 public:
     FrameRenderer(Scene& scene, const tonemap::ColorPipeline& colour, const tonemap::ToneSettings& tone, int threads)
         : scene_(scene), colour_(colour), luma_(colour.LuminanceWeights()), controller_(tone) {
-        options_.threads = threads;
+        // --threads N: every stage of the frame in one arena of N (the renderer then uses the
+        // arena it runs in); 0: oneTBB's default arena, all cores.
+        if (threads > 0) arena_.emplace(threads);
     }
 
     /// `spare`: a presented frame's buffer to reuse (or empty).
     FrameResult Render(const FrameRequest& r, std::vector<uint8_t> spare) {
+        if (!arena_) return RenderHere(r, std::move(spare));
+        FrameResult result;
+        arena_->execute([&] { result = RenderHere(r, std::move(spare)); });
+        return result;
+    }
+
+private:
+    FrameResult RenderHere(const FrameRequest& r, std::vector<uint8_t> spare) {
         FrameResult result;
         const auto start = Clock::now();
         if (r.toneChanged) controller_.SetSettings(r.tone);
@@ -183,21 +197,41 @@ public:
         const View view = ResolveView(r.spec, r.width, r.height, scene_.mapping.projection);
         // The frames live across calls: rendering into last frame's memory faults in no new pages.
         ImageRGBA& frame = progressive_.image;
-        if (scene_.cache) {
-            // The last frame's metering lacked these (its context reaches beyond the view).
-            progressive_.alsoWanted = meterMissing_;
-            raster::RenderRasterProgressiveInto(*scene_.cache, scene_.mapping, view, options_, progressive_);
-            result.complete = progressive_.complete;
-            result.retrying = progressive_.tilesRetrying > 0;
-            tilesMissing_ = progressive_.tilesMissing;
-            result.predictedFrames = progressive_.predictedFrames;
-            result.redrawnFrames = progressive_.redrawnFrames;
-        } else {
-            raster::RenderRasterInto(MipChainTexels(*scene_.mips), scene_.mapping, view, options_, frame);
+        // The metering's texel half (MeterFrameResident without the frame) runs beside the
+        // rendering: the mesh building at its start is mostly serial and would leave the other
+        // core idle. The frame's own histograms follow it.
+        tonemap::FrameHistograms histograms;
+        std::vector<TileKey> meterMissing;
+        tbb::task_group texelMeter;
+        texelMeter.run([&] {
+            ScopedFpEnvironment fp;
+            histograms = MeterTexelsResident(scene_, view, luma_, {}, &meterMissing);
+        });
+        try {
+            if (scene_.cache) {
+                // The last frame's metering lacked these (its context reaches beyond the view).
+                progressive_.alsoWanted = meterMissing_;
+                raster::RenderRasterProgressiveInto(*scene_.cache, scene_.mapping, view, options_, progressive_);
+                result.complete = progressive_.complete;
+                result.retrying = progressive_.tilesRetrying > 0;
+                tilesMissing_ = progressive_.tilesMissing;
+                result.predictedFrames = progressive_.predictedFrames;
+                result.redrawnFrames = progressive_.redrawnFrames;
+            } else {
+                raster::RenderRasterInto(MipChainTexels(*scene_.mips), scene_.mapping, view, options_, frame);
+            }
+        } catch (...) {
+            try {
+                texelMeter.wait();
+            } catch (...) {
+            }
+            throw;
         }
         result.renderMs = MsSince(start);
         auto t = Clock::now();
-        const tonemap::FrameHistograms histograms = MeterFrameResident(scene_, view, frame, luma_, {}, &meterMissing_);
+        texelMeter.wait();  // rethrows the metering's exception
+        meterMissing_ = std::move(meterMissing);
+        tonemap::CollectViewHistograms(frame, luma_, {}, &histograms);
         // Exposure from coarser stand-ins is not the settled picture: draw again once they arrive.
         result.complete = result.complete && meterMissing_.empty();
         const tonemap::ExposureStatistics stats = tonemap::AnalyseHistograms(histograms);
@@ -235,7 +269,6 @@ public:
         return result;
     }
 
-private:
     void DrawHudText(ImageRGBA& frame, const FrameRequest& r) {
         const int scale = std::max(1, int(std::lround(r.uiScale)));
         char line[256];
@@ -283,7 +316,8 @@ private:
     const tonemap::ColorPipeline& colour_;
     tonemap::LumaWeights luma_;
     tonemap::ExposureController controller_;
-    raster::RasterRenderOptions options_;
+    std::optional<tbb::task_arena> arena_;  ///< with --threads N
+    raster::RasterRenderOptions options_;   ///< threads 0: the arena the frame runs in
     raster::ProgressiveFrame progressive_;  // the frame (and its recording pass), kept across calls
     std::vector<TileKey> meterMissing_;     // the tiles the last frame's metering lacked
     FrameResult last_;

@@ -384,11 +384,22 @@ tonemap::FrameHistograms MeterFrame(Scene& scene, const View& view, const ImageR
 tonemap::FrameHistograms MeterFrameResident(Scene& scene, const View& view, const ImageRGBA& frame,
                                             const tonemap::LumaWeights& luma, const tonemap::StatisticsOptions& options,
                                             std::vector<TileKey>* missing) {
-    if (missing) missing->clear();
-    if (scene.mips) return MeterFrame(scene, view, frame, luma, options);
-    if (!scene.cache) throw std::logic_error("MeterFrameResident: the scene holds no texels");
-    tonemap::FrameHistograms histograms;
+    tonemap::FrameHistograms histograms = MeterTexelsResident(scene, view, luma, options, missing);
     tonemap::CollectViewHistograms(frame, luma, options, &histograms);
+    return histograms;
+}
+
+tonemap::FrameHistograms MeterTexelsResident(Scene& scene, const View& view, const tonemap::LumaWeights& luma,
+                                             const tonemap::StatisticsOptions& options, std::vector<TileKey>* missing) {
+    if (missing) missing->clear();
+    tonemap::FrameHistograms histograms;
+    if (scene.mips) {
+        const MipChainTexels texels(*scene.mips);
+        tonemap::CollectTexelHistograms(texels, tonemap::PlanStatistics(scene.mapping, view, texels, options), luma,
+                                        &histograms);
+        return histograms;
+    }
+    if (!scene.cache) throw std::logic_error("MeterTexelsResident: the scene holds no texels");
     // The tiles the metering reads, then what of them (or of their ancestors) is resident: the
     // progressive frames' own gatherer (residency.h), which never waits and requests nothing.
     const PyramidInfo& info = scene.cache->Info();

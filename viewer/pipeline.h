@@ -137,5 +137,11 @@ tonemap::FrameHistograms MeterFrameResident(Scene& scene, const View& view, cons
                                             const tonemap::LumaWeights& luma,
                                             const tonemap::StatisticsOptions& options = {},
                                             std::vector<TileKey>* missing = nullptr);
+/// MeterFrameResident's half that does not read the frame: the context's and gradients' histograms
+/// (and the plan), `missing` as there; CollectViewHistograms of the frame completes it. The viewer
+/// runs it beside the frame's rendering, whose mesh building leaves a core idle (docs/viewer.md).
+tonemap::FrameHistograms MeterTexelsResident(Scene& scene, const View& view, const tonemap::LumaWeights& luma,
+                                             const tonemap::StatisticsOptions& options = {},
+                                             std::vector<TileKey>* missing = nullptr);
 
 }  // namespace softcam
