@@ -10,10 +10,12 @@
 #include <memory>
 
 #include "core/error.h"
+#include "core/fp_env.h"
 #include "core/image_io.h"
 #include "raster/gl_renderer.h"
 #include "raster/simd.h"
 #include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 
 #include "tonemap/color_pipeline.h"
 #include "tonemap/exposure.h"
@@ -98,10 +100,24 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
         if (frameStage) (void)MeterFrame(scene, view, loading, luma);  // and the metering's tiles
     }
     ImageRGBA& image = progressive ? progressiveFrame.image : completeImage;
+    // The frame stage as the viewer runs it (docs/viewer.md): where the texels are in memory or
+    // resident (progressive mode), the metering's texel half runs beside the rendering; the
+    // display encode writes the window's 8-bit pixels into a buffer reused across frames.
+    // Complete mode over a pyramid meters after rendering, as softcam render does.
+    const bool meterBeside = frameStage && (progressive || (c.renderer == "raster" && scene.mips));
+    std::vector<uint8_t> window;
     for (int frame = 0; frame < c.warmup + c.frames; ++frame) {
         double statisticsTime = 0, toneTime = 0, encodeTime = 0;
         const auto t0 = Clock::now();
         arena.execute([&] {
+            tonemap::FrameHistograms histograms;
+            tbb::task_group texelMeter;
+            if (meterBeside) {
+                texelMeter.run([&] {
+                    ScopedFpEnvironment fp;
+                    histograms = MeterTexelsResident(scene, view, luma);
+                });
+            }
             if (progressive) {
                 raster::RenderRasterProgressiveInto(*scene.cache, scene.mapping, view, rasterOptions, progressiveFrame,
                                                     &stats);
@@ -115,17 +131,23 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
             }
             if (!frameStage) return;
             const auto s0 = Clock::now();
-            const tonemap::ExposureStatistics exposure = tonemap::AnalyseHistograms(
-                progressive ? MeterFrameResident(scene, view, image, luma) : MeterFrame(scene, view, image, luma));
+            if (meterBeside) {
+                texelMeter.wait();
+                tonemap::CollectViewHistograms(image, luma, {}, &histograms);
+            } else {
+                histograms = MeterFrame(scene, view, image, luma);
+            }
+            const tonemap::ExposureStatistics exposure = tonemap::AnalyseHistograms(histograms);
             const tonemap::ToneParameters params = controller.Update(exposure, frame / 60.0);
             statisticsTime = MsSince(s0);
             const auto m0 = Clock::now();
             tonemap::ApplyTone(image, params, luma);
             toneTime = MsSince(m0);
             const auto e0 = Clock::now();
-            const PngImage png = colour.Encode(image);
+            window.resize(image.PixelCount() * 4);
+            colour.EncodeRgba8(image, window.data());
             encodeTime = MsSince(e0);
-            if (png.width != width) throw std::logic_error("bench: unexpected frame size");
+            if (image.Width() != width) throw std::logic_error("bench: unexpected frame size");
         });
         const double ms = MsSince(t0);
         if (frame < c.warmup) continue;
@@ -483,7 +505,8 @@ void AddBenchCommand(CLI::App& app) {
     c->add_option("--renderer", args->renderer, "raster or exact")
         ->check(CLI::IsMember({"raster", "exact"}))->capture_default_str();
     c->add_option("--stage", args->stage,
-                  "raster (render only) or frame (render, statistics, tone and display encode: the full frame)")
+                  "raster (render only) or frame (render, statistics, tone and display encode to 8-bit window "
+                  "pixels: the viewer's full frame)")
         ->check(CLI::IsMember({"raster", "frame"}))->capture_default_str();
     c->add_option("--mode", args->mode,
                   "A pyramid's frames: complete (every tile loaded first, as render draws) or progressive (the "
