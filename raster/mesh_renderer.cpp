@@ -409,7 +409,7 @@ void RenderRasterInto(const LevelTexels& source, const InputMapping& mapping, co
     CheckFrameOptions(view, options);
     RasterFrameStats stats;
     // One arena for the whole frame: the mesh (its cells evaluated in parallel, pure functions:
-    // the same mesh for any count), the background fill and the tiles.
+    // the same mesh for any count) and the tiles (each writing its background first).
     RunWithThreads(options.threads, [&] { RenderFrame(source, mapping, view, options, out, stats); });
     if (statsOut) *statsOut = stats;
 }

@@ -78,7 +78,13 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
     rasterOptions.tileSize = c.tileSize;
     raster::ExactOptions exactOptions;
     exactOptions.threads = c.threads;
-    // The frame stage: statistics, tone and display encode as the render command runs them.
+    // Inside the timed arena (below) the renderers use it, as the viewer's frame does: an arena of
+    // their own would split the workers between two.
+    raster::RasterRenderOptions rasterInArena = rasterOptions;
+    rasterInArena.threads = 0;
+    raster::ExactOptions exactInArena = exactOptions;
+    exactInArena.threads = 0;
+    // The frame stage: statistics, tone and display encode (below: as the viewer runs them).
     tonemap::ToneSettings toneSettings;
     toneSettings.mode = *tonemap::ParseToneMode(c.tonemap);
     tonemap::ExposureController controller(toneSettings);
@@ -119,15 +125,15 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
                 });
             }
             if (progressive) {
-                raster::RenderRasterProgressiveInto(*scene.cache, scene.mapping, view, rasterOptions, progressiveFrame,
+                raster::RenderRasterProgressiveInto(*scene.cache, scene.mapping, view, rasterInArena, progressiveFrame,
                                                     &stats);
                 if (!progressiveFrame.complete) throw std::logic_error("bench: a progressive frame lacks tiles");
             } else if (c.renderer == "raster" && scene.mips) {
                 // In-memory texels: one frame buffer reused, as the viewer does.
-                raster::RenderRasterInto(MipChainTexels(*scene.mips), scene.mapping, view, rasterOptions, image, &stats);
+                raster::RenderRasterInto(MipChainTexels(*scene.mips), scene.mapping, view, rasterInArena, image, &stats);
             } else {
-                image = c.renderer == "raster" ? RenderScene(scene, view, rasterOptions, nullptr, &stats)
-                                               : RenderScene(scene, view, exactOptions);
+                image = c.renderer == "raster" ? RenderScene(scene, view, rasterInArena, nullptr, &stats)
+                                               : RenderScene(scene, view, exactInArena);
             }
             if (!frameStage) return;
             const auto s0 = Clock::now();
@@ -181,8 +187,11 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
         {"mpix_per_s", double(width) * height / (msPerFrame * 1e3)},
         {"fps", 1000.0 / msPerFrame},
         {"tonemap", frameStage ? nlohmann::json(c.tonemap) : nlohmann::json(nullptr)},
-        // Per-stage medians in ms; statistics (metering: histograms and their analysis), tone and
-        // display encode (the built-in sRGB display, dithered to 8 bits) with --stage frame only.
+        // Per-stage medians in ms; statistics (metering: histograms and their analysis; with
+        // metering_beside_render only what is left of it after rendering: the wait for the texel
+        // half, the view histograms, the analysis), tone and display encode (the built-in sRGB
+        // display, dithered to 8 bits, into the window's 8-bit pixels) with --stage frame only.
+        {"metering_beside_render", frameStage ? nlohmann::json(meterBeside) : nlohmann::json(nullptr)},
         {"stages_ms",
          {{"mesh", stage(raster, Median(mesh))},
           {"setup", stage(raster, Median(setup))},

@@ -52,9 +52,11 @@ bool Presenter::OpenFramebuffer() {
     // SDL otherwise builds the "surface" on a renderer's texture where it can (on X11 too: that
     // is the llvmpipe path again); the user's SDL_FRAMEBUFFER_ACCELERATION still wins.
     SDL_SetHint(SDL_HINT_FRAMEBUFFER_ACCELERATION, "0");
+    SDL_ClearError();  // a driver without framebuffers fails without a message
     const SDL_Surface* surface = SDL_GetWindowSurface(window_);
     if (!surface) {
-        fallbackReason_ = SDL_GetError();
+        const char* error = SDL_GetError();
+        fallbackReason_ = error && *error ? error : "the video driver has no window framebuffers";
         return false;
     }
     path_ = PresentPath::Framebuffer;

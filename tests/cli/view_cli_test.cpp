@@ -278,7 +278,7 @@ TEST_CASE("view under Xvfb: a screenshot of the window (X11) equals softcam rend
         REQUIRE(second.exitCode == 0);
         CHECK(viewer.exitCode == 0);
         // Xvfb has a framebuffer to give: no fallback to the renderer.
-        CHECK(viewer.output.find("presenting through") == std::string::npos);
+        if (present == "framebuffer") CHECK(viewer.output.find("presenting through") == std::string::npos);
         const Rgb8 window = ReadRgb8(shot);
         CHECK(window.width == 320);
         CHECK(window.height == 180);

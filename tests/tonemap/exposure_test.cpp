@@ -688,7 +688,8 @@ TEST_CASE("the row-based metering gives the per-sample definition's histograms: 
         }
     }
     // A tile set with tiles missing (read from their finest resident ancestor): the same
-    // histograms and the same fallback count as reading it texel by texel.
+    // histograms as the definition, and the same fallback count as the same rows read texel by
+    // texel (through ForwardingTexels, which hides the tile set from the row reader).
     const auto source = MakeMemoryPyramid(MipChain(HostileImage(256, 128, 9)), 32);  // levels that halve
     TileSetTexels::TileMap tiles;
     for (int l = 0; l < source->Info().LevelCount(); ++l)
@@ -702,13 +703,17 @@ TEST_CASE("the row-based metering gives the per-sample definition's histograms: 
         StatisticsPlan plan;
         plan.visible = true;
         plan.context = c.context, plan.gradient = c.gradient;
-        const TileSetTexels fast(source->Info(), tiles), reference(source->Info(), tiles);
-        FrameHistograms expected, got;
+        const TileSetTexels fast(source->Info(), tiles), reference(source->Info(), tiles),
+            texelByTexel(source->Info(), tiles);
+        FrameHistograms expected, got, forwarded;
         ReferenceTexelHistograms(reference, plan, luma, &expected);
         CollectTexelHistograms(fast, plan, luma, &got);
         CHECK(got.context == expected.context);
         CHECK(got.gradient == expected.gradient);
+        CollectTexelHistograms(ForwardingTexels(texelByTexel), plan, luma, &forwarded);
+        CHECK(forwarded.context == expected.context);
         CHECK(fast.FallbackCount() > 0);  // the case reads absent tiles
+        CHECK(fast.FallbackCount() == texelByTexel.FallbackCount());
     }
     const ImageRGBA frame = HostileImage(331, 197, 4);
     for (int stride : {1, 2, 3, 4}) {
