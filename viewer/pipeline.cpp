@@ -355,14 +355,24 @@ ImageRGBA RenderScene(Scene& scene, const View& view, const raster::RasterRender
     return raster::RenderRasterComplete(*scene.cache, scene.mapping, view, options, stats, fallbacks);
 }
 
+namespace {
+
+// The context and gradient histograms of an image held in memory: every texel is there.
+void CollectMipChainHistograms(const MipChain& mips, const InputMapping& mapping, const View& view,
+                               const tonemap::LumaWeights& luma, const tonemap::StatisticsOptions& options,
+                               tonemap::FrameHistograms* out) {
+    const MipChainTexels texels(mips);
+    tonemap::CollectTexelHistograms(texels, tonemap::PlanStatistics(mapping, view, texels, options), luma, out);
+}
+
+}  // namespace
+
 tonemap::FrameHistograms MeterFrame(Scene& scene, const View& view, const ImageRGBA& frame,
                                     const tonemap::LumaWeights& luma, const tonemap::StatisticsOptions& options) {
     tonemap::FrameHistograms histograms;
     tonemap::CollectViewHistograms(frame, luma, options, &histograms);
     if (scene.mips) {
-        const MipChainTexels texels(*scene.mips);
-        tonemap::CollectTexelHistograms(texels, tonemap::PlanStatistics(scene.mapping, view, texels, options), luma,
-                                        &histograms);
+        CollectMipChainHistograms(*scene.mips, scene.mapping, view, luma, options, &histograms);
         return histograms;
     }
     if (!scene.cache) throw std::logic_error("MeterFrame: the scene holds no texels");
@@ -394,9 +404,7 @@ tonemap::FrameHistograms MeterTexelsResident(Scene& scene, const View& view, con
     if (missing) missing->clear();
     tonemap::FrameHistograms histograms;
     if (scene.mips) {
-        const MipChainTexels texels(*scene.mips);
-        tonemap::CollectTexelHistograms(texels, tonemap::PlanStatistics(scene.mapping, view, texels, options), luma,
-                                        &histograms);
+        CollectMipChainHistograms(*scene.mips, scene.mapping, view, luma, options, &histograms);
         return histograms;
     }
     if (!scene.cache) throw std::logic_error("MeterTexelsResident: the scene holds no texels");
