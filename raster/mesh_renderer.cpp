@@ -4,6 +4,7 @@
 #include <chrono>
 #include <optional>
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include <tbb/blocked_range.h>
@@ -312,17 +313,23 @@ class SamplingSink final : public QuadSink {
 public:
     SamplingSink(const LevelTexels& texels, const std::vector<TriangleShading>& shading, bool wrapU, bool trilinear,
                  const std::array<float, 3>& background, ImageRGBA& out, RasterDebug* debug)
-        : sampler_(texels, wrapU, trilinear), shading_(shading), background_(background), out_(out), debug_(debug) {}
+        : sampler_(texels, wrapU, trilinear), shading_(shading), out_(out), debug_(debug) {
+        for (int c = 0; c < 3; ++c) backgroundPixel_[c] = background[size_t(c)];
+        const float zero[4] = {};
+        blackBackground_ = std::memcmp(backgroundPixel_, zero, sizeof zero) == 0;
+    }
 
     // The background (alpha 0: nothing seen) under the tile's triangles, tile by tile: a pass of
     // its own over the frame wrote 15 MB at 1280x720 that shading then read back from memory.
     void BeginTile(const PixelRect& tile) override {
+        const size_t width = size_t(tile.x1 - tile.x0);
         for (int y = tile.y0; y < tile.y1; ++y) {
             float* row = out_.Pixel(tile.x0, y);
-            for (int x = 0; x < tile.x1 - tile.x0; ++x) {
-                row[4 * x] = background_[0], row[4 * x + 1] = background_[1];
-                row[4 * x + 2] = background_[2], row[4 * x + 3] = 0.0f;
+            if (blackBackground_) {
+                std::memset(row, 0, width * 4 * sizeof(float));  // +0.0f is all zero bits
+                continue;
             }
+            for (size_t x = 0; x < width; ++x) std::memcpy(row + 4 * x, backgroundPixel_, sizeof backgroundPixel_);
         }
     }
 
@@ -390,7 +397,8 @@ public:
 private:
     const FrameSampler sampler_;
     const std::vector<TriangleShading>& shading_;
-    const std::array<float, 3> background_;
+    float backgroundPixel_[4] = {0, 0, 0, 0};  ///< the background colour, alpha 0: nothing seen
+    bool blackBackground_ = false;
     ImageRGBA& out_;
     RasterDebug* debug_;
 };

@@ -373,35 +373,39 @@ TEST_CASE("mesh renderer: the background (alpha 0) fills every pixel no triangle
     const MipChain chain(test::Panorama(300, 100));
     const InputMapping partial = InputMapping::Spherical(300, 100, -1.5, 1.5, 0.5, -0.5);
     const View view = MakeView("lens=spherical,fov=360", 361, 181);
-    for (int tile : {16, 64, 128}) {
-        CAPTURE(tile);
-        RasterRenderOptions options;
-        options.tileSize = tile;
-        options.background = {0.25f, 0.5f, 0.75f};
-        const ImageRGBA fresh = RenderRaster(chain, partial, view, options);
-        ImageRGBA reused(361, 181);
-        for (int y = 0; y < 181; ++y)
-            for (int x = 0; x < 361; ++x)
-                for (int c = 0; c < 4; ++c) reused.Pixel(x, y)[c] = std::nanf("");
-        RenderRasterInto(MipChainTexels(chain), partial, view, options, reused);
-        CHECK(Identical(reused, fresh));
-        int background = 0, seen = 0, other = 0;
-        for (int y = 0; y < 181; ++y) {
-            for (int x = 0; x < 361; ++x) {
-                const float* p = fresh.Pixel(x, y);
-                if (p[3] == 0.0f && p[0] == 0.25f && p[1] == 0.5f && p[2] == 0.75f) {
-                    ++background;
-                } else if (p[3] > 0.0f) {
-                    ++seen;
-                } else {
-                    ++other;
+    // Black (written as zero bytes) and a colour (written pixel by pixel).
+    for (const std::array<float, 3> colour : {std::array<float, 3>{0, 0, 0}, std::array<float, 3>{0.25f, 0.5f, 0.75f}}) {
+        for (int tile : {16, 64, 128}) {
+            CAPTURE(tile);
+            CAPTURE(colour[0]);
+            RasterRenderOptions options;
+            options.tileSize = tile;
+            options.background = colour;
+            const ImageRGBA fresh = RenderRaster(chain, partial, view, options);
+            ImageRGBA reused(361, 181);
+            for (int y = 0; y < 181; ++y)
+                for (int x = 0; x < 361; ++x)
+                    for (int c = 0; c < 4; ++c) reused.Pixel(x, y)[c] = std::nanf("");
+            RenderRasterInto(MipChainTexels(chain), partial, view, options, reused);
+            CHECK(Identical(reused, fresh));
+            int background = 0, seen = 0, other = 0;
+            for (int y = 0; y < 181; ++y) {
+                for (int x = 0; x < 361; ++x) {
+                    const float* p = fresh.Pixel(x, y);
+                    if (p[3] == 0.0f && p[0] == colour[0] && p[1] == colour[1] && p[2] == colour[2]) {
+                        ++background;
+                    } else if (p[3] > 0.0f) {
+                        ++seen;
+                    } else {
+                        ++other;
+                    }
                 }
             }
+            CHECK(other == 0);
+            CHECK(background > 361 * 181 / 3);  // the extent is 172 of 360 degrees, 57 of 180
+            CHECK(seen > 361 * 181 / 8);
+            CHECK(fresh.Pixel(5, 90)[3] == 0.0f);  // longitude -175 degrees
+            CHECK(fresh.Pixel(180, 90)[3] > 0.0f);  // straight ahead
         }
-        CHECK(other == 0);
-        CHECK(background > 361 * 181 / 3);  // the extent is 172 of 360 degrees, 57 of 180
-        CHECK(seen > 361 * 181 / 8);
-        CHECK(fresh.Pixel(5, 90)[3] == 0.0f);  // longitude -175 degrees
-        CHECK(fresh.Pixel(180, 90)[3] > 0.0f);  // straight ahead
     }
 }
