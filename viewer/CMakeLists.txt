@@ -2,7 +2,8 @@
 softcam_add_library(pipeline
   SOURCES
     pipeline.cpp
-  PUBLIC_DEPS softcam::core softcam::raster softcam::tonemap)
+  PUBLIC_DEPS softcam::core softcam::raster softcam::tonemap
+  PRIVATE_DEPS TBB::tbb)
 
 # The viewer's logic without SDL (view state, actions, zoom about the cursor, animation, icons,
 # scripts; docs/viewer.md): what the tests drive.

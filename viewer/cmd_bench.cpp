@@ -8,14 +8,13 @@
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
+#include <optional>
 
 #include "core/error.h"
-#include "core/fp_env.h"
 #include "core/image_io.h"
 #include "raster/gl_renderer.h"
 #include "raster/simd.h"
 #include <tbb/task_arena.h>
-#include <tbb/task_group.h>
 
 #include "tonemap/color_pipeline.h"
 #include "tonemap/exposure.h"
@@ -116,14 +115,8 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
         double statisticsTime = 0, toneTime = 0, encodeTime = 0;
         const auto t0 = Clock::now();
         arena.execute([&] {
-            tonemap::FrameHistograms histograms;
-            tbb::task_group texelMeter;
-            if (meterBeside) {
-                texelMeter.run([&] {
-                    ScopedFpEnvironment fp;
-                    histograms = MeterTexelsResident(scene, view, luma);
-                });
-            }
+            std::optional<TexelMeterBeside> meter;
+            if (meterBeside) meter.emplace(scene, view, luma);
             if (progressive) {
                 raster::RenderRasterProgressiveInto(*scene.cache, scene.mapping, view, rasterInArena, progressiveFrame,
                                                     &stats);
@@ -137,13 +130,8 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
             }
             if (!frameStage) return;
             const auto s0 = Clock::now();
-            if (meterBeside) {
-                texelMeter.wait();
-                tonemap::CollectViewHistograms(image, luma, {}, &histograms);
-            } else {
-                histograms = MeterFrame(scene, view, image, luma);
-            }
-            const tonemap::ExposureStatistics exposure = tonemap::AnalyseHistograms(histograms);
+            const tonemap::ExposureStatistics exposure =
+                tonemap::AnalyseHistograms(meter ? meter->Finish(image) : MeterFrame(scene, view, image, luma));
             const tonemap::ToneParameters params = controller.Update(exposure, frame / 60.0);
             statisticsTime = MsSince(s0);
             const auto m0 = Clock::now();

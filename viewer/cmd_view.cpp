@@ -23,11 +23,9 @@
 #include <vector>
 
 #include <tbb/task_arena.h>
-#include <tbb/task_group.h>
 
 #include "core/bitmap_font.h"
 #include "core/error.h"
-#include "core/fp_env.h"
 #include "core/image_io.h"
 #include "core/math.h"
 #include "raster/mesh_renderer.h"
@@ -200,38 +198,24 @@ private:
         // The metering's texel half (MeterFrameResident without the frame) runs beside the
         // rendering: the mesh building at its start is mostly serial and would leave the other
         // core idle. The frame's own histograms follow it.
-        tonemap::FrameHistograms histograms;
         std::vector<TileKey> meterMissing;
-        tbb::task_group texelMeter;
-        texelMeter.run([&] {
-            ScopedFpEnvironment fp;
-            histograms = MeterTexelsResident(scene_, view, luma_, {}, &meterMissing);
-        });
-        try {
-            if (scene_.cache) {
-                // The last frame's metering lacked these (its context reaches beyond the view).
-                progressive_.alsoWanted = meterMissing_;
-                raster::RenderRasterProgressiveInto(*scene_.cache, scene_.mapping, view, options_, progressive_);
-                result.complete = progressive_.complete;
-                result.retrying = progressive_.tilesRetrying > 0;
-                tilesMissing_ = progressive_.tilesMissing;
-                result.predictedFrames = progressive_.predictedFrames;
-                result.redrawnFrames = progressive_.redrawnFrames;
-            } else {
-                raster::RenderRasterInto(MipChainTexels(*scene_.mips), scene_.mapping, view, options_, frame);
-            }
-        } catch (...) {
-            try {
-                texelMeter.wait();
-            } catch (...) {
-            }
-            throw;
+        TexelMeterBeside meter(scene_, view, luma_, &meterMissing);
+        if (scene_.cache) {
+            // The last frame's metering lacked these (its context reaches beyond the view).
+            progressive_.alsoWanted = meterMissing_;
+            raster::RenderRasterProgressiveInto(*scene_.cache, scene_.mapping, view, options_, progressive_);
+            result.complete = progressive_.complete;
+            result.retrying = progressive_.tilesRetrying > 0;
+            tilesMissing_ = progressive_.tilesMissing;
+            result.predictedFrames = progressive_.predictedFrames;
+            result.redrawnFrames = progressive_.redrawnFrames;
+        } else {
+            raster::RenderRasterInto(MipChainTexels(*scene_.mips), scene_.mapping, view, options_, frame);
         }
         result.renderMs = MsSince(start);
         auto t = Clock::now();
-        texelMeter.wait();  // rethrows the metering's exception
+        const tonemap::FrameHistograms histograms = meter.Finish(frame);
         meterMissing_ = std::move(meterMissing);
-        tonemap::CollectViewHistograms(frame, luma_, {}, &histograms);
         // Exposure from coarser stand-ins is not the settled picture: draw again once they arrive.
         result.complete = result.complete && meterMissing_.empty();
         const tonemap::ExposureStatistics stats = tonemap::AnalyseHistograms(histograms);

@@ -11,10 +11,13 @@
 #include <stdexcept>
 #include <sstream>
 
+#include <tbb/task_group.h>
+
 #include "core/error.h"
 #include "core/atomic_file.h"
 #include "core/dzi.h"
 #include "core/exr_pyramid.h"
+#include "core/fp_env.h"
 #include "core/icc_profile.h"
 #include "core/math.h"
 #include "core/patterns.h"
@@ -397,6 +400,39 @@ tonemap::FrameHistograms MeterFrameResident(Scene& scene, const View& view, cons
     tonemap::FrameHistograms histograms = MeterTexelsResident(scene, view, luma, options, missing);
     tonemap::CollectViewHistograms(frame, luma, options, &histograms);
     return histograms;
+}
+
+struct TexelMeterBeside::Task {
+    tbb::task_group group;
+    tonemap::FrameHistograms histograms;
+    tonemap::LumaWeights luma;
+    bool finished = false;
+};
+
+TexelMeterBeside::TexelMeterBeside(Scene& scene, const View& view, const tonemap::LumaWeights& luma,
+                                   std::vector<TileKey>* missing)
+    : task_(std::make_unique<Task>()) {
+    task_->luma = luma;
+    Task* task = task_.get();
+    task->group.run([&scene, view, task, missing] {
+        ScopedFpEnvironment fp;
+        task->histograms = MeterTexelsResident(scene, view, task->luma, {}, missing);
+    });
+}
+
+TexelMeterBeside::~TexelMeterBeside() {
+    if (task_->finished) return;
+    try {
+        task_->group.wait();
+    } catch (...) {  // the exception that unwinds this frame is the one to report
+    }
+}
+
+tonemap::FrameHistograms TexelMeterBeside::Finish(const ImageRGBA& frame) {
+    task_->finished = true;
+    task_->group.wait();  // rethrows the metering's exception
+    tonemap::CollectViewHistograms(frame, task_->luma, {}, &task_->histograms);
+    return std::move(task_->histograms);
 }
 
 tonemap::FrameHistograms MeterTexelsResident(Scene& scene, const View& view, const tonemap::LumaWeights& luma,

@@ -144,4 +144,24 @@ tonemap::FrameHistograms MeterTexelsResident(Scene& scene, const View& view, con
                                              const tonemap::StatisticsOptions& options = {},
                                              std::vector<TileKey>* missing = nullptr);
 
+/// MeterFrameResident split around the frame's rendering, as the viewer and `softcam bench
+/// --stage frame` run it: the constructor starts MeterTexelsResident as a oneTBB task in the
+/// calling arena (`missing` as there, written by that task: read it after Finish), the caller
+/// renders, Finish waits for the task (rethrowing its exception) and adds the frame's view
+/// histograms. The same histograms as MeterFrameResident over the same resident tiles. If Finish is
+/// never called (the rendering threw), the destructor still waits for the task.
+class TexelMeterBeside {
+public:
+    TexelMeterBeside(Scene& scene, const View& view, const tonemap::LumaWeights& luma,
+                     std::vector<TileKey>* missing = nullptr);
+    ~TexelMeterBeside();
+    TexelMeterBeside(const TexelMeterBeside&) = delete;
+    TexelMeterBeside& operator=(const TexelMeterBeside&) = delete;
+    tonemap::FrameHistograms Finish(const ImageRGBA& frame);
+
+private:
+    struct Task;
+    std::unique_ptr<Task> task_;
+};
+
 }  // namespace softcam

@@ -222,6 +222,15 @@ TEST_CASE("the viewer's metering reads resident tiles only, and meters as comple
         CHECK(resident.gradient == complete.gradient);
         CHECK(resident.context == inMemory.context);
         CHECK(resident.gradient == inMemory.gradient);
+        // Split around a rendering, as the viewer meters: the same histograms, tiled and in memory.
+        for (Scene* scene : {&tiled, &memory}) {
+            TexelMeterBeside beside(*scene, view, luma);
+            const FrameHistograms split = beside.Finish(frame);
+            CHECK(split.context == resident.context);
+            CHECK(split.gradient == resident.gradient);
+            CHECK(split.view == resident.view);
+            CHECK(split.viewPlain == resident.viewPlain);
+        }
     }
 }
 
@@ -258,6 +267,12 @@ TEST_CASE("the viewer's metering names the tiles it lacked, and a progressive fr
     CHECK(missing.empty());
     // Every tile in: the resident metering equals complete mode's and the in-memory image's.
     const FrameHistograms resident = MeterFrameResident(tiled, view, frame, luma, {}, &missing);
+    {
+        std::vector<TileKey> besideMissing = {TileKey{0, 0, 0}};  // cleared by the task
+        TexelMeterBeside beside(tiled, view, luma, &besideMissing);
+        CHECK(beside.Finish(frame).context == resident.context);
+        CHECK(besideMissing.empty());
+    }
     const FrameHistograms inMemory = MeterFrame(memory, view, frame, luma);
     CHECK(missing.empty());
     CHECK(resident.context == inMemory.context);
