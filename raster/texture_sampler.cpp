@@ -412,16 +412,24 @@ public:
 
     // The hit paths inline, the lookups out of line: inlining those too made the tight loops'
     // fetch a call (perf: 9% of a streaming session in the out-of-line fetch).
-    __attribute__((always_inline)) void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4]) {
+    // A helper pixel's footprint (`covered` false; the tight loops filter helpers too, and throw
+    // the result away) is read where one of the windows holds it, neither looked up nor recorded
+    // nor counted as fallbacks, and is black otherwise: helpers must not change which tiles a
+    // frame asks for, nor its counts.
+    __attribute__((always_inline)) void Footprint(int level, int x0, int x1, int y0, int y1, const float* out[4],
+                                                  bool covered) {
         const Resident& resident = resident_[level & 1];
         if (resident.level == level && resident.window.Contains(x0, y0) && resident.window.Contains(x1, y1)) {
             return WindowFootprint(resident.window, x0, x1, y0, y1, out);
         }
         const Absent& absent = absent_[level & 1];
         if (absent.level == level && absent.window.absent.Contains(x0, y0) && absent.window.absent.Contains(x1, y1)) {
-            return FallbackFootprint(absent.window, x0, x1, y0, y1, out);
+            WindowFootprint(absent.window, x0, x1, y0, y1, out);
+            fallbacks_ += covered ? 4 : 0;  // four texels read through an ancestor's window
+            return;
         }
-        LookUp(level, x0, x1, y0, y1, out);
+        if (covered) return LookUp(level, x0, x1, y0, y1, out);
+        for (int k = 0; k < 4; ++k) out[k] = kBlackTexel;
     }
     /// Texel (x, y) where it lies in the tile the level read last, else null (for prefetching:
     /// looking each tile up there would cost as much as the fetch saves).
@@ -445,12 +453,7 @@ private:
             return tiles_.FootprintTexelByTexel(level, x0, x1, y0, y1, out);
         }
         absent_[level & 1] = {level, fallback};
-        FallbackFootprint(fallback, x0, x1, y0, y1, out);
-    }
-    // Four texels read through an ancestor's window: four fallbacks.
-    __attribute__((always_inline)) void FallbackFootprint(const TileSetTexels::FallbackWindow& window, int x0, int x1,
-                                                          int y0, int y1, const float* out[4]) {
-        WindowFootprint(window, x0, x1, y0, y1, out);
+        WindowFootprint(fallback, x0, x1, y0, y1, out);
         fallbacks_ += 4;
     }
 
@@ -555,83 +558,107 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         const bool fast = kernelAddress(l, k0, n, scratch.level[0]) &&
                           (!anyBlended || kernelAddress(l + 1, k0, n, scratch.level[1]));
         // The addressed footprint k of a level for the tight loops below: a tile set's through
-        // its windows (recording too when the pass also records), else through SamplerTexels
-        // (the in-memory arrays). The viewer's progressive frames draw and record in one pass: before that pass took
-        // the tight loops, its every pixel went through the general loop below (perf: 31% of a
-        // streaming session in the general loop's filter).
-        const auto fetch = [&](int level, const TexelAddresses& t, size_t k, const float* c[4])
-                               __attribute__((always_inline)) {
-            if (tileFootprints) return tileFootprints->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
-            texels.Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
+        // its windows (recording too when the pass also records), else the in-memory arrays.
+        // The viewer's progressive frames draw and record in one pass: before that pass took the
+        // tight loops, its every pixel went through the general loop below (perf: 31% of a
+        // streaming session in the general loop's filter). Each loop is instantiated once per
+        // kind of texels, so that neither tests the kind per pixel.
+        // Helper pixels (covered false) are fetched too, from valid texels (the kernel wraps or
+        // clamps every pixel's indices), and filtered into a scratch pixel: skipping them was a
+        // branch per pixel that mispredicted at every partly covered quad, and small triangles
+        // make many (docs/benchmarks.md: the sample's 1920x1080 raster stage 16.9 -> 14.3 ms).
+        const auto tileFetch = [&](int level, const TexelAddresses& t, size_t k, const float* c[4], bool covered)
+                                   __attribute__((always_inline)) {
+            tileFootprints->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c, covered);
+        };
+        const auto directFetch = [&](int level, const TexelAddresses& t, size_t k, const float* c[4], bool)
+                                     __attribute__((always_inline)) {
+            direct_->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
         };
         const bool inlineTexels = direct_ || tiles_;
         // The tight loops' inputs as locals, by value: their pixel stores (memcpy) may alias any
         // memory as far as the compiler knows, which otherwise reloads every pointer per pixel.
         const uint8_t* const masks = batch.masks;
         float* const* const out = batch.out;
-        if (fast && !anyBlended && inlineTexels) {
-            // The common case (every magnified pixel, and bilinear sampling) as a tight loop:
-            // the same filter as BilinearInto.
+        alignas(16) float helperPixel[4];
+        // Pp's destination: its pixel where covered, else the scratch pixel. A select on the
+        // addresses: GCC compiles the plain conditional to a branch.
+        const auto destination = [&](unsigned mask, size_t q, int p) __attribute__((always_inline)) {
+            const uintptr_t pixel = reinterpret_cast<uintptr_t>(out[4 * q + size_t(p)]);
+            const uintptr_t helper = reinterpret_cast<uintptr_t>(helperPixel);
+            const uintptr_t select = uintptr_t{0} - ((mask >> p) & 1u);  // all ones where covered
+            return reinterpret_cast<float*>((pixel & select) | (helper & ~select));
+        };
+        // The common case (every magnified pixel, and bilinear sampling): the same filter as
+        // BilinearInto.
+        const auto bilinearLoop = [&](const auto& fetch) __attribute__((always_inline)) {
             const TexelAddresses a = scratch.level[0];
             for (size_t q = q0; q < q1; ++q) {
                 const unsigned mask = masks[q];
                 for (int p = 0; p < 4; ++p) {
-                    if (!(mask & (1u << p))) continue;
                     const size_t k = 4 * (q - q0) + size_t(p);
                     const float* c[4];
-                    fetch(l, a, k, c);
-                    StoreRgba(out[4 * q + size_t(p)], BilinearTexels(c[0], c[1], c[2], c[3], a.alpha[k], a.beta[k]));
+                    fetch(l, a, k, c, (mask >> p) & 1u);
+                    StoreRgba(destination(mask, q, p), BilinearTexels(c[0], c[1], c[2], c[3], a.alpha[k], a.beta[k]));
                 }
             }
-            q0 = q1;
-            continue;
-        }
-        if (fast && inlineTexels) {
-            // Minification (trilinear: anyBlended implies trilinear_) as a tight loop: the same
-            // filter as the general loop below (BilinearRgba twice, then the level lerp).
+        };
+        // Minification (trilinear: anyBlended implies trilinear_): the same filter as the general
+        // loop below (BilinearRgba twice, then the level lerp).
+        const auto trilinearLoop = [&](const auto& fetch) __attribute__((always_inline)) {
             const TexelAddresses a = scratch.level[0];
             const TexelAddresses b = scratch.level[1];
-            // Minified texels are read once per frame (a frame's footprint outgrows the caches),
-            // and the filter below waits on each miss in turn: first ask for the run's lines, the
-            // two texel rows of each quad's first pixel on both levels, so that the misses
-            // overlap (1280x720 from a 16384x8192 chain, one thread: raster 38.5 -> 34.0 ms).
-            // Texels that are not in one resident tile (rare) are not asked for early.
-            // A tile set's texels are asked for where they lie in the tile their level read last.
-            const auto prefetch = [&](int level, const TexelAddresses& t, size_t k) {
-                const float* c[4];
-                if (direct_) {
-                    direct_->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
-                } else {
-                    c[0] = tileFootprints->LastTileTexel(level, t.i0[k], t.j0[k]);
-                    c[2] = tileFootprints->LastTileTexel(level, t.i0[k], t.j1[k]);
-                    if (!c[0] || !c[2]) return;
-                }
-                __builtin_prefetch(c[0]);
-                __builtin_prefetch(c[2]);
-            };
-            for (size_t q = q0; q < q1; ++q) {
-                prefetch(l, a, 4 * (q - q0));
-                prefetch(l + 1, b, 4 * (q - q0));
-            }
             const LevelSelection* const selection = selections.data();
             for (size_t q = q0; q < q1; ++q) {
                 const unsigned mask = masks[q];
                 const int delta = selection[q].delta;
                 const float weight = static_cast<float>(delta) * (1.0f / 256.0f);
                 for (int p = 0; p < 4; ++p) {
-                    if (!(mask & (1u << p))) continue;
                     const size_t k = 4 * (q - q0) + size_t(p);
+                    const bool covered = (mask >> p) & 1u;
                     const float* c[4];
-                    fetch(l, a, k, c);
+                    fetch(l, a, k, c, covered);
                     const Rgba f = BilinearTexels(c[0], c[1], c[2], c[3], a.alpha[k], a.beta[k]);
-                    if (delta == 0) {
-                        StoreRgba(out[4 * q + size_t(p)], f);
+                    if (delta == 0) {  // per quad: predictable
+                        StoreRgba(destination(mask, q, p), f);
                         continue;
                     }
-                    fetch(l + 1, b, k, c);
+                    fetch(l + 1, b, k, c, covered);
                     const Rgba g = BilinearTexels(c[0], c[1], c[2], c[3], b.alpha[k], b.beta[k]);
-                    StoreRgba(out[4 * q + size_t(p)], Lerp(f, g, weight));
+                    StoreRgba(destination(mask, q, p), Lerp(f, g, weight));
                 }
+            }
+        };
+        if (fast && !anyBlended && inlineTexels) {
+            if (tileFootprints) {
+                bilinearLoop(tileFetch);
+            } else {
+                bilinearLoop(directFetch);
+            }
+            q0 = q1;
+            continue;
+        }
+        if (fast && inlineTexels) {
+            if (tileFootprints) {
+                trilinearLoop(tileFetch);
+            } else {
+                // Minified texels of an in-memory chain are read once per frame (a frame's
+                // footprint outgrows the caches), and the filter waits on each miss in turn:
+                // first ask for the run's lines, the two texel rows of each quad's first pixel
+                // on both levels, so that the misses overlap (1280x720 from a 16384x8192 chain,
+                // one thread: raster 38.5 -> 34.0 ms). A tile set's texels are not asked for
+                // early: there it gained nothing (docs/benchmarks.md).
+                const auto prefetch = [&](int level, const TexelAddresses& t, size_t k) {
+                    const float* c[4];
+                    direct_->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
+                    __builtin_prefetch(c[0]);
+                    __builtin_prefetch(c[2]);
+                };
+                for (size_t q = q0; q < q1; ++q) {
+                    prefetch(l, scratch.level[0], 4 * (q - q0));
+                    prefetch(l + 1, scratch.level[1], 4 * (q - q0));
+                }
+                trilinearLoop(directFetch);
             }
             q0 = q1;
             continue;
