@@ -350,14 +350,24 @@ public:
         std::fill(qv + n, qv + stride, 0);
         masks.resize(quads.size());
         pixels.resize(n);
+        const int width = out_.Width(), height = out_.Height();
+        const size_t rowFloats = 4 * size_t(width);
         for (size_t q = 0; q < quads.size(); ++q) {
+            const QuadFragment& quad = quads[q];
             for (int i = 0; i < 3; ++i)
-                for (int p = 0; p < 4; ++p) e[i][4 * q + p] = int32_t(quads[q].edge[i][p] >> s.shift);
-            masks[q] = quads[q].mask;
-            // Helpers may lie beyond an odd frame edge: no pointer is formed for them.
-            for (int p = 0; p < 4; ++p)
-                pixels[4 * q + size_t(p)] =
-                    quads[q].mask & (1 << p) ? out_.Pixel(quads[q].x + (p & 1), quads[q].y + (p >> 1)) : nullptr;
+                for (int p = 0; p < 4; ++p) e[i][4 * q + p] = int32_t(quad.edge[i][p] >> s.shift);
+            masks[q] = quad.mask;
+            // Every pixel's address without a branch (a test of each mask bit mispredicted at
+            // every partly covered quad); the sampler writes only the covered ones. A helper
+            // beyond an odd frame edge gets its quad's P0 instead: no pointer leaves the frame.
+            float* const p0 = out_.Pixel(quad.x, quad.y);
+            const size_t right = quad.x + 1 < width ? 4 : 0;
+            const size_t down = quad.y + 1 < height ? rowFloats : 0;
+            float** const quadPixels = pixels.data() + 4 * q;
+            quadPixels[0] = p0;
+            quadPixels[1] = p0 + right;
+            quadPixels[2] = p0 + down;
+            quadPixels[3] = p0 + down + right;
         }
         InterpolateTexcoords(s.planes, e[0], e[1], e[2], n, qu, qv);
 

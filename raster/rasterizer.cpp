@@ -63,7 +63,13 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
     worker.masks.resize(QuadMaskCapacity(quadCount));
     const bool useInt32 = t.fitsInt32 && !forceInt64;
 
-    worker.quads.clear();
+    // Every quad of the area is written to the next free slot and the count advances only for
+    // those with a covered pixel: testing each mask instead mispredicted at every edge of a small
+    // triangle. The slots grow once per worker (a QuadFragment's members are zeroed on resize).
+    const size_t rows = size_t(area.y1 - y0 + 1) / 2;
+    if (worker.quads.size() < rows * quadCount) worker.quads.resize(rows * quadCount);
+    QuadFragment* const slots = worker.quads.data();
+    size_t count = 0;
     for (int y = y0; y < area.y1; y += 2) {
         const QuadRowEdges<int64_t> row = MakeQuadRowEdges(t, x0, y);
         if (useInt32) {
@@ -72,27 +78,27 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
             QuadRowCoverage(row, quadCount, worker.masks.data());
         }
         // The tile scissor: pixels beyond an odd framebuffer edge belong to no tile.
-        const bool lastRowInside = y + 1 < tile.y1;
+        const unsigned rowScissor = y + 1 < tile.y1 ? 0b1111u : 0b0011u;
         for (size_t q = 0; q < quadCount; ++q) {
-            uint8_t mask = worker.masks[q];
             const int x = x0 + 2 * int(q);
-            if (x + 1 >= tile.x1) mask &= 0b0101;
-            if (!lastRowInside) mask &= 0b0011;
-            if (mask == 0) continue;
-            // Every member given, so the fragment is not first zeroed (a rep stos per quad).
-            const auto edgeAt = [&](int e) {
+            const unsigned scissor = x + 1 < tile.x1 ? rowScissor : rowScissor & 0b0101u;
+            const uint8_t mask = uint8_t(worker.masks[q] & scissor);
+            QuadFragment& quad = slots[count];
+            quad.x = x;
+            quad.y = y;
+            quad.mask = mask;
+            for (int e = 0; e < 3; ++e) {
                 const int64_t atP0 = row.start[e] + int64_t(2 * q) * row.stepX[e];
-                return std::array<int64_t, 4>{atP0, atP0 + row.stepX[e], atP0 + row.stepY[e],
-                                              atP0 + row.stepX[e] + row.stepY[e]};
-            };
-            worker.quads.push_back(QuadFragment{x, y, mask, {edgeAt(0), edgeAt(1), edgeAt(2)}});
+                quad.edge[size_t(e)] = {atP0, atP0 + row.stepX[e], atP0 + row.stepY[e], atP0 + row.stepX[e] + row.stepY[e]};
+            }
+            count += mask != 0;
             // The baseline x86-64 build has no POPCNT: std::popcount would be a libgcc call.
             worker.stats.coveredPixels += size_t((mask & 1) + ((mask >> 1) & 1) + ((mask >> 2) & 1) + (mask >> 3));
         }
     }
-    if (worker.quads.empty()) return;
-    worker.stats.quads += worker.quads.size();
-    sink.Shade(t, worker.quads, tile);
+    if (count == 0) return;
+    worker.stats.quads += count;
+    sink.Shade(t, std::span<const QuadFragment>(slots, count), tile);
 }
 
 }  // namespace
