@@ -352,10 +352,22 @@ public:
         pixels.resize(n);
         const int width = out_.Width(), height = out_.Height();
         const size_t rowFloats = 4 * size_t(width);
+        int64_t stepX[3], stepY[3];  // an edge's step one pixel right and one down (QuadFragment::Edge)
+        for (int i = 0; i < 3; ++i) {
+            stepX[i] = triangle.edge[size_t(i)].a * kSubpixelScale;
+            stepY[i] = triangle.edge[size_t(i)].b * kSubpixelScale;
+        }
+        const int shift = s.shift;
         for (size_t q = 0; q < quads.size(); ++q) {
             const QuadFragment& quad = quads[q];
-            for (int i = 0; i < 3; ++i)
-                for (int p = 0; p < 4; ++p) e[i][4 * q + p] = int32_t(quad.edge[i][p] >> s.shift);
+            for (int i = 0; i < 3; ++i) {
+                const int64_t atP0 = quad.edgeAtP0[size_t(i)];
+                int32_t* const quadEdges = e[i] + 4 * q;
+                quadEdges[0] = int32_t(atP0 >> shift);
+                quadEdges[1] = int32_t((atP0 + stepX[i]) >> shift);
+                quadEdges[2] = int32_t((atP0 + stepY[i]) >> shift);
+                quadEdges[3] = int32_t((atP0 + stepX[i] + stepY[i]) >> shift);
+            }
             masks[q] = quad.mask;
             // Every pixel's address without a branch (a test of each mask bit mispredicted at
             // every partly covered quad); the sampler writes only the covered ones. A helper

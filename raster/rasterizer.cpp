@@ -79,6 +79,8 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
         }
         // The tile scissor: pixels beyond an odd framebuffer edge belong to no tile.
         const unsigned rowScissor = y + 1 < tile.y1 ? 0b1111u : 0b0011u;
+        std::array<int64_t, 3> atP0 = row.start;
+        const std::array<int64_t, 3> quadStep = {2 * row.stepX[0], 2 * row.stepX[1], 2 * row.stepX[2]};
         for (size_t q = 0; q < quadCount; ++q) {
             const int x = x0 + 2 * int(q);
             const unsigned scissor = x + 1 < tile.x1 ? rowScissor : rowScissor & 0b0101u;
@@ -87,10 +89,8 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
             quad.x = x;
             quad.y = y;
             quad.mask = mask;
-            for (int e = 0; e < 3; ++e) {
-                const int64_t atP0 = row.start[e] + int64_t(2 * q) * row.stepX[e];
-                quad.edge[size_t(e)] = {atP0, atP0 + row.stepX[e], atP0 + row.stepY[e], atP0 + row.stepX[e] + row.stepY[e]};
-            }
+            quad.edgeAtP0 = atP0;
+            for (int e = 0; e < 3; ++e) atP0[size_t(e)] += quadStep[size_t(e)];
             count += mask != 0;
             // The baseline x86-64 build has no POPCNT: std::popcount would be a libgcc call.
             worker.stats.coveredPixels += size_t((mask & 1) + ((mask >> 1) & 1) + ((mask >> 2) & 1) + (mask >> 3));

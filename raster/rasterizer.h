@@ -26,9 +26,17 @@ struct QuadFragment {
     /// tile). Uncovered pixels are helpers: their edge values are still exact (R8), for
     /// derivatives.
     uint8_t mask = 0;
-    /// edge[i][p] = E_i at Pp's centre, unbiased: edge[0][p] + edge[1][p] + edge[2][p] equals the
-    /// triangle's doubleArea, and edge[i][p] / doubleArea is vertex[i]'s barycentric weight.
-    std::array<std::array<int64_t, 4>, 3> edge{};
+    /// edgeAtP0[i] = E_i at P0's centre, unbiased (EdgeFunction::AtPixel); Edge gives every pixel's.
+    std::array<int64_t, 3> edgeAtP0{};
+
+    /// E_i at Pp's centre, exact: Edge(t, 0, p) + Edge(t, 1, p) + Edge(t, 2, p) equals the
+    /// triangle's doubleArea, and Edge(t, i, p) / doubleArea is vertex[i]'s barycentric weight.
+    /// `t` is the triangle the quad was rasterized for. (P0's values alone are stored: the other
+    /// three are one step of the edge away, and a quad of 12 values cost its writing and reading.)
+    int64_t Edge(const TriangleSetup& t, int i, int p) const {
+        const EdgeFunction& e = t.edge[size_t(i)];
+        return edgeAtP0[size_t(i)] + (p & 1) * e.a * kSubpixelScale + (p >> 1) * e.b * kSubpixelScale;
+    }
 };
 
 /// Receives the covered quads. Shade is called once per (tile, triangle) pair that covers a

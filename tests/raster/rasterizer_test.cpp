@@ -62,7 +62,7 @@ public:
                 const int x = quad.x + (p & 1), y = quad.y + (p >> 1);
                 // Every pixel, helpers included, carries its exact edge values (R8).
                 const std::array<int64_t, 3> exact = t.EdgeValuesAt(x, y);
-                const std::array<int64_t, 3> given = {quad.edge[0][p], quad.edge[1][p], quad.edge[2][p]};
+                const std::array<int64_t, 3> given = {quad.Edge(t, 0, p), quad.Edge(t, 1, p), quad.Edge(t, 2, p)};
                 if (given != exact || given[0] + given[1] + given[2] != t.doubleArea) ++violations;
                 const bool inTile = x >= tile.x0 && x < tile.x1 && y >= tile.y0 && y < tile.y1;
                 const bool covered = (quad.mask >> p) & 1;
