@@ -9,7 +9,10 @@
 # and greatest fps: the machine's speed drifts between runs, so one run says little.
 #
 # "fps" counts frames presented back to back (within 0.25 s of the one before) over the time
-# they took; the render thread's stage times are means over all presented frames.
+# they took; "slowest_second_frames" is the fewest frames presented in one second from any
+# frame (seconds of continuous drawing only; 0: none) and "longest_interval_ms" the longest wait
+# between two such frames (viewer/frame_rate.h); the render thread's stage times are means over
+# all presented frames.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 repeat=1
@@ -49,6 +52,10 @@ out = {"bench": "softcam view", "input": name, "size": "1280x720", "frames": int
        "fps": float(m[3]), "frame_ms": float(m[4]),
        "stages_ms": {"render": float(m[5]), "meter": float(m[6]), "tone": float(m[7]), "encode": float(m[8])},
        "predicted_frames": int(m[9]), "redrawn_frames": int(m[10])}
+slow = re.search(r"slowest second (\d+) frames, longest interval ([\d.]+) ms", log)
+if slow:
+    out["slowest_second_frames"] = int(slow[1])
+    out["longest_interval_ms"] = float(slow[2])
 if mem:
     out["peak_memory_mib"] = int(mem[1])
     if mem[4]: out["tiles_loaded"] = int(mem[4])
@@ -61,9 +68,14 @@ PY
  if [ "$repeat" -gt 1 ]; then
   python3 - "$input" "${lines[@]}" <<'PY'
 import json, statistics, sys
-fps = [json.loads(line)["fps"] for line in sys.argv[2:]]
-print(json.dumps({"bench": "softcam view", "input": sys.argv[1], "size": "1280x720", "runs": len(fps),
-                  "fps_median": statistics.median(fps), "fps_min": min(fps), "fps_max": max(fps)}))
+runs = [json.loads(line) for line in sys.argv[2:]]
+fps = [run["fps"] for run in runs]
+slowest = [run["slowest_second_frames"] for run in runs if "slowest_second_frames" in run]
+summary = {"bench": "softcam view", "input": sys.argv[1], "size": "1280x720", "runs": len(fps),
+           "fps_median": statistics.median(fps), "fps_min": min(fps), "fps_max": max(fps)}
+if slowest:
+    summary["slowest_second_frames_min"] = min(slowest)
+print(json.dumps(summary))
 PY
  fi
 done

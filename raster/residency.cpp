@@ -105,10 +105,9 @@ void ForEachInRing(const PyramidInfo& info, const InputMapping& mapping, const T
 
 /// Where the next frame's tiles probably are, from this frame's: the tiles themselves, the ring
 /// around them (a pan), their children one level finer (a zoom in) and their parents (a zoom
-/// out). Deduplicated, in no particular order.
+/// out). Deduplicated, in no particular order; `seen` receives them too.
 std::vector<TileKey> PredictTiles(const PyramidInfo& info, const InputMapping& mapping,
-                                  const std::vector<TileKey>& touched) {
-    std::unordered_set<TileKey, TileKeyHash> seen;
+                                  const std::vector<TileKey>& touched, std::unordered_set<TileKey, TileKeyHash>& seen) {
     std::vector<TileKey> predicted;
     auto add = [&](const TileKey& k) {
         if (info.Contains(k) && seen.insert(k).second) predicted.push_back(k);
@@ -134,19 +133,32 @@ void RenderProgressiveFrameInto(TileCache& cache, const InputMapping& mapping, c
     std::vector<TileKey> touched;
     std::optional<ResidentSet> needed;
     bool drawn = false;
+    bool behind = false;  // drawn, but tiles arrived during the pass that it could not use
     if (!result.touched.empty()) {
         // One pass, where the last frame's tiles predict this one's: draw from what of the
         // prediction is resident (and its ancestors) while recording what the frame touches.
-        ResidentSet predicted = GatherResident(cache, PredictTiles(info, mapping, result.touched));
+        std::unordered_set<TileKey, TileKeyHash> predictedKeys;
+        ResidentSet predicted = GatherResident(cache, PredictTiles(info, mapping, result.touched, predictedKeys));
         const TileSetTexels texels(info, predicted.tiles);
         render(RecordingTileTexels(texels, recorder), result.image);
         touched = recorder.Touched();
         needed = GatherResident(cache, touched);
         // The frame is the one a recording pass would have drawn when the prediction held every
         // tile that is resident and needed (touched tiles, and ancestors standing in for absent
-        // ones); otherwise it is drawn again from exactly those.
-        drawn = std::all_of(needed->tiles.begin(), needed->tiles.end(),
-                            [&](const auto& entry) { return predicted.tiles.count(entry.first) != 0; });
+        // ones). It is also the one a recording pass would have drawn from the tiles resident
+        // when the prediction was gathered when it predicted every tile the frame touched (each
+        // was looked up then, and an absent one's resident ancestors came with it): tiles that
+        // arrived during the pass (the loaders decode beside the rendering) are then needed and
+        // resident but were not used. Such a frame stands, one frame behind them, and is not
+        // complete, so that the next one draws them: drawing it again at once doubled the frame's
+        // time exactly while the most tiles stream in (a zoom). Otherwise (a jump, a zoom beyond
+        // the prediction) it is drawn again from exactly the needed set.
+        const bool current = std::all_of(needed->tiles.begin(), needed->tiles.end(),
+                                         [&](const auto& entry) { return predicted.tiles.count(entry.first) != 0; });
+        const bool predictedAll = std::all_of(touched.begin(), touched.end(),
+                                              [&](const TileKey& key) { return predictedKeys.count(key) != 0; });
+        drawn = current || predictedAll;
+        behind = !current && predictedAll;
         if (drawn) result.fallbacks = texels.FallbackCount();
         ++(drawn ? result.predictedFrames : result.redrawnFrames);
     } else {
@@ -179,7 +191,7 @@ void RenderProgressiveFrameInto(TileCache& cache, const InputMapping& mapping, c
     result.tilesRetrying = set.retrying;
     // Done when nothing is missing: neither a touched tile nor an ancestor standing in for a
     // failed one.
-    result.complete = missing.empty() && set.missingAncestors.empty();
+    result.complete = missing.empty() && set.missingAncestors.empty() && !behind;
     if (!drawn) {
         const TileSetTexels texels(info, std::move(set.tiles));
         render(texels, result.image);

@@ -73,8 +73,11 @@ ProgressiveFrame RenderProgressiveFrame(TileCache& cache, const InputMapping& ma
 /// resident tiles of the prediction (those tiles, the ring around them, their children and
 /// parents) while recording what it touches, and is kept when the prediction held every needed
 /// resident tile (a complete frame is then exactly complete mode's: the same tiles, and for a
-/// failed one the same finest ancestor); otherwise it is drawn again from exactly the needed set.
-/// Without an earlier frame: the recording pass, then the drawing pass.
+/// failed one the same finest ancestor), or when the prediction named every tile it touched and
+/// only tiles that arrived during the pass are missing from it (the frame is then the one the
+/// tiles resident when it began give, and not complete, so that the next frame draws them);
+/// otherwise it is drawn again from exactly the needed set. Without an earlier frame: the
+/// recording pass, then the drawing pass.
 void RenderProgressiveFrameInto(TileCache& cache, const InputMapping& mapping, const TexelFrameRenderer& render,
                                 ProgressiveFrame& frame);
 

@@ -83,7 +83,7 @@ softcam_add_test_executable(softcam_pipeline_tests
   DEPS softcam::pipeline OpenImageIO::OpenImageIO)
 
 softcam_add_test_executable(softcam_viewer_tests
-  SOURCES viewer/viewer_state_test.cpp viewer/viewer_script_test.cpp
+  SOURCES viewer/viewer_state_test.cpp viewer/viewer_script_test.cpp viewer/frame_rate_test.cpp
   DEPS softcam::viewer_logic)
 
 # The GL path (issue 7): on Mesa llvmpipe where EGL and GLES 3 were found, else the check that it

@@ -10,6 +10,7 @@ softcam_add_library(pipeline
 softcam_add_library(viewer_logic
   SOURCES
     viewer_state.cpp
+    frame_rate.cpp
     viewer_script.cpp
   PUBLIC_DEPS softcam::core softcam::tonemap)
 

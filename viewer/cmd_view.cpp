@@ -35,6 +35,7 @@
 #include "tonemap/statistics.h"
 #include "viewer/cli_common.h"
 #include "viewer/display_flags.h"
+#include "viewer/frame_rate.h"
 #include "viewer/pipeline.h"
 #include "viewer/presenter.h"
 #include "viewer/viewer_script.h"
@@ -518,8 +519,7 @@ void RunView(const ViewArgs& a) {
     int retries = 0;
     const auto start = Clock::now();
     auto lastTick = start, lastPresent = start, lastSubmit = start;
-    double busySeconds = 0;  // intervals between consecutive presents while drawing continuously
-    uint64_t busyFrames = 0;
+    viewer::FrameRateMeter frameRate;  // the session's presents: continuous fps, the slowest second
     double renderMsSum = 0;
     uint64_t predictedFrames = 0, redrawnFrames = 0;
     double stageMs[4] = {0, 0, 0, 0};  // render, meter, tone, encode
@@ -644,8 +644,7 @@ void RunView(const ViewArgs& a) {
         const auto now = Clock::now();
         const double interval = std::chrono::duration<double>(now - lastPresent).count();
         if (interval > 0) fpsShown = fpsShown == 0 ? 1 / interval : 0.9 * fpsShown + 0.1 / interval;
-        // Frames that follow another within 0.25 s count as continuous drawing.
-        if (presented > 0 && interval < 0.25) busySeconds += interval, ++busyFrames;
+        frameRate.Presented(seconds(now));
         renderMsSum += f.totalMs;
         predictedFrames = f.predictedFrames, redrawnFrames = f.redrawnFrames;
         stageMs[0] += f.renderMs, stageMs[1] += f.meterMs, stageMs[2] += f.toneMs, stageMs[3] += f.encodeMs;
@@ -764,11 +763,12 @@ void RunView(const ViewArgs& a) {
         std::fprintf(stderr,
                      "softcam: view: %llu frames presented in %.2f s; %.1f fps while drawing; mean frame %.2f ms on the "
                      "render thread (render %.2f, meter %.2f, tone %.2f, encode %.2f); %llu frames predicted, %llu "
-                     "redrawn\n",
-                     (unsigned long long)presented, wall, busySeconds > 0 ? double(busyFrames) / busySeconds : 0.0,
-                     renderMsSum / double(presented), stageMs[0] / double(presented), stageMs[1] / double(presented),
-                     stageMs[2] / double(presented), stageMs[3] / double(presented), (unsigned long long)predictedFrames,
-                     (unsigned long long)redrawnFrames);
+                     "redrawn; slowest second %d frames, longest interval %.1f ms\n",
+                     (unsigned long long)presented, wall, frameRate.ContinuousFps(), renderMsSum / double(presented),
+                     stageMs[0] / double(presented), stageMs[1] / double(presented), stageMs[2] / double(presented),
+                     stageMs[3] / double(presented), (unsigned long long)predictedFrames,
+                     (unsigned long long)redrawnFrames, frameRate.SlowestSecondFrames().value_or(0),
+                     1000 * frameRate.LongestInterval());
     }
 }
 

@@ -265,6 +265,42 @@ TEST_CASE("Frames drawn into one ProgressiveFrame are predicted from the last on
     CHECK(Identical(frame.image, RenderRaster(chain, kMapping, back)));
 }
 
+TEST_CASE("A predicted frame stands when its tiles arrive while it is drawn: not complete, and the next frame draws them") {
+    const MipChain chain(Gradient(512, 256));
+    auto gated = std::make_shared<GatedSource>(MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32));
+    TileCache cache(gated);
+    const View view = MakeView("lens=perspective,fov=30,yaw=40");
+    // The loaders finish while the frame is drawn: the gate opens in the middle of the pass.
+    bool loadDuringPass = false;
+    const TexelFrameRenderer render = [&](const LevelTexels& texels, ImageRGBA& out) {
+        if (loadDuringPass && dynamic_cast<const TileRecorder*>(&texels) == nullptr) {
+            loadDuringPass = false;
+            gated->Open();
+            cache.WaitIdle();
+        }
+        RenderRasterInto(texels, kMapping, view, RasterRenderOptions{}, out);
+    };
+    ProgressiveFrame frame;
+    RenderProgressiveFrameInto(cache, kMapping, render, frame);  // every read blocks: nothing resident
+    REQUIRE_FALSE(frame.complete);
+    // Predicted from the first frame; every tile it touches arrives while it is drawn. It stands
+    // (one pass), drawn from what was resident when it began (nothing: transparent black), and
+    // is not complete.
+    loadDuringPass = true;
+    RenderProgressiveFrameInto(cache, kMapping, render, frame);
+    CHECK(frame.predictedFrames == 1);
+    CHECK(frame.redrawnFrames == 0);
+    CHECK_FALSE(frame.complete);
+    CHECK(frame.image.Pixel(80, 60)[3] == 0.0f);
+    // The next frame draws them: complete, in one pass, equal to the in-memory frame.
+    RenderProgressiveFrameInto(cache, kMapping, render, frame);
+    CHECK(frame.complete);
+    CHECK(frame.predictedFrames == 2);
+    CHECK(frame.redrawnFrames == 0);
+    CHECK(frame.fallbacks == 0);
+    CHECK(Identical(frame.image, RenderRaster(chain, kMapping, view)));
+}
+
 TEST_CASE("Predicted progressive frames draw failed tiles from their resident ancestors, as complete mode does") {
     TileCache cache(std::make_shared<FinestLevelFails>(MakeMemoryPyramid(MipChain(Gradient(512, 256)), 32)));
     ProgressiveFrame frame;
