@@ -1,6 +1,10 @@
 #include "core/image.h"
 
+#include <sys/mman.h>
+
 #include <algorithm>
+#include <cstdint>
+#include <new>
 #include <sstream>
 
 #include "core/error.h"
@@ -12,6 +16,44 @@ namespace {
 // larger is a gigapixel source and must go through the tile cache (issue 3).
 constexpr uint64_t kMaxInMemoryBytes = uint64_t{1} << 34;
 }  // namespace
+
+namespace detail {
+
+namespace {
+// A large block starts with this header (kHeaderBytes, which keeps the texels 64-byte aligned):
+// whether it was mapped, or came from operator new because mapping failed (the process's limit on
+// mappings, say), so that freeing it takes the same way back.
+struct BlockHeader {
+    size_t totalBytes = 0;
+    bool mapped = false;
+};
+constexpr size_t kHeaderBytes = 64;
+static_assert(sizeof(BlockHeader) <= kHeaderBytes);
+}  // namespace
+
+void* AllocatePopulated(size_t bytes) {
+    if (bytes < kPopulatedBytes) return ::operator new(bytes);
+    if (bytes > SIZE_MAX - kHeaderBytes) throw std::bad_alloc();
+    const size_t total = bytes + kHeaderBytes;
+    void* block = mmap(nullptr, total, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE, -1, 0);
+    const bool mapped = block != MAP_FAILED;
+    if (!mapped) block = ::operator new(total, std::align_val_t{kHeaderBytes});
+    new (block) BlockHeader{total, mapped};
+    return static_cast<char*>(block) + kHeaderBytes;
+}
+
+void FreePopulated(void* p, size_t bytes) noexcept {
+    if (bytes < kPopulatedBytes) return ::operator delete(p);
+    void* block = static_cast<char*>(p) - kHeaderBytes;
+    const BlockHeader header = *static_cast<const BlockHeader*>(block);
+    if (header.mapped) {
+        munmap(block, header.totalBytes);
+    } else {
+        ::operator delete(block, std::align_val_t{kHeaderBytes});
+    }
+}
+
+}  // namespace detail
 
 ImageRGBA::ImageRGBA(int width, int height) {
     if (width < 0 || height < 0) {
@@ -46,7 +88,7 @@ std::string ImageRGBA::ToString() const {
 
 ImageRGBA ImageStoragePool::Make(int width, int height) {
     const size_t floats = size_t(std::max(width, 0)) * size_t(std::max(height, 0)) * ImageRGBA::kChannels;
-    std::vector<float> storage;
+    TexelStorage storage;
     {
         std::lock_guard<std::mutex> lock(mutex_);
         // Most recently recycled first: its pages are the likeliest to be in cache.
@@ -70,7 +112,7 @@ ImageRGBA ImageStoragePool::Make(int width, int height) {
 void ImageStoragePool::Recycle(ImageRGBA&& image) {
     const size_t bytes = image.data_.size() * sizeof(float);
     if (bytes == 0) return;
-    std::vector<float> storage = std::move(image.data_);
+    TexelStorage storage = std::move(image.data_);
     image.width_ = image.height_ = 0;
     std::lock_guard<std::mutex> lock(mutex_);
     if (idleBytes_ + bytes > maxBytes_) return;  // full: `storage` is freed on return

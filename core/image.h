@@ -9,6 +9,31 @@
 
 namespace softcam {
 
+namespace detail {
+/// Blocks of at least kPopulatedBytes come straight from the kernel with every page mapped in one
+/// call (mmap with MAP_POPULATE); smaller ones from operator new. Throws std::bad_alloc.
+inline constexpr size_t kPopulatedBytes = size_t{256} << 10;
+void* AllocatePopulated(size_t bytes);
+void FreePopulated(void* p, size_t bytes) noexcept;
+}  // namespace detail
+
+/// ImageRGBA's texel storage. A fresh block faulted in page by page on first touch cost 2.3 ms a
+/// MiB on the development VM, a populated one 0.2 (docs/pyramids.md): a stream of fresh tiles
+/// (the cache filling up after a zoom) paid that on the loaders, beside the frames being drawn on
+/// the same two cores.
+template <class T>
+struct PopulatedAllocator {
+    using value_type = T;
+    PopulatedAllocator() = default;
+    template <class U>
+    PopulatedAllocator(const PopulatedAllocator<U>&) noexcept {}
+    T* allocate(size_t n) { return static_cast<T*>(detail::AllocatePopulated(n * sizeof(T))); }
+    void deallocate(T* p, size_t n) noexcept { detail::FreePopulated(p, n * sizeof(T)); }
+    template <class U>
+    bool operator==(const PopulatedAllocator<U>&) const noexcept { return true; }
+};
+using TexelStorage = std::vector<float, PopulatedAllocator<float>>;
+
 /// A width x height image of interleaved float RGBA pixels, row-major, top row first.
 ///
 /// Conventions (DECISIONS D6, D7): values are linear scene-referred radiance in the image's own
@@ -54,7 +79,7 @@ private:
 
     int width_ = 0;
     int height_ = 0;
-    std::vector<float> data_;
+    TexelStorage data_;
 };
 
 /// Idle storage for images of recurring sizes (the tile cache's tiles, docs/pyramids.md): an
@@ -81,7 +106,7 @@ public:
 private:
     const size_t maxBytes_;
     mutable std::mutex mutex_;
-    std::vector<std::vector<float>> idle_;
+    std::vector<TexelStorage> idle_;
     size_t idleBytes_ = 0;
 };
 

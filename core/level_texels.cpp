@@ -166,14 +166,16 @@ void TileSetTexels::FootprintTexelByTexel(int level, int x0, int x1, int y0, int
 }
 
 bool TileSetTexels::AbsentTileFallback(int level, int x, int y, FallbackWindow* out) const {
-    if (axes_.shiftX < 0 || axes_.shiftY < 0 || level < 0 || size_t(level) >= grids_.size()) return false;
-    const int tx = x >> axes_.shiftX, ty = y >> axes_.shiftY;
+    if (level < 0 || size_t(level) >= grids_.size()) return false;
+    const int tx = axes_.TileX(x), ty = axes_.TileY(y);
     const Grid& grid = grids_[size_t(level)];
     if (grid.hashed) return false;
     if (const Cell* cell = CellAt(level, tx, ty); cell && cell->data) return false;  // resident
-    // With tiles of 2^s texels and levels that halve exactly, every texel of the absent tile has
-    // its covering texel k levels up (x >> k, CoveringIndex) in the one tile (tx >> k, ty >> k):
-    // the finest resident ancestor, which FallBack finds per texel, is the same for them all.
+    // Where the levels halve exactly from this one up, texel x has its covering texel k levels
+    // up at x >> k (CoveringIndex), in tile floor((x >> k) / T) = floor(x / (2^k T)) = tx >> k
+    // for tiles of any T texels (nested floors): every texel of the absent tile meets the same
+    // tiles on the way up, and has the same finest resident ancestor, the one FallBack finds
+    // per texel. (So DZI's 254-texel tiles have windows too.)
     const int64_t w = info_.Width(level), h = info_.Height(level);
     for (int l = level + 1; l < info_.LevelCount() && l - level < 31; ++l) {
         const int k = l - level;
@@ -181,7 +183,7 @@ bool TileSetTexels::AbsentTileFallback(int level, int x, int y, FallbackWindow* 
         if (grids_[size_t(l)].hashed) return false;
         TileWindow ancestor;
         if (!ResidentWindow(l, x >> k, y >> k, &ancestor)) continue;
-        out->absent = {tx << axes_.shiftX, ty << axes_.shiftY, unsigned(axes_.tileWidth), unsigned(axes_.tileHeight),
+        out->absent = {tx * axes_.tileWidth, ty * axes_.tileHeight, unsigned(axes_.tileWidth), unsigned(axes_.tileHeight),
                        nullptr, 0};
         out->shift = k;
         out->ancestor = ancestor;

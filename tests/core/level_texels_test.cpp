@@ -185,13 +185,14 @@ TEST_CASE("A footprint over missing tiles gives each texel what Texel gives it, 
 }
 
 TEST_CASE("An absent tile's fallback window reads every one of its texels as Texel does") {
-    // 256x128 with 32-texel tiles halves exactly down the chain: every absent tile with a resident
-    // ancestor has a window. 201x93 does not everywhere, and 24-texel tiles never: no window
-    // there, and where there is one it must still agree texel for texel.
+    // 256x128 halves exactly down the chain: every absent tile with a resident ancestor has a
+    // window, whatever its tile size (32; 24 and 10, not powers of two, as DZI's 254 are not).
+    // 201x93 does not halve exactly everywhere: no window there, and where there is one it must
+    // still agree texel for texel.
     struct Case {
         int w0, h0, tile;
     };
-    for (const Case& c : {Case{256, 128, 32}, Case{201, 93, 32}, Case{256, 128, 24}}) {
+    for (const Case& c : {Case{256, 128, 32}, Case{201, 93, 32}, Case{256, 128, 24}, Case{256, 128, 10}}) {
         // Plain variables: clang 14 cannot capture structured bindings in doctest's lambdas.
         const int w0 = c.w0, h0 = c.h0, tile = c.tile;
         CAPTURE(w0);
@@ -213,19 +214,29 @@ TEST_CASE("An absent tile's fallback window reads every one of its texels as Tex
                     absentTexels += absent;
                     TileSetTexels::FallbackWindow window;
                     if (!texels.AbsentTileFallback(l, x, y, &window)) {
-                        // Exact halving and power-of-two tiles: an absent tile always has one.
-                        if (w0 == 256 && tile == 32) REQUIRE_FALSE(absent);
+                        // Exact halving: an absent texel always has one (levels 4 and up are resident).
+                        if (w0 == 256) REQUIRE_FALSE(absent);
                         continue;
                     }
                     REQUIRE(absent);
-                    REQUIRE(tile == 32);
                     REQUIRE(window.absent.Contains(x, y));
+                    // The absent tile.
+                    REQUIRE(window.absent.x0 == x / tile * tile);
+                    REQUIRE(window.absent.y0 == y / tile * tile);
+                    REQUIRE(window.absent.width == unsigned(tile));
+                    REQUIRE(window.absent.height == unsigned(tile));
                     REQUIRE(window.Texel(x, y) == reference.Texel(l, x, y));  // the same texel
+                    // Every texel it serves (inside the level), for a sample of windows.
+                    if ((x * 31 + y * 17 + l) % 61 == 0) {
+                        const int x1 = std::min(window.absent.x0 + int(window.absent.width), info.Width(l));
+                        const int y1 = std::min(window.absent.y0 + int(window.absent.height), info.Height(l));
+                        for (int v = window.absent.y0; v < y1; ++v)
+                            for (int u = window.absent.x0; u < x1; ++u) REQUIRE(window.Texel(u, v) == reference.Texel(l, u, v));
+                    }
                     ++windows;
                 }
         CHECK(absentTexels > 0);
-        if (w0 == 256 && tile == 32) CHECK(windows > 0);
-        if (tile == 24) CHECK(windows == 0);
+        if (w0 == 256) CHECK(windows > 0);
         CHECK(texels.FallbackCount() == 0);  // the window lookup itself counts nothing
         texels.AddFallbacks(5);
         CHECK(texels.FallbackCount() == 5);

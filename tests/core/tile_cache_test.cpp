@@ -220,6 +220,29 @@ TEST_CASE("ImageStoragePool reuses a recycled image's storage, zero-filled, for 
     CHECK_THROWS_AS(ImageRGBA(-3, 5), FormatError);
 }
 
+TEST_CASE("Image storage: blocks from the populated allocator are zero-filled, whole, aligned, and freed the way they came") {
+    // 256x256 texels are 1 MiB (a mapped, populated block); 64x64 are 64 KiB (operator new).
+    for (const int side : {64, 127, 128, 256, 300}) {
+        CAPTURE(side);
+        const bool large = size_t(side) * size_t(side) * 16 >= detail::kPopulatedBytes;
+        ImageRGBA image(side, side);
+        const size_t floats = image.PixelCount() * 4;
+        CHECK(std::all_of(image.Data(), image.Data() + floats, [](float v) { return v == 0.0f; }));
+        if (large) CHECK(reinterpret_cast<uintptr_t>(image.Data()) % 64 == 0);
+        for (size_t i = 0; i < floats; ++i) image.Data()[i] = float(i % 1000);  // every byte writable
+        const ImageRGBA copy = image.Clone();
+        CHECK(std::equal(image.Data(), image.Data() + floats, copy.Data()));
+        const float* storage = image.Data();
+        ImageRGBA moved = std::move(image);
+        CHECK(moved.Data() == storage);
+        ImageStoragePool pool(size_t{8} << 20);
+        pool.Recycle(std::move(moved));
+        const ImageRGBA again = pool.Make(side, side);
+        CHECK(again.Data() == storage);
+        CHECK(std::all_of(again.Data(), again.Data() + floats, [](float v) { return v == 0.0f; }));
+    }
+}
+
 TEST_CASE("TileCache gives an evicted tile's storage back to the tile pool") {
     auto source = std::make_shared<CountingSource>(4096, 64);  // procedural: ReadTile takes from the pool
     const uint64_t tileBytes = 64 * 64 * 16;
