@@ -57,6 +57,32 @@ HWY_INLINE VF Noise(DF df, VU x, uint32_t rowSeed) {
     return hn::Mul(hn::ConvertTo(df, sum), hn::Set(df, 0x1p-24f));
 }
 
+// S[e]. Where the curve has a linear toe that starts above 2^(kScaleWindowBase - 127) (sRGB,
+// Display P3), every value the power segment applies to has e among the window's 16 exponents:
+// vectors of 8 or 16 lanes take S from registers by permutes (an exponent below the window
+// takes S[base], for a value the toe replaces) instead of a gather. The same S[e] wherever it
+// counts; 5% faster on AVX3 and AVX2 (docs/benchmarks.md).
+HWY_INLINE VF Scale(DF df, const CurveTables& t, VI e) {
+    const DI di;
+    constexpr size_t kLanes = hn::MaxLanes(DF());
+    if constexpr (kLanes == 16 || kLanes == 8) {
+        if (t.scaleWindow) {
+            const float* window = t.scale.data() + kScaleWindowBase;
+            const VI base = hn::Set(di, kScaleWindowBase);
+            const VI w = hn::Sub(hn::Max(e, base), base);  // 0..15: e <= 127
+            if constexpr (kLanes == 16) {
+                return hn::TableLookupLanes(hn::LoadU(df, window), hn::IndicesFromVec(df, w));
+            } else {
+                const auto low = hn::IndicesFromVec(df, hn::And(w, hn::Set(di, 7)));
+                const VF fromLow = hn::TableLookupLanes(hn::LoadU(df, window), low);
+                const VF fromHigh = hn::TableLookupLanes(hn::LoadU(df, window + 8), low);
+                return hn::IfThenElse(hn::RebindMask(df, hn::Gt(w, hn::Set(di, 7))), fromHigh, fromLow);
+            }
+        }
+    }
+    return hn::GatherIndex(df, t.scale.data(), e);
+}
+
 // v in [0, 1], +0 not -0 (the caller adds +0).
 HWY_INLINE VF Curve(DF df, const CurveTables& t, VF v) {
     const DI di;
@@ -66,7 +92,7 @@ HWY_INLINE VF Curve(DF df, const CurveTables& t, VF v) {
     const VF frac = hn::Mul(hn::ConvertTo(df, hn::And(bits, hn::Set(di, 0x7FFF))), hn::Set(df, 0x1p-15f));
     const VF p0 = hn::GatherIndex(df, t.mantissa.data(), i);
     const VF p1 = hn::GatherIndex(df, t.mantissa.data(), hn::Add(i, hn::Set(di, 1)));
-    const VF s = hn::GatherIndex(df, t.scale.data(), e);
+    const VF s = Scale(df, t, e);
     VF p = hn::Mul(s, hn::Add(p0, hn::Mul(frac, hn::Sub(p1, p0))));
     if (t.linearToe) {
         p = hn::Sub(p, hn::Set(df, t.offset));
@@ -256,6 +282,8 @@ CurveTables MakeTables(EncodingCurve curve) {
         t.breakLinear = float(breakLinear);
         t.slope = float(MoncurveBreakEncoded() / breakLinear);
         t.offset = float(kOffset);
+        // Every float above the break has a biased exponent of at least kScaleWindowBase.
+        t.scaleWindow = t.breakLinear >= std::ldexp(1.0f, kScaleWindowBase - 127);
     }
     return t;
 }

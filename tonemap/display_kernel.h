@@ -37,8 +37,15 @@ inline uint32_t DitherHash(uint32_t v) {
     return v;
 }
 
+/// The first of the 16 exponents whose S the vector kernel may take by permutes (CurveTables::
+/// scaleWindow): 2^-15 and up.
+inline constexpr int kScaleWindowBase = 112;
+
 struct CurveTables {
     std::array<float, 128> scale{};    ///< S[e], e = biased float exponent 0..127
+    /// The linear toe covers every value below 2^(kScaleWindowBase - 127): the power segment only
+    /// needs S[kScaleWindowBase..127].
+    bool scaleWindow = false;
     std::array<float, 257> mantissa{}; ///< P[k]
     bool linearToe = false;            ///< the sRGB moncurve's linear segment applies
     float breakLinear = 0;             ///< v <= breakLinear: V = v * slope
