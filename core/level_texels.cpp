@@ -175,21 +175,29 @@ bool TileSetTexels::AbsentTileFallback(int level, int x, int y, FallbackWindow* 
     // up at x >> k (CoveringIndex), in tile floor((x >> k) / T) = floor(x / (2^k T)) = tx >> k
     // for tiles of any T texels (nested floors): every texel of the absent tile meets the same
     // tiles on the way up, and has the same finest resident ancestor, the one FallBack finds
-    // per texel. (So DZI's 254-texel tiles have windows too.)
+    // per texel. (So DZI's 254-texel tiles have windows too.) A level that holds no tile of the
+    // set cannot hold the ancestor, however its size relates.
     const int64_t w = info_.Width(level), h = info_.Height(level);
-    for (int l = level + 1; l < info_.LevelCount() && l - level < 31; ++l) {
+    out->absent = {tx * axes_.tileWidth, ty * axes_.tileHeight, unsigned(axes_.tileWidth), unsigned(axes_.tileHeight),
+                   nullptr, 0};
+    for (int l = level + 1; l < info_.LevelCount(); ++l) {
+        const Grid& coarser = grids_[size_t(l)];
+        if (!coarser.hashed && coarser.columns == 0) continue;  // empty level
         const int k = l - level;
-        if ((int64_t(info_.Width(l)) << k) != w || (int64_t(info_.Height(l)) << k) != h) return false;
-        if (grids_[size_t(l)].hashed) return false;
+        if (k >= 31 || (int64_t(info_.Width(l)) << k) != w || (int64_t(info_.Height(l)) << k) != h) return false;
+        if (coarser.hashed) return false;
         TileWindow ancestor;
         if (!ResidentWindow(l, x >> k, y >> k, &ancestor)) continue;
-        out->absent = {tx * axes_.tileWidth, ty * axes_.tileHeight, unsigned(axes_.tileWidth), unsigned(axes_.tileHeight),
-                       nullptr, 0};
         out->shift = k;
         out->ancestor = ancestor;
         return true;
     }
-    return false;  // no resident ancestor: black, through Footprint
+    // No resident ancestor: transparent black, the one texel every texel of the tile reads
+    // (x >> 31 = 0). The first frame of a session, before any tile is in, is all such windows
+    // (it took 350 ms texel by texel at 1280x720).
+    out->shift = 31;
+    out->ancestor = {0, 0, 1, 1, kBlack, 0};
+    return true;
 }
 
 void TileSetTexels::AddFallbacks(size_t n) const {

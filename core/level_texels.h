@@ -152,8 +152,9 @@ public:
     };
     /// The fallback window of texel (x, y)'s tile (x, y in range) when that tile is absent and
     /// the answer is the same for all its texels: levels that halve exactly from this one up to
-    /// the ancestor (every pyramid softcam builds; tiles of any size, DZI's 254 too), grids on
-    /// those levels, and a resident ancestor. False otherwise (then Footprint). Fetches read
+    /// the ancestor (every pyramid softcam builds; tiles of any size, DZI's 254 too) or hold no
+    /// tile of the set, and grids on those levels. With no resident ancestor the window reads
+    /// transparent black for all its texels. False otherwise (then Footprint). Fetches read
     /// through it are fallbacks: count them with AddFallbacks.
     bool AbsentTileFallback(int level, int x, int y, FallbackWindow* out) const;
     /// Adds n texel fetches to FallbackCount (FallBack's, and what the sampler read through a

@@ -243,6 +243,44 @@ TEST_CASE("An absent tile's fallback window reads every one of its texels as Tex
     }
 }
 
+TEST_CASE("With no resident ancestor, an absent tile's fallback window reads transparent black, as Texel does") {
+    // The first frame of a session: nothing is resident. And a set with only a middle level,
+    // above a level that does not halve exactly (201x93): empty levels are passed over.
+    const auto source = MakeMemoryPyramid(MipChain(Numbered(201, 93)), 16);
+    const PyramidInfo& info = source->Info();
+    for (const bool empty : {true, false}) {
+        CAPTURE(empty);
+        const TileSetTexels::TileMap tiles =
+            empty ? TileSetTexels::TileMap{} : AllTiles(*source, [](const TileKey& k) { return k.level == 2 && k.x == 1; });
+        const TileSetTexels texels(info, tiles), reference(info, tiles);
+        size_t black = 0, windows = 0;
+        for (int l = 0; l < info.LevelCount(); ++l)
+            for (int y = 0; y < info.Height(l); ++y)
+                for (int x = 0; x < info.Width(l); ++x) {
+                    CAPTURE(l);
+                    CAPTURE(x);
+                    CAPTURE(y);
+                    if (tiles.count(TileKey{l, x / 16, y / 16})) continue;
+                    TileSetTexels::FallbackWindow window;
+                    if (!texels.AbsentTileFallback(l, x, y, &window)) {
+                        REQUIRE_FALSE(empty);  // with nothing resident every absent tile has one
+                        continue;
+                    }
+                    ++windows;
+                    const float* want = reference.Texel(l, x, y);
+                    REQUIRE(window.Texel(x, y) == want);
+                    // Every texel of the tile inside the level reads the same way.
+                    const int x1 = std::min(window.absent.x0 + int(window.absent.width), info.Width(l));
+                    const int y1 = std::min(window.absent.y0 + int(window.absent.height), info.Height(l));
+                    for (int v = window.absent.y0; v < y1; ++v)
+                        for (int u = window.absent.x0; u < x1; ++u) REQUIRE(window.Texel(u, v) == reference.Texel(l, u, v));
+                    black += want[3] == 0.0f;
+                }
+        CHECK(windows > 0);
+        CHECK(black > 0);
+    }
+}
+
 TEST_CASE("A level whose tiles span more than a grid holds is looked up by hashing, with the same answers") {
     // A terapixel procedural pyramid: level 0 has 4096 x 4096 tiles of 256.
     const auto source = MakeProceduralPyramid(int64_t(1) << 20, int64_t(1) << 20, 256, ProceduralTexel);
