@@ -184,6 +184,25 @@ TEST_CASE("A footprint over missing tiles gives each texel what Texel gives it, 
     }
 }
 
+namespace {
+// f(level, x, y) for every texel of every level of the pyramid.
+template <class F>
+void ForEveryTexel(const PyramidInfo& info, const F& f) {
+    for (int l = 0; l < info.LevelCount(); ++l)
+        for (int y = 0; y < info.Height(l); ++y)
+            for (int x = 0; x < info.Width(l); ++x) f(l, x, y);
+}
+
+// Every texel of the window's absent tile (inside the level) reads through it the texel Texel gives.
+void RequireWindowReadsAsTexel(const TileSetTexels& reference, const PyramidInfo& info, int level,
+                               const TileSetTexels::FallbackWindow& window) {
+    const int x1 = std::min(window.absent.x0 + int(window.absent.width), info.Width(level));
+    const int y1 = std::min(window.absent.y0 + int(window.absent.height), info.Height(level));
+    for (int v = window.absent.y0; v < y1; ++v)
+        for (int u = window.absent.x0; u < x1; ++u) REQUIRE(window.Texel(u, v) == reference.Texel(level, u, v));
+}
+}  // namespace
+
 TEST_CASE("An absent tile's fallback window reads every one of its texels as Texel does") {
     // 256x128 halves exactly down the chain: every absent tile with a resident ancestor has a
     // window, whatever its tile size (32; 24 and 10, not powers of two, as DZI's 254 are not).
@@ -204,37 +223,28 @@ TEST_CASE("An absent tile's fallback window reads every one of its texels as Tex
         });
         const TileSetTexels texels(info, tiles), reference(info, tiles);
         size_t windows = 0, absentTexels = 0;
-        for (int l = 0; l < info.LevelCount(); ++l)
-            for (int y = 0; y < info.Height(l); ++y)
-                for (int x = 0; x < info.Width(l); ++x) {
-                    CAPTURE(l);
-                    CAPTURE(x);
-                    CAPTURE(y);
-                    const bool absent = tiles.count(TileKey{l, x / tile, y / tile}) == 0;
-                    absentTexels += absent;
-                    TileSetTexels::FallbackWindow window;
-                    if (!texels.AbsentTileFallback(l, x, y, &window)) {
-                        // Exact halving: an absent texel always has one (levels 4 and up are resident).
-                        if (w0 == 256) REQUIRE_FALSE(absent);
-                        continue;
-                    }
-                    REQUIRE(absent);
-                    REQUIRE(window.absent.Contains(x, y));
-                    // The absent tile.
-                    REQUIRE(window.absent.x0 == x / tile * tile);
-                    REQUIRE(window.absent.y0 == y / tile * tile);
-                    REQUIRE(window.absent.width == unsigned(tile));
-                    REQUIRE(window.absent.height == unsigned(tile));
-                    REQUIRE(window.Texel(x, y) == reference.Texel(l, x, y));  // the same texel
-                    // Every texel it serves (inside the level), for a sample of windows.
-                    if ((x * 31 + y * 17 + l) % 61 == 0) {
-                        const int x1 = std::min(window.absent.x0 + int(window.absent.width), info.Width(l));
-                        const int y1 = std::min(window.absent.y0 + int(window.absent.height), info.Height(l));
-                        for (int v = window.absent.y0; v < y1; ++v)
-                            for (int u = window.absent.x0; u < x1; ++u) REQUIRE(window.Texel(u, v) == reference.Texel(l, u, v));
-                    }
-                    ++windows;
-                }
+        ForEveryTexel(info, [&](int l, int x, int y) {
+            CAPTURE(l);
+            CAPTURE(x);
+            CAPTURE(y);
+            const bool absent = tiles.count(TileKey{l, x / tile, y / tile}) == 0;
+            absentTexels += absent;
+            TileSetTexels::FallbackWindow window;
+            if (!texels.AbsentTileFallback(l, x, y, &window)) {
+                // Exact halving: an absent texel always has one (levels 4 and up are resident).
+                if (w0 == 256) REQUIRE_FALSE(absent);
+                return;
+            }
+            REQUIRE(absent);
+            // The absent tile.
+            REQUIRE(window.absent.x0 == x / tile * tile);
+            REQUIRE(window.absent.y0 == y / tile * tile);
+            REQUIRE(window.absent.width == unsigned(tile));
+            REQUIRE(window.absent.height == unsigned(tile));
+            REQUIRE(window.Texel(x, y) == reference.Texel(l, x, y));  // the same texel
+            if ((x * 31 + y * 17 + l) % 61 == 0) RequireWindowReadsAsTexel(reference, info, l, window);  // a sample
+            ++windows;
+        });
         CHECK(absentTexels > 0);
         if (w0 == 256) CHECK(windows > 0);
         CHECK(texels.FallbackCount() == 0);  // the window lookup itself counts nothing
@@ -254,28 +264,22 @@ TEST_CASE("With no resident ancestor, an absent tile's fallback window reads tra
             empty ? TileSetTexels::TileMap{} : AllTiles(*source, [](const TileKey& k) { return k.level == 2 && k.x == 1; });
         const TileSetTexels texels(info, tiles), reference(info, tiles);
         size_t black = 0, windows = 0;
-        for (int l = 0; l < info.LevelCount(); ++l)
-            for (int y = 0; y < info.Height(l); ++y)
-                for (int x = 0; x < info.Width(l); ++x) {
-                    CAPTURE(l);
-                    CAPTURE(x);
-                    CAPTURE(y);
-                    if (tiles.count(TileKey{l, x / 16, y / 16})) continue;
-                    TileSetTexels::FallbackWindow window;
-                    if (!texels.AbsentTileFallback(l, x, y, &window)) {
-                        REQUIRE_FALSE(empty);  // with nothing resident every absent tile has one
-                        continue;
-                    }
-                    ++windows;
-                    const float* want = reference.Texel(l, x, y);
-                    REQUIRE(window.Texel(x, y) == want);
-                    // Every texel of the tile inside the level reads the same way.
-                    const int x1 = std::min(window.absent.x0 + int(window.absent.width), info.Width(l));
-                    const int y1 = std::min(window.absent.y0 + int(window.absent.height), info.Height(l));
-                    for (int v = window.absent.y0; v < y1; ++v)
-                        for (int u = window.absent.x0; u < x1; ++u) REQUIRE(window.Texel(u, v) == reference.Texel(l, u, v));
-                    black += want[3] == 0.0f;
-                }
+        ForEveryTexel(info, [&](int l, int x, int y) {
+            CAPTURE(l);
+            CAPTURE(x);
+            CAPTURE(y);
+            if (tiles.count(TileKey{l, x / 16, y / 16})) return;
+            TileSetTexels::FallbackWindow window;
+            if (!texels.AbsentTileFallback(l, x, y, &window)) {
+                REQUIRE_FALSE(empty);  // with nothing resident every absent tile has one
+                return;
+            }
+            ++windows;
+            const float* want = reference.Texel(l, x, y);
+            REQUIRE(window.Texel(x, y) == want);
+            RequireWindowReadsAsTexel(reference, info, l, window);
+            black += want[3] == 0.0f;
+        });
         CHECK(windows > 0);
         CHECK(black > 0);
     }
