@@ -354,8 +354,8 @@ public:
         const size_t rowFloats = 4 * size_t(width);
         int64_t stepX[3], stepY[3];  // an edge's step one pixel right and one down (QuadFragment::Edge)
         for (int i = 0; i < 3; ++i) {
-            stepX[i] = triangle.edge[size_t(i)].a * kSubpixelScale;
-            stepY[i] = triangle.edge[size_t(i)].b * kSubpixelScale;
+            stepX[i] = triangle.edge[size_t(i)].StepX();
+            stepY[i] = triangle.edge[size_t(i)].StepY();
         }
         const int shift = s.shift;
         for (size_t q = 0; q < quads.size(); ++q) {

@@ -134,8 +134,8 @@ QuadRowEdges<int64_t> MakeQuadRowEdges(const TriangleSetup& triangle, int x0, in
     for (int e = 0; e < 3; ++e) {
         const EdgeFunction& edge = triangle.edge[e];
         row.start[e] = edge.AtPixel(x0, y);
-        row.stepX[e] = edge.a * kSubpixelScale;
-        row.stepY[e] = edge.b * kSubpixelScale;
+        row.stepX[e] = edge.StepX();
+        row.stepY[e] = edge.StepY();
         row.threshold[e] = edge.Threshold();
     }
     return row;

@@ -35,7 +35,7 @@ struct QuadFragment {
     /// three are one step of the edge away, and a quad of 12 values cost its writing and reading.)
     int64_t Edge(const TriangleSetup& t, int i, int p) const {
         const EdgeFunction& e = t.edge[size_t(i)];
-        return edgeAtP0[size_t(i)] + (p & 1) * e.a * kSubpixelScale + (p >> 1) * e.b * kSubpixelScale;
+        return edgeAtP0[size_t(i)] + (p & 1) * e.StepX() + (p >> 1) * e.StepY();
     }
 };
 

@@ -155,10 +155,9 @@ void RenderProgressiveFrameInto(TileCache& cache, const InputMapping& mapping, c
         // the prediction) it is drawn again from exactly the needed set.
         const bool current = std::all_of(needed->tiles.begin(), needed->tiles.end(),
                                          [&](const auto& entry) { return predicted.tiles.count(entry.first) != 0; });
-        const bool predictedAll = std::all_of(touched.begin(), touched.end(),
-                                              [&](const TileKey& key) { return predictedKeys.count(key) != 0; });
-        drawn = current || predictedAll;
-        behind = !current && predictedAll;
+        behind = !current && std::all_of(touched.begin(), touched.end(),
+                                          [&](const TileKey& key) { return predictedKeys.count(key) != 0; });
+        drawn = current || behind;
         if (drawn) result.fallbacks = texels.FallbackCount();
         ++(drawn ? result.predictedFrames : result.redrawnFrames);
     } else {

@@ -84,6 +84,9 @@ struct EdgeFunction {
 
     int64_t Evaluate(int64_t x, int64_t y) const { return a * x + b * y + c; }
     int64_t AtPixel(int i, int j) const { return Evaluate(SampleCoordinate(i), SampleCoordinate(j)); }
+    /// AtPixel(i + 1, j) - AtPixel(i, j) and AtPixel(i, j + 1) - AtPixel(i, j): one pixel right, one down.
+    int64_t StepX() const { return a * kSubpixelScale; }
+    int64_t StepY() const { return b * kSubpixelScale; }
     /// R5 as an integer bias: a sample is inside this edge iff E > Threshold(), i.e. E > 0, or
     /// E == 0 on a top or left edge.
     int64_t Threshold() const { return topLeft ? -1 : 0; }
