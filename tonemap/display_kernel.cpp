@@ -1,7 +1,7 @@
 // The display-encode kernel (display_kernel.h), compiled once per Highway target (D25) through
 // the foreach_target re-inclusion pattern (STYLE C2). Lanes are pixels. Operations: float Mul,
-// Add, Sub, Div, Floor, compares, IfThenElse, ConvertTo, integer ops and GatherIndex from the
-// curve tables; Min/Max only after NaN has been replaced (RASTER_RULES R21). Every result is a
+// Add, Sub, Div, Floor, compares, IfThenElse, ConvertTo, integer ops and the curve's S[e] by
+// GatherIndex or TableLookupLanes; Min/Max only after NaN has been replaced (RASTER_RULES R21). Every result is a
 // correctly rounded IEEE operation in a fixed order, so every target and the scalar reference
 // give the same bits.
 #undef HWY_TARGET_INCLUDE
@@ -88,12 +88,11 @@ HWY_INLINE VF Curve(DF df, const CurveTables& t, VF v) {
     const DI di;
     const VI bits = hn::BitCast(di, v);
     const VI e = hn::Min(hn::ShiftRight<23>(bits), hn::Set(di, 127));
-    const VI i = hn::And(hn::ShiftRight<15>(bits), hn::Set(di, 255));
-    const VF frac = hn::Mul(hn::ConvertTo(df, hn::And(bits, hn::Set(di, 0x7FFF))), hn::Set(df, 0x1p-15f));
-    const VF p0 = hn::GatherIndex(df, t.mantissa.data(), i);
-    const VF p1 = hn::GatherIndex(df, t.mantissa.data(), hn::Add(i, hn::Set(di, 1)));
-    const VF s = Scale(df, t, e);
-    VF p = hn::Mul(s, hn::Add(p0, hn::Mul(frac, hn::Sub(p1, p0))));
+    const VF f = hn::Mul(hn::ConvertTo(df, hn::And(bits, hn::Set(di, 0x7FFFFF))), hn::Set(df, 0x1p-23f));
+    const VF x = hn::Sub(f, hn::Set(df, 0.5f));
+    VF g = hn::Set(df, t.power[kPowerDegree]);
+    for (int k = kPowerDegree - 1; k >= 0; --k) g = hn::Add(hn::Set(df, t.power[size_t(k)]), hn::Mul(x, g));
+    VF p = hn::Mul(Scale(df, t, e), g);
     if (t.linearToe) {
         p = hn::Sub(p, hn::Set(df, t.offset));
         p = hn::IfThenElse(hn::Le(v, hn::Set(df, t.breakLinear)), hn::Mul(v, hn::Set(df, t.slope)), p);
@@ -269,13 +268,43 @@ double MoncurveBreakLinear() {
     return dmath::Exp2(kGamma * dmath::Log2((b + kOffset) / (1.0 + kOffset)));
 }
 
+// G (display_kernel.h): the Chebyshev interpolant of (1.5 + t)^(1/gamma) on t in [-1/2, 1/2] at
+// the kPowerDegree + 1 Chebyshev nodes, in double, as monomial coefficients rounded to float.
+std::array<float, kPowerDegree + 1> PowerPolynomial() {
+    constexpr int n = kPowerDegree + 1;
+    const auto g = [](double t) { return dmath::Exp2(dmath::Log2(1.5 + t) / kGamma); };
+    // Chebyshev coefficients a_j of g(x / 2), x in [-1, 1].
+    std::array<double, n> a{};
+    for (int j = 0; j < n; ++j) {
+        for (int k = 0; k < n; ++k) {
+            const double theta = dmath::kPi * (k + 0.5) / n;
+            a[size_t(j)] += g(0.5 * dmath::Cos(theta)) * dmath::Cos(j * theta);
+        }
+        a[size_t(j)] *= (j == 0 ? 1.0 : 2.0) / n;
+    }
+    // sum a_j T_j(2t) in powers of t: T_0 = 1, T_1 = 2t, T_{j+1} = 4t T_j - T_{j-1}.
+    std::array<double, n> mono{}, previous{}, current{}, next{};
+    previous[0] = 1;
+    current[1] = 2;
+    for (int i = 0; i < n; ++i) mono[size_t(i)] = a[0] * previous[size_t(i)] + a[1] * current[size_t(i)];
+    for (int j = 2; j < n; ++j) {
+        for (int i = 0; i < n; ++i) next[size_t(i)] = (i > 0 ? 4 * current[size_t(i - 1)] : 0.0) - previous[size_t(i)];
+        for (int i = 0; i < n; ++i) mono[size_t(i)] += a[size_t(j)] * next[size_t(i)];
+        previous = current;
+        current = next;
+    }
+    std::array<float, n> c{};
+    for (int i = 0; i < n; ++i) c[size_t(i)] = float(mono[size_t(i)]);
+    return c;
+}
+
 CurveTables MakeTables(EncodingCurve curve) {
     CurveTables t;
     const bool srgb = curve == EncodingCurve::Srgb;
     const double gain = srgb ? 1.0 + kOffset : 1.0;
     t.scale[0] = 0.0f;
     for (int e = 1; e < 128; ++e) t.scale[e] = float(gain * dmath::Exp2(double(e - 127) / kGamma));
-    for (int i = 0; i <= 256; ++i) t.mantissa[i] = float(dmath::Exp2(dmath::Log2(1.0 + i / 256.0) / kGamma));
+    t.power = PowerPolynomial();
     t.linearToe = srgb;
     if (srgb) {
         const double breakLinear = MoncurveBreakLinear();
@@ -292,10 +321,10 @@ float CurveScalar(const CurveTables& t, float v) {
     uint32_t bits;
     std::memcpy(&bits, &v, sizeof bits);
     const int e = std::min(int(bits >> 23), 127);
-    const int i = int((bits >> 15) & 255);
-    const float frac = float(int(bits & 0x7FFF)) * 0x1p-15f;
-    const float p0 = t.mantissa[size_t(i)], p1 = t.mantissa[size_t(i) + 1];
-    float p = t.scale[size_t(e)] * (p0 + frac * (p1 - p0));
+    const float x = float(int(bits & 0x7FFFFF)) * 0x1p-23f - 0.5f;
+    float g = t.power[kPowerDegree];
+    for (int k = kPowerDegree - 1; k >= 0; --k) g = t.power[size_t(k)] + x * g;
+    float p = t.scale[size_t(e)] * g;
     if (t.linearToe) {
         p = p - t.offset;
         if (v <= t.breakLinear) p = v * t.slope;

@@ -2,18 +2,22 @@
 // display's linear RGB, per-channel clip to [0, 1], the encoding curve, TPDF dither (D15) and
 // quantisation. One Highway kernel compiled for every target (D25, STYLE C2) and a scalar
 // reference; both give the same bits (RASTER_RULES R9, R21: float Mul/Add/Div, Floor, integer
-// ops and table gathers only, no MulAdd, no libm; Min/Max only on NaN-free data).
+// ops and table lookups only, no MulAdd, no libm; Min/Max only on NaN-free data).
 //
 // The curve, for v in [0, 1] (the clipped linear value):
-//   pure power p = v^(1/g) = S[e] * (P[i] + t (P[i+1] - P[i])), where v = 2^(e-127) (1 + i/256 + t/256),
-//   i.e. e is v's biased float exponent, i its top 8 mantissa bits and t the other 15 as a fraction;
-//   S[e] = 2^((e-127)/g) (times 1 + offset for the sRGB curve), S[0] = 0 (zero and subnormals),
-//   P[k] = (1 + k/256)^(1/g). Tables are computed in double with dmath (D2) and rounded to float.
+//   pure power p = v^(1/g) = S[e] * G(t), where v = 2^(e-127) (1.5 + t), i.e. e is v's biased
+//   float exponent and t = f - 1/2 with f its 23 mantissa bits as a fraction (exact);
+//   S[e] = 2^((e-127)/g) (times 1 + offset for the sRGB curve), S[0] = 0 (zero and subnormals);
+//   G(t) = c0 + t (c1 + t (c2 + ... t c7)), Horner in float with separate Mul and Add: the
+//   degree-7 Chebyshev interpolant of (1.5 + t)^(1/g) on [-1/2, 1/2] (within 4e-8 of it; 1.5e-7
+//   evaluated in float). S and c are computed in double with dmath (D2) and rounded to float.
+//   A polynomial and not a table: the table's two gathers per channel were 45% of the kernel's
+//   time on AVX-512 (docs/benchmarks.md, 2026-12-22).
 //   sRGB curve (OCIO's ExponentWithLinearTransform, gamma 2.4, offset 0.055, inverse: the
 //   "moncurve", whose linear toe meets the power segment with equal value and slope):
 //   V = v <= breakLinear ? v * slope : p - offset, and V = 1 exactly at v = 1.
-//   Max error against the exact curve in double: 6e-7 (interpolation 4.6e-7 plus float rounding),
-//   measured over every float in [0, 1] by tests/tonemap/color_pipeline_test.cpp.
+//   Max error against the exact curve in double: 1.7e-7 (sRGB), 1.5e-7 (Rec.2020), measured over
+//   every 257th float in [0, 1] by tests/tonemap/color_pipeline_test.cpp.
 // NaN colour -> 0; +-Inf and huge values are clamped to +-1e30 before the matrix, so the matrix
 // is finite; NaN alpha -> 0, alpha clamped to [0, 1].
 #pragma once
@@ -41,12 +45,16 @@ inline uint32_t DitherHash(uint32_t v) {
 /// scaleWindow): 2^-15 and up.
 inline constexpr int kScaleWindowBase = 112;
 
+/// The degree of G, the polynomial for the power segment's mantissa part (above).
+inline constexpr int kPowerDegree = 7;
+
 struct CurveTables {
     std::array<float, 128> scale{};    ///< S[e], e = biased float exponent 0..127
     /// The linear toe covers every value below 2^(kScaleWindowBase - 127): the power segment only
     /// needs S[kScaleWindowBase..127].
     bool scaleWindow = false;
-    std::array<float, 257> mantissa{}; ///< P[k]
+    /// G's coefficients c0..c7 (above), lowest power first.
+    std::array<float, kPowerDegree + 1> power{};
     bool linearToe = false;            ///< the sRGB moncurve's linear segment applies
     float breakLinear = 0;             ///< v <= breakLinear: V = v * slope
     float slope = 1;

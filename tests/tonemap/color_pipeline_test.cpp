@@ -213,7 +213,7 @@ TEST_CASE("The built-in OCIO config validates, is the embedded data/ocio/config.
     }
 }
 
-TEST_CASE("The kernel's curve tables are within 7e-7 of the exact curve over every 257th float in [0, 1]") {
+TEST_CASE("The kernel's curve is within 2.5e-7 of the exact curve over every 257th float in [0, 1]") {
     for (EncodingCurve curve : {EncodingCurve::Srgb, EncodingCurve::Gamma24}) {
         DisplayKernel k;
         k.matrix = {1, 0, 0, 0, 1, 0, 0, 0, 1};
@@ -234,8 +234,8 @@ TEST_CASE("The kernel's curve tables are within 7e-7 of the exact curve over eve
             for (size_t i = 0; i < in.size(); i += 4) worst = std::max(worst, std::fabs(out[i] - ExactCurve(curve, in[i])));
         }
         CHECK(out[out.size() - 4] == 1.0f);
-        MESSAGE("curve " << int(curve) << ": max |table - exact| = " << worst);
-        CHECK(worst <= 7e-7);
+        MESSAGE("curve " << int(curve) << ": max |kernel - exact| = " << worst);
+        CHECK(worst <= 2.5e-7);
     }
 }
 
