@@ -2,6 +2,7 @@ softcam_add_library(raster
   SOURCES
     exact_renderer.cpp
     interpolation.cpp
+    lod.cpp
     mesh_renderer.cpp
     proxy_mesh.cpp
     quad_coverage.cpp

@@ -15,86 +15,6 @@
 namespace softcam::raster {
 namespace {
 
-// R11: t_k = the smallest float >= 2^((k - 0.5)/128), k = 1..128, i.e. 2^((k - 0.5)/128)
-// rounded up to float. 2^((k - 0.5)/128) is irrational, so no float equals it and
-// floor(128 log2(m) + 0.5) = #{k : m >= t_k} exactly for every float m in [1, 2). Generated
-// with mpmath at 300 bits; the nearest threshold lies 0.0024 float ulps from a float, and
-// tests/raster/texture_sampler_test.cpp re-derives every entry with exp2l.
-constexpr float kLodThresholds[128] = {
-    0x1.00b1b0p+0f, 0x1.021682p+0f, 0x1.037d44p+0f, 0x1.04e5f8p+0f,
-    0x1.0650a2p+0f, 0x1.07bd44p+0f, 0x1.092be0p+0f, 0x1.0a9c7ap+0f,
-    0x1.0c0f16p+0f, 0x1.0d83b4p+0f, 0x1.0efa56p+0f, 0x1.107304p+0f,
-    0x1.11edbcp+0f, 0x1.136a82p+0f, 0x1.14e95ap+0f, 0x1.166a46p+0f,
-    0x1.17ed4ap+0f, 0x1.197266p+0f, 0x1.1af9a0p+0f, 0x1.1c82fap+0f,
-    0x1.1e0e76p+0f, 0x1.1f9c1ap+0f, 0x1.212be4p+0f, 0x1.22bddcp+0f,
-    0x1.245200p+0f, 0x1.25e858p+0f, 0x1.2780e4p+0f, 0x1.291ba8p+0f,
-    0x1.2ab8a8p+0f, 0x1.2c57e4p+0f, 0x1.2df962p+0f, 0x1.2f9d26p+0f,
-    0x1.314330p+0f, 0x1.32eb84p+0f, 0x1.349628p+0f, 0x1.36431cp+0f,
-    0x1.37f264p+0f, 0x1.39a402p+0f, 0x1.3b57fcp+0f, 0x1.3d0e56p+0f,
-    0x1.3ec70ep+0f, 0x1.40822ep+0f, 0x1.423fb4p+0f, 0x1.43ffa4p+0f,
-    0x1.45c206p+0f, 0x1.4786d8p+0f, 0x1.494e20p+0f, 0x1.4b17e0p+0f,
-    0x1.4ce41cp+0f, 0x1.4eb2dap+0f, 0x1.508418p+0f, 0x1.5257e0p+0f,
-    0x1.542e30p+0f, 0x1.56070ep+0f, 0x1.57e27ep+0f, 0x1.59c084p+0f,
-    0x1.5ba120p+0f, 0x1.5d845ap+0f, 0x1.5f6a34p+0f, 0x1.6152b0p+0f,
-    0x1.633dd2p+0f, 0x1.652ba0p+0f, 0x1.671c1ep+0f, 0x1.690f4cp+0f,
-    0x1.6b0530p+0f, 0x1.6cfdcep+0f, 0x1.6ef92ap+0f, 0x1.70f748p+0f,
-    0x1.72f82ap+0f, 0x1.74fbd4p+0f, 0x1.77024cp+0f, 0x1.790b94p+0f,
-    0x1.7b17b2p+0f, 0x1.7d26a8p+0f, 0x1.7f387ap+0f, 0x1.814d2cp+0f,
-    0x1.8364c2p+0f, 0x1.857f42p+0f, 0x1.879caep+0f, 0x1.89bd0cp+0f,
-    0x1.8be05cp+0f, 0x1.8e06a6p+0f, 0x1.902feep+0f, 0x1.925c36p+0f,
-    0x1.948b84p+0f, 0x1.96bddap+0f, 0x1.98f340p+0f, 0x1.9b2bb6p+0f,
-    0x1.9d6742p+0f, 0x1.9fa5eap+0f, 0x1.a1e7b0p+0f, 0x1.a42c9ap+0f,
-    0x1.a674aap+0f, 0x1.a8bfe6p+0f, 0x1.ab0e54p+0f, 0x1.ad5ff4p+0f,
-    0x1.afb4d0p+0f, 0x1.b20ce8p+0f, 0x1.b46842p+0f, 0x1.b6c6e4p+0f,
-    0x1.b928d0p+0f, 0x1.bb8e0cp+0f, 0x1.bdf69ep+0f, 0x1.c06288p+0f,
-    0x1.c2d1cep+0f, 0x1.c54478p+0f, 0x1.c7ba8ap+0f, 0x1.ca3406p+0f,
-    0x1.ccb0f4p+0f, 0x1.cf3156p+0f, 0x1.d1b534p+0f, 0x1.d43c90p+0f,
-    0x1.d6c770p+0f, 0x1.d955d8p+0f, 0x1.dbe7cep+0f, 0x1.de7d58p+0f,
-    0x1.e11678p+0f, 0x1.e3b334p+0f, 0x1.e65394p+0f, 0x1.e8f798p+0f,
-    0x1.eb9f4ap+0f, 0x1.ee4aacp+0f, 0x1.f0f9c2p+0f, 0x1.f3ac96p+0f,
-    0x1.f66328p+0f, 0x1.f91d82p+0f, 0x1.fbdba4p+0f, 0x1.fe9d98p+0f,
-};
-
-constexpr int kMantissaBits = 23;
-constexpr uint32_t kMantissaMask = (uint32_t{1} << kMantissaBits) - 1;
-// The mantissa is looked up by its top 7 bits (128 buckets of width 1/128 in [1, 2)). The
-// thresholds are at least t_1 (2^(1/128) - 1) > 0.0054 apart, more than half a bucket, so a
-// bucket holds at most two of them and two compare-and-steps finish the count.
-constexpr int kBucketBits = 7;
-constexpr int kBucketShift = kMantissaBits - kBucketBits;
-
-struct LodTables {
-    // Thresholds as 23-bit mantissas, with two sentinels above every mantissa so that the two
-    // correction steps never read past the end.
-    uint32_t mantissa[130] = {};
-    // bucketBase[b] = #{k : mantissa[k] <= b << kBucketShift}.
-    uint8_t bucketBase[1 << kBucketBits] = {};
-};
-
-constexpr LodTables MakeLodTables() {
-    LodTables t;
-    for (int k = 0; k < 128; ++k) t.mantissa[k] = std::bit_cast<uint32_t>(kLodThresholds[k]) & kMantissaMask;
-    t.mantissa[128] = t.mantissa[129] = kMantissaMask + 1;
-    int count = 0;
-    for (int b = 0; b < (1 << kBucketBits); ++b) {
-        const uint32_t start = uint32_t(b) << kBucketShift;
-        while (count < 128 && t.mantissa[count] <= start) ++count;
-        t.bucketBase[b] = static_cast<uint8_t>(count);
-    }
-    return t;
-}
-
-constexpr LodTables kLod = MakeLodTables();
-
-constexpr bool AtMostTwoPerBucket() {
-    for (int b = 0; b < (1 << kBucketBits); ++b) {
-        const int next = b + 1 < (1 << kBucketBits) ? kLod.bucketBase[b + 1] : 128;
-        if (next - kLod.bucketBase[b] > 2) return false;
-    }
-    return true;
-}
-static_assert(AtMostTwoPerBucket(), "the LOD lookup's two correction steps must be enough");
-
 // |coordinate| bound, in 1/256 texel units, for the axes that clamp. 2^38 units are 2^30 texels,
 // 64 times the largest level (2^24), so every texel index it produces clamps to the same edge
 // texel as the unbounded coordinate would (only alpha/beta, which then weigh two copies of that
@@ -235,44 +155,6 @@ std::array<float, 4> Bilinear(const Texels& texels, int level, FixedTexcoord t, 
 }
 
 }  // namespace
-
-int32_t LodFromRho2(float rho2) {
-    const uint32_t bits = std::bit_cast<uint32_t>(rho2);
-    // One unsigned compare rejects zero and subnormals (biased exponent 0), Inf and NaN (255)
-    // and every negative value (the sign bit makes bits >> 23 at least 256).
-    const uint32_t biased = bits >> kMantissaBits;
-    if (biased - 1u >= 254u) return kLodMinusInfinity;
-    const uint32_t m = bits & kMantissaMask;
-    uint32_t count = kLod.bucketBase[m >> kBucketShift];
-    count += kLod.mantissa[count] <= m ? 1u : 0u;
-    count += kLod.mantissa[count] <= m ? 1u : 0u;
-    // rho2 = 2^e m: floor(128 log2 rho2 + 0.5) = 128 e + floor(128 log2 m + 0.5).
-    return 128 * (static_cast<int32_t>(biased) - 127) + static_cast<int32_t>(count);
-}
-
-int32_t LodFromDerivatives(float dudx, float dvdx, float dudy, float dvdy) {
-    // Separate roundings (R11): with -ffp-contract=off these stay two Muls and an Add.
-    const float ux = dudx * dudx;
-    const float vx = dvdx * dvdx;
-    const float uy = dudy * dudy;
-    const float vy = dvdy * dvdy;
-    const float rhoX2 = ux + vx;
-    const float rhoY2 = uy + vy;
-    // std::max would pass a NaN through or not depending on the argument order.
-    if (rhoX2 != rhoX2 || rhoY2 != rhoY2) return kLodMinusInfinity;
-    return LodFromRho2(rhoX2 > rhoY2 ? rhoX2 : rhoY2);
-}
-
-LevelSelection SelectLevels(int32_t lambda8, int levelCount) {
-    const int q = std::max(levelCount - 1, 0);
-    const int d = std::clamp<int32_t>(lambda8, 0, 256 * q);  // R12: no brilinear snapping of d
-    LevelSelection s;
-    s.fine = d >> kLodFractionBits;
-    s.coarse = std::min(s.fine + 1, q);
-    s.delta = d & 255;
-    s.nearest = (d + 128) >> kLodFractionBits;
-    return s;
-}
 
 TexelFootprint AddressLevel(FixedTexcoord t, int levelWidth, int levelHeight, int width0, int height0,
                             bool wrapU) {
@@ -501,23 +383,30 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
     if (count_ <= 0 || batch.quads == 0) return;
     const SamplerTexels texels{texels_, direct_, tiles_, recorder_};
     const Level& zero = levels_[0];
-    const float derivativeScale = std::ldexp(1.0f, batch.offsetLevel - kSubtexelBits);
     thread_local std::vector<LevelSelection> selections;
+    thread_local std::vector<int32_t> lambdas;
     thread_local AddressScratch scratch;
     selections.resize(batch.quads);
+    lambdas.resize(batch.quads);
     scratch.Reserve(4 * batch.quads + kAddressBlock);
 
-    // R10-R12 per quad: derivatives from P0 (exact integer differences, scaled by a power of two).
-    for (size_t q = 0; q < batch.quads; ++q) {
-        const int32_t* u = batch.qu + 4 * q;
-        const int32_t* v = batch.qv + 4 * q;
-        const float dudx = float(int64_t(u[1]) - u[0]) * derivativeScale;
-        const float dvdx = float(int64_t(v[1]) - v[0]) * derivativeScale;
-        const float dudy = float(int64_t(u[2]) - u[0]) * derivativeScale;
-        const float dvdy = float(int64_t(v[2]) - v[0]) * derivativeScale;
-        const int32_t lambda8 = LodFromDerivatives(dudx, dvdx, dudy, dvdy);
-        selections[q] = SelectLevels(lambda8, count_);
-        if (lods) lods[q] = {lambda8, selections[q]};
+    // R10-R12 per quad: derivatives from P0 (exact integer differences, scaled by a power of two);
+    // by the SIMD kernel unless a difference overflows int32.
+    if (!QuadLods(batch.qu, batch.qv, batch.quads, batch.offsetLevel, count_, lambdas.data(), selections.data())) {
+        const float derivativeScale = std::ldexp(1.0f, batch.offsetLevel - kSubtexelBits);
+        for (size_t q = 0; q < batch.quads; ++q) {
+            const int32_t* u = batch.qu + 4 * q;
+            const int32_t* v = batch.qv + 4 * q;
+            const float dudx = float(int64_t(u[1]) - u[0]) * derivativeScale;
+            const float dvdx = float(int64_t(v[1]) - v[0]) * derivativeScale;
+            const float dudy = float(int64_t(u[2]) - u[0]) * derivativeScale;
+            const float dvdy = float(int64_t(v[2]) - v[0]) * derivativeScale;
+            lambdas[q] = LodFromDerivatives(dudx, dvdx, dudy, dvdy);
+            selections[q] = SelectLevels(lambdas[q], count_);
+        }
+    }
+    if (lods) {
+        for (size_t q = 0; q < batch.quads; ++q) lods[q] = {lambdas[q], selections[q]};
     }
 
     const auto primaryLevel = [&](size_t q) { return trilinear_ ? selections[q].fine : selections[q].nearest; };

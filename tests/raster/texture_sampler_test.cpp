@@ -993,6 +993,83 @@ TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherev
     CHECK(rejectedWide > 0);
 }
 
+TEST_CASE("texture sampler: the SIMD QuadLods equals LodFromDerivatives and SelectLevels, on every target") {
+    size_t checked = 0, declined = 0, minusInfinity = 0, blended = 0;
+    const std::vector<std::string> ran = test::ForEachSimdTarget([&](const std::string& target) {
+        std::mt19937_64 rng(5150);  // the same cases on every target
+        size_t mismatches = 0, wrongVerdicts = 0;
+        for (int trial = 0; trial < 3000; ++trial) {
+            const size_t quads = 1 + rng() % 70;
+            const int offsetLevel = static_cast<int>(rng() % 21);
+            const int levelCount = static_cast<int>(rng() % 16);
+            // Offsets from near neighbours (magnified, level 0) to the whole int32 range, where
+            // the differences overflow and the kernel must decline.
+            const int64_t range = trial % 11 == 0 ? (int64_t{1} << 31) - 1 : int64_t{1} << (4 + rng() % 24);
+            std::vector<int32_t> qu(4 * quads), qv(4 * quads);
+            for (size_t q = 0; q < quads; ++q) {
+                const int64_t centre = static_cast<int64_t>(rng() % uint64_t(2 * range + 1)) - range;
+                const int64_t spread = int64_t{1} << (rng() % 30);
+                for (int p = 0; p < 4; ++p) {
+                    const int64_t value = p == 0 || rng() % 8 == 0 ? centre
+                                                                   : centre + static_cast<int64_t>(rng() % uint64_t(2 * spread + 1)) - spread;
+                    const int64_t clamped = std::clamp<int64_t>(value, INT32_MIN, INT32_MAX);
+                    (p & 1 ? qv : qu)[4 * q + size_t(p)] = static_cast<int32_t>(clamped);
+                    (p & 1 ? qu : qv)[4 * q + size_t(p)] = static_cast<int32_t>(std::clamp<int64_t>(centre - (value - centre), INT32_MIN, INT32_MAX));
+                }
+            }
+            if (trial % 97 == 0) {  // differences exactly at the int32 bounds, both ways
+                qu[0] = INT32_MIN, qu[1] = -1, qu[2] = INT32_MAX, qu[3] = 0;
+            }
+            std::vector<int32_t> lambdas(quads, -7);
+            std::vector<LevelSelection> selections(quads, LevelSelection{-7, -7, -7, -7});
+            const bool accepted = QuadLods(qu.data(), qv.data(), quads, offsetLevel, levelCount, lambdas.data(), selections.data());
+            bool overflows = false;
+            for (size_t q = 0; q < quads; ++q) {
+                for (const std::vector<int32_t>* x : {&qu, &qv}) {
+                    const int32_t* o = x->data() + 4 * q;
+                    for (int p : {1, 2}) {
+                        const int64_t d = int64_t{o[p]} - o[0];
+                        overflows = overflows || d < INT32_MIN || d > INT32_MAX;
+                    }
+                }
+            }
+            wrongVerdicts += accepted == overflows;
+            if (!accepted) {
+                ++declined;
+                continue;
+            }
+            const float scale = std::ldexp(1.0f, offsetLevel - kSubtexelBits);
+            for (size_t q = 0; q < quads; ++q) {
+                const int32_t* u = qu.data() + 4 * q;
+                const int32_t* v = qv.data() + 4 * q;
+                const int32_t want = LodFromDerivatives(float(int64_t(u[1]) - u[0]) * scale, float(int64_t(v[1]) - v[0]) * scale,
+                                                        float(int64_t(u[2]) - u[0]) * scale, float(int64_t(v[2]) - v[0]) * scale);
+                const LevelSelection s = SelectLevels(want, levelCount);
+                const LevelSelection& got = selections[q];
+                ++checked;
+                minusInfinity += want == kLodMinusInfinity;
+                blended += s.delta != 0;
+                if (lambdas[q] != want || got.fine != s.fine || got.coarse != s.coarse || got.delta != s.delta ||
+                    got.nearest != s.nearest) {
+                    if (++mismatches <= 5)
+                        MESSAGE(target << " trial " << trial << " quad " << q << ": lambda8 " << lambdas[q] << " want " << want
+                                       << ", fine " << got.fine << " want " << s.fine);
+                }
+            }
+        }
+        CAPTURE(target);
+        CHECK(mismatches == 0);
+        CHECK(wrongVerdicts == 0);  // declined exactly where a difference overflows int32
+    });
+    MESSAGE("QuadLods ran on " << test::Join(ran) << ": " << checked << " quads checked, " << declined
+                               << " batches declined, " << minusInfinity << " at -infinity, " << blended << " blended");
+    CHECK(ran.size() > 1);
+    CHECK(checked > 50000);
+    CHECK(declined > 0);
+    CHECK(minusInfinity > 0);
+    CHECK(blended > checked / 10);
+}
+
 TEST_CASE("texture sampler: SampleQuads equals SampleTrilinearFixed and SampleBilinearFixed per pixel, on every target") {
     std::mt19937_64 imageRng(61);
     const MipChain pot(RandomImage(256, 128, imageRng));
