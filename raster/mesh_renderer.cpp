@@ -358,11 +358,24 @@ public:
             stepY[i] = triangle.edge[size_t(i)].StepY();
         }
         const int shift = s.shift;
+        // Unshifted (most triangles): every |E| over the triangle's widened bounds is below 2^30
+        // (EdgeShiftFor), so P0's value and the steps to P1..P3 (differences of two such values)
+        // fit int32 and their sums are exact there: four lanes at once, no 64-bit shift.
+        using Int4 = int32_t __attribute__((vector_size(16)));
+        Int4 pixelSteps[3];
+        for (int i = 0; i < 3; ++i) {
+            pixelSteps[i] = Int4{0, int32_t(stepX[i]), int32_t(stepY[i]), int32_t(stepX[i] + stepY[i])};
+        }
         for (size_t q = 0; q < quads.size(); ++q) {
             const QuadFragment& quad = quads[q];
             for (int i = 0; i < 3; ++i) {
                 const int64_t atP0 = quad.edgeAtP0[size_t(i)];
                 int32_t* const quadEdges = e[i] + 4 * q;
+                if (shift == 0) {
+                    const Int4 values = int32_t(atP0) + pixelSteps[i];
+                    std::memcpy(quadEdges, &values, sizeof values);
+                    continue;
+                }
                 quadEdges[0] = int32_t(atP0 >> shift);
                 quadEdges[1] = int32_t((atP0 + stepX[i]) >> shift);
                 quadEdges[2] = int32_t((atP0 + stepY[i]) >> shift);
