@@ -79,22 +79,29 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
         }
         // The tile scissor: pixels beyond an odd framebuffer edge belong to no tile.
         const unsigned rowScissor = y + 1 < tile.y1 ? 0b1111u : 0b0011u;
-        std::array<int64_t, 3> atP0 = row.start;
-        const std::array<int64_t, 3> quadStep = {2 * row.stepX[0], 2 * row.stepX[1], 2 * row.stepX[2]};
+        // P0's edge values as three scalars, not an array: GCC kept the array on the stack and
+        // its every step went through memory (perf: a quarter of this loop's time on that load).
+        int64_t e0 = row.start[0], e1 = row.start[1], e2 = row.start[2];
+        const int64_t step0 = 2 * row.stepX[0], step1 = 2 * row.stepX[1], step2 = 2 * row.stepX[2];
+        const uint8_t* const masks = worker.masks.data();
+        size_t covered = 0;
         for (size_t q = 0; q < quadCount; ++q) {
             const int x = x0 + 2 * int(q);
             const unsigned scissor = x + 1 < tile.x1 ? rowScissor : rowScissor & 0b0101u;
-            const uint8_t mask = uint8_t(worker.masks[q] & scissor);
+            const uint8_t mask = uint8_t(masks[q] & scissor);
             QuadFragment& quad = slots[count];
             quad.x = x;
             quad.y = y;
             quad.mask = mask;
-            quad.edgeAtP0 = atP0;
-            for (int e = 0; e < 3; ++e) atP0[size_t(e)] += quadStep[size_t(e)];
+            quad.edgeAtP0 = {e0, e1, e2};
+            e0 += step0;
+            e1 += step1;
+            e2 += step2;
             count += mask != 0;
             // The baseline x86-64 build has no POPCNT: std::popcount would be a libgcc call.
-            worker.stats.coveredPixels += size_t((mask & 1) + ((mask >> 1) & 1) + ((mask >> 2) & 1) + (mask >> 3));
+            covered += size_t((mask & 1) + ((mask >> 1) & 1) + ((mask >> 2) & 1) + (mask >> 3));
         }
+        worker.stats.coveredPixels += covered;
     }
     if (count == 0) return;
     worker.stats.quads += count;
