@@ -91,12 +91,17 @@ public:
         // Breadth-first refinement under the global budget: every cell of one depth is decided
         // before any of the next, so the budget cuts evenly and deterministically.
         size_t leafCount = frontier.size();
+        // Per frontier cell below the roots: its corners, which are lattice points of its parent
+        // (looked up when the parent was), so that only its five new points are looked up.
+        std::vector<Corners> inherited;
         while (!frontier.empty()) {
             // The vertices the frontier needs (serial: the lattice index), their projections and
             // the cells' evaluations (parallel: pure functions), then the decisions (serial).
             std::vector<CellLattice> lattices(frontier.size());
             deferring_ = true;
-            for (size_t k = 0; k < frontier.size(); ++k) lattices[k] = Lattice(frontier[k]);
+            for (size_t k = 0; k < frontier.size(); ++k) {
+                lattices[k] = inherited.empty() ? Lattice(frontier[k]) : Lattice(frontier[k], inherited[k]);
+            }
             deferring_ = false;
             ProjectPending();
             std::vector<Evaluation> evaluations(frontier.size());
@@ -104,13 +109,13 @@ public:
                 ScopedFpEnvironment fp;
                 for (size_t k = r.begin(); k < r.end(); ++k) evaluations[k] = EvaluateCell(frontier[k], lattices[k]);
             });
-            std::vector<Cell> splitting;
+            std::vector<size_t> splitting;  // indices into frontier
             for (size_t k = 0; k < frontier.size(); ++k) {
                 const Cell& c = frontier[k];
                 const Evaluation& e = evaluations[k];
                 evaluated_.TryEmplace(Key(c), e);
                 if (e.culled) culled_.Insert(Key(c));
-                if (e.split) splitting.push_back(c);
+                if (e.split) splitting.push_back(k);
             }
             if (splitting.empty()) break;
             if (leafCount + 3 * splitting.size() > options_.maxCells) {
@@ -119,12 +124,19 @@ public:
             }
             leafCount += 3 * splitting.size();
             std::vector<Cell> next;
+            std::vector<Corners> nextCorners;
             next.reserve(4 * splitting.size());
-            for (const Cell& c : splitting) {
+            nextCorners.reserve(4 * splitting.size());
+            for (const size_t k : splitting) {
+                const Cell& c = frontier[k];
                 split_.Insert(Key(c));
-                for (int k = 0; k < 4; ++k) next.push_back(Child(c, k));
+                for (int child = 0; child < 4; ++child) {
+                    next.push_back(Child(c, child));
+                    nextCorners.push_back(ChildCorners(lattices[k], child));
+                }
             }
             frontier = std::move(next);
+            inherited = std::move(nextCorners);
         }
         Balance();
         for (int64_t j = 0; j < rootsV_; ++j)
@@ -237,11 +249,27 @@ private:
     // The cell's nine lattice vertices: corners c00 c10 c01 c11, edge midpoints top, bottom,
     // left, right, and the centre.
     using CellLattice = std::array<uint32_t, 9>;
+    using Corners = std::array<uint32_t, 4>;  ///< c00 c10 c01 c11
     CellLattice Lattice(const Cell& c) {
         const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
+        return Lattice(c, {Vertex(I0, J0), Vertex(I1, J0), Vertex(I0, J1), Vertex(I1, J1)});
+    }
+    // The same, given the corners' vertices (which exist): the other five are created in the
+    // order above, so the vertices' numbering does not depend on which form ran.
+    CellLattice Lattice(const Cell& c, const Corners& corners) {
+        const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
         const int64_t Im = I0 + s / 2, Jm = J0 + s / 2;
-        return {Vertex(I0, J0), Vertex(I1, J0), Vertex(I0, J1), Vertex(I1, J1), Vertex(Im, J0),
-                Vertex(Im, J1),  Vertex(I0, Jm), Vertex(I1, Jm), Vertex(Im, Jm)};
+        return {corners[0],      corners[1],      corners[2],      corners[3],     Vertex(Im, J0),
+                Vertex(Im, J1), Vertex(I0, Jm), Vertex(I1, Jm), Vertex(Im, Jm)};
+    }
+    // Child k's corners among its parent's lattice points, a 3x3 grid: c00 top c10 / left centre
+    // right / c01 bottom c11.
+    static Corners ChildCorners(const CellLattice& parent, int k) {
+        const uint32_t grid[3][3] = {{parent[0], parent[4], parent[1]},
+                                     {parent[6], parent[8], parent[7]},
+                                     {parent[2], parent[5], parent[3]}};
+        const int x = k & 1, y = k >> 1;
+        return {grid[y][x], grid[y][x + 1], grid[y + 1][x], grid[y + 1][x + 1]};
     }
 
     Evaluation EvaluateCell(const Cell& c) { return EvaluateCell(c, Lattice(c)); }
