@@ -8,6 +8,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "core/check.h"
 #include "core/fp_env.h"
 #include "core/math.h"
 #include "raster/flat_hash.h"
@@ -139,8 +140,7 @@ public:
             inherited = std::move(nextCorners);
         }
         Balance();
-        for (int64_t j = 0; j < rootsV_; ++j)
-            for (int64_t i = 0; i < rootsU_; ++i) Emit({0, i, j});
+        EmitAll();
     }
 
 private:
@@ -450,25 +450,14 @@ private:
     // leaf edge carries at most one extra (midpoint) vertex and the fan triangulation closes.
     void Balance() {
         for (;;) {
-            std::vector<Cell> marked;
-            CollectLeaves([&](const Cell& leaf) {
-                if (culled_.Contains(Key(leaf)) || leaf.depth + 2 > kLatticeBits) return;
-                for (int side = 0; side < 4; ++side) {
-                    Cell n;
-                    if (!Neighbour(leaf, side, &n) || !split_.Contains(Key(n))) continue;
-                    // The neighbour's two children along the shared edge.
-                    const int facing = side ^ 1;  // 0 left, 1 right, 2 top, 3 bottom
-                    Cell a = Child(n, 0), b = Child(n, 0);
-                    if (facing == 0) a = Child(n, 0), b = Child(n, 2);
-                    if (facing == 1) a = Child(n, 1), b = Child(n, 3);
-                    if (facing == 2) a = Child(n, 0), b = Child(n, 1);
-                    if (facing == 3) a = Child(n, 2), b = Child(n, 3);
-                    if (split_.Contains(Key(a)) || split_.Contains(Key(b))) {
-                        marked.push_back(leaf);
-                        return;
-                    }
-                }
+            // Which leaves must split: read-only, so per root cell in parallel, joined in root
+            // order (the order one walk over the roots would find them in).
+            std::vector<std::vector<Cell>> markedPerRoot(RootCount());
+            ForEachRootInParallel([&](const Cell& root, size_t r) {
+                CollectLeavesFrom(root, [&](const Cell& leaf) { MarkIfUnbalanced(leaf, markedPerRoot[r]); });
             });
+            std::vector<Cell> marked;
+            for (const std::vector<Cell>& m : markedPerRoot) marked.insert(marked.end(), m.begin(), m.end());
             if (marked.empty()) return;
             for (const Cell& c : marked) {
                 split_.Insert(Key(c));
@@ -477,6 +466,37 @@ private:
                     const Cell child = Child(c, k);
                     if (Evaluate(child).culled) culled_.Insert(Key(child));
                 }
+            }
+        }
+    }
+
+    size_t RootCount() const { return size_t(rootsU_ * rootsV_); }
+    // f(root cell, its index in row order) for every root cell, on the frame's workers. Leaves
+    // are visited root cells row by row, each quadtree depth first (children in reading order).
+    template <typename F>
+    void ForEachRootInParallel(const F& f) const {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, RootCount(), 8), [&](const tbb::blocked_range<size_t>& r) {
+            ScopedFpEnvironment fp;  // R23 on every worker
+            for (size_t k = r.begin(); k < r.end(); ++k) f(Cell{0, int64_t(k) % rootsU_, int64_t(k) / rootsU_}, k);
+        });
+    }
+
+    // A leaf whose neighbour's children along their shared edge are split again.
+    void MarkIfUnbalanced(const Cell& leaf, std::vector<Cell>& marked) const {
+        if (culled_.Contains(Key(leaf)) || leaf.depth + 2 > kLatticeBits) return;
+        for (int side = 0; side < 4; ++side) {
+            Cell n;
+            if (!Neighbour(leaf, side, &n) || !split_.Contains(Key(n))) continue;
+            // The neighbour's two children along the shared edge.
+            const int facing = side ^ 1;  // 0 left, 1 right, 2 top, 3 bottom
+            Cell a = Child(n, 0), b = Child(n, 0);
+            if (facing == 0) a = Child(n, 0), b = Child(n, 2);
+            if (facing == 1) a = Child(n, 1), b = Child(n, 3);
+            if (facing == 2) a = Child(n, 0), b = Child(n, 1);
+            if (facing == 3) a = Child(n, 2), b = Child(n, 3);
+            if (split_.Contains(Key(a)) || split_.Contains(Key(b))) {
+                marked.push_back(leaf);
+                return;
             }
         }
     }
@@ -498,23 +518,51 @@ private:
         return true;
     }
 
-    // Every leaf, root cells row by row, each quadtree depth first (children in reading order).
-    template <typename F>
-    void CollectLeaves(const F& f) const {
-        for (int64_t j = 0; j < rootsV_; ++j)
-            for (int64_t i = 0; i < rootsU_; ++i) CollectLeavesFrom({0, i, j}, f);
+    // What one root cell's leaves emit.
+    struct Emitted {
+        std::vector<std::array<uint32_t, 3>> triangles;
+        MeshStats stats;
+    };
+
+    // The leaves' triangles, per root cell in parallel (read-only: every vertex a leaf uses is
+    // one of its lattice points, made when it was evaluated), joined in root order.
+    void EmitAll() {
+        std::vector<Emitted> emitted(RootCount());
+        ForEachRootInParallel([&](const Cell& root, size_t r) { Emit(root, emitted[r]); });
+        size_t total = mesh_.triangles.size();
+        for (const Emitted& e : emitted) total += e.triangles.size();
+        mesh_.triangles.reserve(total);
+        MeshStats& stats = mesh_.stats;
+        for (const Emitted& e : emitted) {
+            mesh_.triangles.insert(mesh_.triangles.end(), e.triangles.begin(), e.triangles.end());
+            stats.leafCells += e.stats.leafCells;
+            stats.culledCells += e.stats.culledCells;
+            stats.boundaryCells += e.stats.boundaryCells;
+            stats.cellsOverBound += e.stats.cellsOverBound;
+            stats.maxDepth = std::max(stats.maxDepth, e.stats.maxDepth);
+        }
     }
 
-    void Emit(const Cell& root) {
+    // An evaluated leaf's lattice point.
+    uint32_t ExistingVertex(int64_t I, int64_t J) const {
+        const uint32_t* id = vertexIndex_.Find(VertexKey(I, J));
+        SOFTCAM_CHECK(id != nullptr);
+        return *id;
+    }
+
+    void Emit(const Cell& root, Emitted& out) const {
+        MeshStats& stats = out.stats;
+        auto& triangles = out.triangles;
         CollectLeavesFrom(root, [&](const Cell& c) {
-            ++mesh_.stats.leafCells;
-            mesh_.stats.maxDepth = std::max(mesh_.stats.maxDepth, c.depth);
+            ++stats.leafCells;
+            stats.maxDepth = std::max(stats.maxDepth, c.depth);
             if (culled_.Contains(Key(c))) {
-                ++mesh_.stats.culledCells;
+                ++stats.culledCells;
                 return;
             }
             const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
-            const uint32_t c00 = Vertex(I0, J0), c10 = Vertex(I1, J0), c01 = Vertex(I0, J1), c11 = Vertex(I1, J1);
+            const uint32_t c00 = ExistingVertex(I0, J0), c10 = ExistingVertex(I1, J0), c01 = ExistingVertex(I0, J1),
+                           c11 = ExistingVertex(I1, J1);
             bool finer[4];  // top, right, bottom, left
             const int sides[4] = {2, 1, 3, 0};
             bool any = false;
@@ -523,31 +571,32 @@ private:
                 finer[k] = Neighbour(c, sides[k], &n) && split_.Contains(Key(n));
                 any = any || finer[k];
             }
-            const Evaluation e = Evaluate(c);
-            if (std::isinf(e.error)) {
-                ++mesh_.stats.boundaryCells;
-            } else if (e.error > options_.maxErrorPixels) {
-                ++mesh_.stats.cellsOverBound;
+            const Evaluation* e = evaluated_.Find(Key(c));
+            SOFTCAM_CHECK(e != nullptr);  // every leaf was evaluated
+            if (std::isinf(e->error)) {
+                ++stats.boundaryCells;
+            } else if (e->error > options_.maxErrorPixels) {
+                ++stats.cellsOverBound;
             }
             if (!any) {
-                mesh_.triangles.push_back({c00, c10, c11});
-                mesh_.triangles.push_back({c00, c11, c01});
+                triangles.push_back({c00, c10, c11});
+                triangles.push_back({c00, c11, c01});
                 return;
             }
             // A fan around the centre through the corners and the finer neighbours' midpoints.
             const int64_t Im = I0 + s / 2, Jm = J0 + s / 2;
-            const uint32_t centre = Vertex(Im, Jm);
+            const uint32_t centre = ExistingVertex(Im, Jm);
             uint32_t ring[8];
             int n = 0;
             ring[n++] = c00;
-            if (finer[0]) ring[n++] = Vertex(Im, J0);
+            if (finer[0]) ring[n++] = ExistingVertex(Im, J0);
             ring[n++] = c10;
-            if (finer[1]) ring[n++] = Vertex(I1, Jm);
+            if (finer[1]) ring[n++] = ExistingVertex(I1, Jm);
             ring[n++] = c11;
-            if (finer[2]) ring[n++] = Vertex(Im, J1);
+            if (finer[2]) ring[n++] = ExistingVertex(Im, J1);
             ring[n++] = c01;
-            if (finer[3]) ring[n++] = Vertex(I0, Jm);
-            for (int k = 0; k < n; ++k) mesh_.triangles.push_back({centre, ring[k], ring[(k + 1) % n]});
+            if (finer[3]) ring[n++] = ExistingVertex(I0, Jm);
+            for (int k = 0; k < n; ++k) triangles.push_back({centre, ring[k], ring[(k + 1) % n]});
         });
     }
 
