@@ -525,6 +525,29 @@ void BenchKernels() {
                      {"ns_per_pixel", nsAddress / double(kPixels)},
                      {"checksum", addressSum}});
 
+        // The LODs and level selections of the same quads (QuadLods), in batches of 48 quads,
+        // about what a triangle gives the sampler per tile at 1920x1080.
+        constexpr size_t kLodBatch = 48;
+        std::vector<int32_t> lambdas(kQuads);
+        std::vector<raster::LevelSelection> selections(kQuads);
+        const double nsLods = BestNsPerPass([&] {
+            for (size_t q = 0; q < kQuads; q += kLodBatch) {
+                const size_t n = std::min(kLodBatch, kQuads - q);
+                accepted = accepted && raster::QuadLods(quadRows[0].qu.data() + 4 * q, quadRows[0].qv.data() + 4 * q, n,
+                                                        0, 12, lambdas.data() + q, selections.data() + q);
+            }
+        });
+        if (!accepted) throw std::runtime_error("kernel benchmark: QuadLods declined its input");
+        int64_t lodSum = 0;
+        for (size_t q = 0; q < kQuads; ++q) lodSum += lambdas[q] + selections[q].fine + selections[q].delta;
+        PrintKernel({{"benchmark", "kernel"},
+                     {"kernel", "quad_lods"},
+                     {"target", name},
+                     {"quads", kQuads},
+                     {"batch", kLodBatch},
+                     {"ns_per_quad", nsLods / double(kQuads)},
+                     {"checksum", lodSum}});
+
         // The display encode (tonemap/display_kernel.h): ProPhoto -> sRGB, 8-bit dithered, one row.
         std::vector<float> toned(4 * kPixels);
         for (size_t k = 0; k < toned.size(); ++k) toned[k] = k % 4 == 3 ? 1.0f : float((k * 2654435761u) % 2200) / 1000.0f - 0.2f;

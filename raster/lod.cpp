@@ -101,6 +101,17 @@ constexpr bool AtMostTwoPerBucket() {
 }
 static_assert(AtMostTwoPerBucket(), "the LOD lookup's two correction steps must be enough");
 
+// y = 128 log2(m) + 0.5 for m in [1, 2), as c0 + t (c1 + ... t c7) with t = m - 1 (Horner in float,
+// separate Mul and Add): the degree-7 Chebyshev interpolant, rounded to float. For every float m
+// in [1, 2) it is within kLogEstimateError of the true value (tests/raster/texture_sampler_test.cpp
+// checks all 2^23), so floor(y) is R11's threshold count wherever y lies farther than
+// kLogEstimateWindow from an integer: the kernel needs no table there.
+inline constexpr float kLogPolynomial[8] = {0x1.00062ep-1f,  0x1.71515ap+7f, -0x1.70cd44p+6f, 0x1.e36acp+5f,
+                                            -0x1.49aff6p+5f, 0x1.8290ccp+4f, -0x1.35de38p+3f, 0x1.d92e74p+0f};
+inline constexpr float kLogEstimateError = 0x1p-13f;  // measured: 4.7e-5
+// Twice the error, so that y -+ the window, rounded to float, still brackets y's true value.
+inline constexpr float kLogEstimateWindow = 0x1p-11f;
+
 // Quads per vector, at most (AVX-512 int32): the kernel's tail buffers.
 inline constexpr size_t kMaxQuadLanes = 16;
 
@@ -157,11 +168,30 @@ HWY_INLINE void QuadLodVector(const int32_t* HWY_RESTRICT u, const int32_t* HWY_
     const VI biased = hn::BitCast(di, hn::ShiftRight<detail::kMantissaBits>(hn::BitCast(du, bits)));  // 0..511
     const auto valid = hn::AndNot(nan, hn::And(hn::Gt(biased, hn::Zero(di)), hn::Lt(biased, hn::Set(di, 255))));
     const VI m = hn::And(bits, hn::Set(di, int32_t(detail::kMantissaMask)));
-    VI count = hn::GatherIndex(di, detail::kLod.bucketBase, hn::ShiftRight<detail::kBucketShift>(m));
     const VI one = hn::Set(di, 1);
-    // + 1 where threshold <= m (Highway 1.0.3 has no integer Le: not threshold > m).
-    count = hn::Add(count, hn::IfThenZeroElse(hn::Gt(hn::GatherIndex(di, detail::kLod.mantissa, count), m), one));
-    count = hn::Add(count, hn::IfThenZeroElse(hn::Gt(hn::GatherIndex(di, detail::kLod.mantissa, count), m), one));
+    // R11's threshold count through the tables, as LodFromRho2 counts.
+    const auto countByTables = [&] {
+        VI c = hn::GatherIndex(di, detail::kLod.bucketBase, hn::ShiftRight<detail::kBucketShift>(m));
+        // + 1 where threshold <= m (Highway 1.0.3 has no integer Le: not threshold > m).
+        c = hn::Add(c, hn::IfThenZeroElse(hn::Gt(hn::GatherIndex(di, detail::kLod.mantissa, c), m), one));
+        return hn::Add(c, hn::IfThenZeroElse(hn::Gt(hn::GatherIndex(di, detail::kLod.mantissa, c), m), one));
+    };
+    VI count;
+    if constexpr (hn::MaxLanes(DF()) >= 8) {
+        // Wide vectors: the count from the polynomial estimate (kLogPolynomial), unless a lane's
+        // estimate lies near an integer; then the whole vector counts through the tables. Both
+        // give the exact count, so which one ran never shows. (Three dependent gathers were most
+        // of this kernel's time; narrower targets, where Floor or the polynomial costs more than
+        // their gathers, keep the tables.)
+        const VF t = hn::Sub(hn::BitCast(df, hn::Or(m, hn::Set(di, 0x3F800000))), hn::Set(df, 1.0f));  // exact
+        VF y = hn::Set(df, detail::kLogPolynomial[7]);
+        for (int k = 6; k >= 0; --k) y = hn::Add(hn::Set(df, detail::kLogPolynomial[k]), hn::Mul(t, y));
+        const VF window = hn::Set(df, detail::kLogEstimateWindow);
+        const bool clear = hn::AllTrue(df, hn::Eq(hn::Floor(hn::Sub(y, window)), hn::Floor(hn::Add(y, window))));
+        count = clear ? hn::ConvertTo(di, hn::Floor(y)) : countByTables();
+    } else {
+        count = countByTables();
+    }
     const VI lambda = hn::Add(hn::ShiftLeft<7>(hn::Sub(biased, hn::Set(di, 127))), count);
     const VI l = hn::IfThenElse(valid, lambda, hn::Set(di, kLodMinusInfinity));
     hn::StoreU(l, di, lambda8);
@@ -255,6 +285,15 @@ LevelSelection SelectLevels(int32_t lambda8, int levelCount) {
     return s;
 }
 
+
+float LodThresholdEstimate(float m) {
+    const float t = m - 1.0f;
+    float y = kLogPolynomial[7];
+    for (int k = 6; k >= 0; --k) y = kLogPolynomial[k] + t * y;
+    return y;
+}
+
+float LodThresholdEstimateError() { return kLogEstimateError; }
 
 bool QuadLods(const int32_t* qu, const int32_t* qv, size_t quads, int offsetLevel, int levelCount, int32_t* lambda8,
               LevelSelection* selections) {

@@ -993,6 +993,17 @@ TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherev
     CHECK(rejectedWide > 0);
 }
 
+TEST_CASE("texture sampler: QuadLods' estimate of 128 log2(m) + 0.5 is within its stated error for every float m in [1, 2)") {
+    double worst = 0;
+    for (uint32_t mantissa = 0; mantissa < (uint32_t{1} << 23); ++mantissa) {
+        const float m = std::bit_cast<float>(mantissa | 0x3F800000u);
+        const double exact = 128.0 * std::log2(double(m)) + 0.5;
+        worst = std::max(worst, std::fabs(double(LodThresholdEstimate(m)) - exact));
+    }
+    MESSAGE("max |estimate - 128 log2(m) - 0.5| = " << worst);
+    CHECK(worst < double(LodThresholdEstimateError()));
+}
+
 TEST_CASE("texture sampler: the SIMD QuadLods equals LodFromDerivatives and SelectLevels, on every target") {
     size_t checked = 0, declined = 0, minusInfinity = 0, blended = 0;
     const std::vector<std::string> ran = test::ForEachSimdTarget([&](const std::string& target) {
@@ -1019,6 +1030,16 @@ TEST_CASE("texture sampler: the SIMD QuadLods equals LodFromDerivatives and Sele
             }
             if (trial % 97 == 0) {  // differences exactly at the int32 bounds, both ways
                 qu[0] = INT32_MIN, qu[1] = -1, qu[2] = INT32_MAX, qu[3] = 0;
+            }
+            if (trial % 500 == 0) {
+                // Every u difference from 1 to 4 * quads - 1 along x: rho2 = d^2 2^(2 offsetLevel - 16)
+                // exactly, some of them within the kernel's estimate window of a threshold.
+                for (size_t q = 0; q < quads; ++q) {
+                    for (int p = 0; p < 4; ++p) {
+                        qu[4 * q + size_t(p)] = (p & 1) ? int32_t(4 * q + 1 + size_t(trial / 500)) : 0;
+                        qv[4 * q + size_t(p)] = 0;
+                    }
+                }
             }
             std::vector<int32_t> lambdas(quads, -7);
             std::vector<LevelSelection> selections(quads, LevelSelection{-7, -7, -7, -7});
