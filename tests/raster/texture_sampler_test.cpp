@@ -993,7 +993,7 @@ TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherev
     CHECK(rejectedWide > 0);
 }
 
-TEST_CASE("texture sampler: QuadLods' estimate of 128 log2(m) + 0.5 is within its stated error for every float m in [1, 2)") {
+TEST_CASE("texture sampler: QuadLods' estimate of 128 log2(m) + 0.5 is within its stated error for every float m with 1 <= m < 2") {
     double worst = 0;
     for (uint32_t mantissa = 0; mantissa < (uint32_t{1} << 23); ++mantissa) {
         const float m = std::bit_cast<float>(mantissa | 0x3F800000u);
