@@ -34,56 +34,70 @@ HWY_INLINE void StoreMaskBytes(D /*d*/, hn::Vec<D> masks, uint8_t* HWY_RESTRICT 
     }
 }
 
+// `rows` quad rows, row r's edges at P0 of quad 0 being start + r * 2 * stepY (the rows two
+// pixels apart), row r's masks at masks + r * stride. The constants are set up once for all rows.
 template <typename T>
-void QuadRowCoverageKernel(const QuadRowEdges<T>& edges, size_t quadCount, uint8_t* HWY_RESTRICT masks) {
+void QuadRowsCoverageKernel(const QuadRowEdges<T>& edges, size_t rows, size_t quadCount, size_t stride,
+                            uint8_t* HWY_RESTRICT masks) {
     if (quadCount == 0) return;
     const hn::ScalableTag<T> d;
     using V = hn::Vec<decltype(d)>;
     const size_t lanes = hn::Lanes(d);
     HWY_DASSERT(lanes <= kMaxQuadsPerVector);  // the overhang FitsInt32 allows for
 
-    V atP0[3], toP1[3], toP2[3], toP3[3], threshold[3], vectorStep[3];
+    V laneOffset[3], toP1[3], toP2[3], toP3[3], threshold[3], vectorStep[3];
     for (int e = 0; e < 3; ++e) {
         // Lane k starts at quad k: E + k * 2 * stepX. The constants are formed in int64 and then
         // narrowed; for int32 rows each is a difference of two edge values inside the region
         // FitsInt32 checked, so the narrowing keeps it exact. (The step between vectors is only
         // added when the next vector starts inside the row, i.e. inside that region too.)
         const int64_t quadStep = 2 * int64_t(edges.stepX[e]);
-        HWY_ALIGN T laneOffset[kMaxQuadsPerVector];
-        for (size_t k = 0; k < lanes; ++k) laneOffset[k] = T(int64_t(k) * quadStep);
-        atP0[e] = hn::Add(hn::Set(d, edges.start[e]), hn::Load(d, laneOffset));
+        HWY_ALIGN T offsets[kMaxQuadsPerVector];
+        for (size_t k = 0; k < lanes; ++k) offsets[k] = T(int64_t(k) * quadStep);
+        laneOffset[e] = hn::Load(d, offsets);
         toP1[e] = hn::Set(d, edges.stepX[e]);
         toP2[e] = hn::Set(d, edges.stepY[e]);
         toP3[e] = hn::Set(d, T(int64_t(edges.stepX[e]) + edges.stepY[e]));
         threshold[e] = hn::Set(d, edges.threshold[e]);
         vectorStep[e] = hn::Set(d, T(int64_t(lanes) * quadStep));
     }
-    const auto inside = [&](const V (&offset)[3]) {
-        const auto in0 = hn::Add(atP0[0], offset[0]) > threshold[0];
-        const auto in1 = hn::Add(atP0[1], offset[1]) > threshold[1];
-        const auto in2 = hn::Add(atP0[2], offset[2]) > threshold[2];
-        return hn::And(hn::And(in0, in1), in2);
-    };
     const V zero = hn::Zero(d);
     const V zeroOffset[3] = {zero, zero, zero};
     const V bit0 = hn::Set(d, T(1)), bit1 = hn::Set(d, T(2)), bit2 = hn::Set(d, T(4)), bit3 = hn::Set(d, T(8));
 
-    for (size_t q = 0;;) {
-        const V mask01 = hn::Or(hn::IfThenElseZero(inside(zeroOffset), bit0), hn::IfThenElseZero(inside(toP1), bit1));
-        const V mask23 = hn::Or(hn::IfThenElseZero(inside(toP2), bit2), hn::IfThenElseZero(inside(toP3), bit3));
-        StoreMaskBytes(d, hn::Or(mask01, mask23), masks + q);
-        q += lanes;
-        // Step only when another vector follows, so that no value beyond the overhang is formed.
-        if (q >= quadCount) break;
-        for (int e = 0; e < 3; ++e) atP0[e] = hn::Add(atP0[e], vectorStep[e]);
+    for (size_t r = 0; r < rows; ++r) {
+        // The row's start in int64, then narrowed: a value inside the region, like the others.
+        V atP0[3];
+        for (int e = 0; e < 3; ++e) {
+            const int64_t start = int64_t(edges.start[e]) + int64_t(r) * 2 * int64_t(edges.stepY[e]);
+            atP0[e] = hn::Add(hn::Set(d, T(start)), laneOffset[e]);
+        }
+        const auto inside = [&](const V (&offset)[3]) {
+            const auto in0 = hn::Add(atP0[0], offset[0]) > threshold[0];
+            const auto in1 = hn::Add(atP0[1], offset[1]) > threshold[1];
+            const auto in2 = hn::Add(atP0[2], offset[2]) > threshold[2];
+            return hn::And(hn::And(in0, in1), in2);
+        };
+        uint8_t* const rowMasks = masks + r * stride;
+        for (size_t q = 0;;) {
+            const V mask01 = hn::Or(hn::IfThenElseZero(inside(zeroOffset), bit0), hn::IfThenElseZero(inside(toP1), bit1));
+            const V mask23 = hn::Or(hn::IfThenElseZero(inside(toP2), bit2), hn::IfThenElseZero(inside(toP3), bit3));
+            StoreMaskBytes(d, hn::Or(mask01, mask23), rowMasks + q);
+            q += lanes;
+            // Step only when another vector follows, so that no value beyond the overhang is formed.
+            if (q >= quadCount) break;
+            for (int e = 0; e < 3; ++e) atP0[e] = hn::Add(atP0[e], vectorStep[e]);
+        }
     }
 }
 
-void QuadRowCoverage32(const QuadRowEdges<int32_t>& edges, size_t quadCount, uint8_t* masks) {
-    QuadRowCoverageKernel(edges, quadCount, masks);
+void QuadRowsCoverage32(const QuadRowEdges<int32_t>& edges, size_t rows, size_t quadCount, size_t stride,
+                        uint8_t* masks) {
+    QuadRowsCoverageKernel(edges, rows, quadCount, stride, masks);
 }
-void QuadRowCoverage64(const QuadRowEdges<int64_t>& edges, size_t quadCount, uint8_t* masks) {
-    QuadRowCoverageKernel(edges, quadCount, masks);
+void QuadRowsCoverage64(const QuadRowEdges<int64_t>& edges, size_t rows, size_t quadCount, size_t stride,
+                        uint8_t* masks) {
+    QuadRowsCoverageKernel(edges, rows, quadCount, stride, masks);
 }
 
 }  // namespace HWY_NAMESPACE
@@ -93,14 +107,22 @@ HWY_AFTER_NAMESPACE();
 #if HWY_ONCE
 namespace softcam::raster {
 
-HWY_EXPORT(QuadRowCoverage32);
-HWY_EXPORT(QuadRowCoverage64);
+HWY_EXPORT(QuadRowsCoverage32);
+HWY_EXPORT(QuadRowsCoverage64);
 
 void QuadRowCoverage(const QuadRowEdges<int64_t>& edges, size_t quadCount, uint8_t* masks) {
-    HWY_DYNAMIC_DISPATCH(QuadRowCoverage64)(edges, quadCount, masks);
+    HWY_DYNAMIC_DISPATCH(QuadRowsCoverage64)(edges, 1, quadCount, 0, masks);
 }
 void QuadRowCoverage(const QuadRowEdges<int32_t>& edges, size_t quadCount, uint8_t* masks) {
-    HWY_DYNAMIC_DISPATCH(QuadRowCoverage32)(edges, quadCount, masks);
+    HWY_DYNAMIC_DISPATCH(QuadRowsCoverage32)(edges, 1, quadCount, 0, masks);
+}
+void QuadRowsCoverage(const QuadRowEdges<int64_t>& edges, size_t rows, size_t quadCount, size_t stride,
+                      uint8_t* masks) {
+    HWY_DYNAMIC_DISPATCH(QuadRowsCoverage64)(edges, rows, quadCount, stride, masks);
+}
+void QuadRowsCoverage(const QuadRowEdges<int32_t>& edges, size_t rows, size_t quadCount, size_t stride,
+                      uint8_t* masks) {
+    HWY_DYNAMIC_DISPATCH(QuadRowsCoverage32)(edges, rows, quadCount, stride, masks);
 }
 
 namespace {

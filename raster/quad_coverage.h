@@ -42,6 +42,14 @@ constexpr size_t QuadMaskCapacity(size_t quadCount) {
 void QuadRowCoverage(const QuadRowEdges<int64_t>& edges, size_t quadCount, uint8_t* masks);
 /// The int32 kernel: twice the lanes. Only for rows that satisfy NarrowQuadRowEdges' conditions.
 void QuadRowCoverage(const QuadRowEdges<int32_t>& edges, size_t quadCount, uint8_t* masks);
+/// The same for `rows` quad rows of a triangle at once, two pixel rows apart: row r starts at
+/// edges.start + r * 2 * edges.stepY and its masks go to masks + r * stride, stride at least
+/// QuadMaskCapacity(quadCount) (each row as QuadRowCoverage writes it). For int32 edges, every
+/// row must satisfy NarrowQuadRowEdges' conditions.
+void QuadRowsCoverage(const QuadRowEdges<int64_t>& edges, size_t rows, size_t quadCount, size_t stride,
+                      uint8_t* masks);
+void QuadRowsCoverage(const QuadRowEdges<int32_t>& edges, size_t rows, size_t quadCount, size_t stride,
+                      uint8_t* masks);
 
 /// The scalar references: the same rule written directly, each pixel's edge values evaluated in
 /// int64 from the row's start. Writes exactly masks[0, quadCount).

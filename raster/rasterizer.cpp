@@ -60,7 +60,6 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
     // Tile origins are even, so aligning down stays inside the tile.
     const int x0 = area.x0 & ~1, y0 = area.y0 & ~1;
     const size_t quadCount = size_t(area.x1 - x0 + 1) / 2;
-    worker.masks.resize(QuadMaskCapacity(quadCount));
     const bool useInt32 = t.fitsInt32 && !forceInt64;
 
     // Every quad of the area is written to the next free slot and the count advances only for
@@ -69,21 +68,27 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
     const size_t rows = size_t(area.y1 - y0 + 1) / 2;
     if (worker.quads.size() < rows * quadCount) worker.quads.resize(rows * quadCount);
     QuadFragment* const slots = worker.quads.data();
+    // Every quad row's masks in one call (its constants set up once per triangle and tile).
+    const QuadRowEdges<int64_t> first = MakeQuadRowEdges(t, x0, y0);
+    const size_t stride = QuadMaskCapacity(quadCount);
+    worker.masks.resize(rows * stride);
+    if (useInt32) {
+        QuadRowsCoverage(NarrowQuadRowEdges(first), rows, quadCount, stride, worker.masks.data());
+    } else {
+        QuadRowsCoverage(first, rows, quadCount, stride, worker.masks.data());
+    }
     size_t count = 0;
-    for (int y = y0; y < area.y1; y += 2) {
-        const QuadRowEdges<int64_t> row = MakeQuadRowEdges(t, x0, y);
-        if (useInt32) {
-            QuadRowCoverage(NarrowQuadRowEdges(row), quadCount, worker.masks.data());
-        } else {
-            QuadRowCoverage(row, quadCount, worker.masks.data());
-        }
+    for (size_t r = 0; r < rows; ++r) {
+        const int y = y0 + 2 * int(r);
         // The tile scissor: pixels beyond an odd framebuffer edge belong to no tile.
         const unsigned rowScissor = y + 1 < tile.y1 ? 0b1111u : 0b0011u;
         // P0's edge values as three scalars, not an array: GCC kept the array on the stack and
         // its every step went through memory (perf: a quarter of this loop's time on that load).
-        int64_t e0 = row.start[0], e1 = row.start[1], e2 = row.start[2];
-        const int64_t step0 = 2 * row.stepX[0], step1 = 2 * row.stepX[1], step2 = 2 * row.stepX[2];
-        const uint8_t* const masks = worker.masks.data();
+        const int64_t down = 2 * int64_t(r);
+        int64_t e0 = first.start[0] + down * first.stepY[0], e1 = first.start[1] + down * first.stepY[1],
+                e2 = first.start[2] + down * first.stepY[2];
+        const int64_t step0 = 2 * first.stepX[0], step1 = 2 * first.stepX[1], step2 = 2 * first.stepX[2];
+        const uint8_t* const masks = worker.masks.data() + r * stride;
         size_t covered = 0;
         for (size_t q = 0; q < quadCount; ++q) {
             const int x = x0 + 2 * int(q);

@@ -660,6 +660,46 @@ TEST_CASE("The quad-row coverage kernel equals its scalar reference on every com
     CHECK(!ran.empty());
 }
 
+TEST_CASE("The multi-row coverage kernel equals the scalar reference row by row, on every compiled SIMD target") {
+    // Every quad row of real triangles' bounds in one call per triangle, int64 always and int32
+    // where the triangle fits, into rows of a stride above the capacity.
+    const int width = 300, height = 200;
+    const std::vector<TriangleSetup> triangles = SetUp(RandomTriangles(150, width, height, 91), width, height);
+    size_t rowsChecked = 0, narrowTriangles = 0;
+    const std::vector<std::string> ran = softcam::test::ForEachSimdTarget([&](const std::string& target) {
+        size_t mismatches = 0;
+        for (const TriangleSetup& t : triangles) {
+            if (t.bounds.Empty()) continue;
+            const int x0 = t.bounds.x0 & ~1, y0 = t.bounds.y0 & ~1;
+            const size_t quads = size_t(t.bounds.x1 - x0 + 1) / 2, rows = size_t(t.bounds.y1 - y0 + 1) / 2;
+            const size_t stride = QuadMaskCapacity(quads) + 3;
+            const QuadRowEdges<int64_t> first = MakeQuadRowEdges(t, x0, y0);
+            for (const bool narrow : {false, true}) {
+                if (narrow && !t.fitsInt32) continue;
+                narrowTriangles += narrow;
+                std::vector<uint8_t> masks(rows * stride + 1, 0xAA);
+                if (narrow) {
+                    QuadRowsCoverage(NarrowQuadRowEdges(first), rows, quads, stride, masks.data());
+                } else {
+                    QuadRowsCoverage(first, rows, quads, stride, masks.data());
+                }
+                std::vector<uint8_t> scalar(quads);
+                for (size_t r = 0; r < rows; ++r) {
+                    QuadRowCoverageScalar(MakeQuadRowEdges(t, x0, y0 + 2 * int(r)), quads, scalar.data());
+                    for (size_t q = 0; q < quads; ++q) mismatches += masks[r * stride + q] != scalar[q] ? 1 : 0;
+                    ++rowsChecked;
+                }
+                mismatches += masks.back() != 0xAA ? 1 : 0;  // nothing written past the last row's capacity
+            }
+        }
+        CAPTURE(target);
+        CHECK(mismatches == 0);
+    });
+    CHECK(ran.size() > 1);
+    CHECK(rowsChecked > 1000);
+    CHECK(narrowTriangles > 100);
+}
+
 TEST_CASE("The rasterizer gives identical output on every compiled SIMD target (R22)") {
     const int width = 250, height = 170;
     std::vector<Corners> scene = RandomTriangles(300, width, height, 77);
