@@ -15,6 +15,7 @@
 #include "raster/arena.h"
 #include "core/math.h"
 #include "raster/interpolation.h"
+#include "raster/scratch.h"
 #include "raster/texture_sampler.h"
 
 namespace softcam::raster {
@@ -342,14 +343,14 @@ public:
         const size_t n = 4 * quads.size();
         // qu and qv are followed by the kAddressBlock elements SampleQuads may read.
         const size_t stride = n + kAddressBlock;
-        buffer.resize(5 * stride);
-        int32_t* e[3] = {buffer.data(), buffer.data() + stride, buffer.data() + 2 * stride};
-        int32_t* qu = buffer.data() + 3 * stride;
-        int32_t* qv = buffer.data() + 4 * stride;
+        int32_t* const scratch = ScratchOf(buffer, 5 * stride);
+        int32_t* e[3] = {scratch, scratch + stride, scratch + 2 * stride};
+        int32_t* qu = scratch + 3 * stride;
+        int32_t* qv = scratch + 4 * stride;
         std::fill(qu + n, qu + stride, 0);
         std::fill(qv + n, qv + stride, 0);
-        masks.resize(quads.size());
-        pixels.resize(n);
+        uint8_t* const quadMasks = ScratchOf(masks, quads.size());
+        float** const quadPixelsAll = ScratchOf(pixels, n);
         const int width = out_.Width(), height = out_.Height();
         const size_t rowFloats = 4 * size_t(width);
         int64_t stepX[3], stepY[3];  // an edge's step one pixel right and one down (QuadFragment::Edge)
@@ -381,14 +382,14 @@ public:
                 quadEdges[2] = int32_t((atP0 + stepY[i]) >> shift);
                 quadEdges[3] = int32_t((atP0 + stepX[i] + stepY[i]) >> shift);
             }
-            masks[q] = quad.mask;
+            quadMasks[q] = quad.mask;
             // Every pixel's address without a branch (a test of each mask bit mispredicted at
             // every partly covered quad); the sampler writes only the covered ones. A helper
             // beyond an odd frame edge gets its quad's P0 instead: no pointer leaves the frame.
             float* const p0 = out_.Pixel(quad.x, quad.y);
             const size_t right = quad.x + 1 < width ? 4 : 0;
             const size_t down = quad.y + 1 < height ? rowFloats : 0;
-            float** const quadPixels = pixels.data() + 4 * q;
+            float** const quadPixels = quadPixelsAll + 4 * q;
             quadPixels[0] = p0;
             quadPixels[1] = p0 + right;
             quadPixels[2] = p0 + down;
@@ -402,11 +403,10 @@ public:
         batch.offsetLevel = s.offsetLevel;
         batch.qu = qu;
         batch.qv = qv;
-        batch.masks = masks.data();
-        batch.out = pixels.data();
+        batch.masks = quadMasks;
+        batch.out = quadPixelsAll;
         batch.quads = quads.size();
-        if (debug_) lods.resize(quads.size());
-        sampler_.SampleQuads(batch, debug_ ? lods.data() : nullptr);
+        sampler_.SampleQuads(batch, debug_ ? ScratchOf(lods, quads.size()) : nullptr);
         if (!debug_) return;
         for (size_t q = 0; q < quads.size(); ++q) {
             const QuadFragment& quad = quads[q];

@@ -12,6 +12,7 @@
 #include "core/fp_env.h"
 #include "raster/arena.h"
 #include "raster/quad_coverage.h"
+#include "raster/scratch.h"
 
 namespace softcam::raster {
 
@@ -66,16 +67,15 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
     // those with a covered pixel: testing each mask instead mispredicted at every edge of a small
     // triangle. The slots grow once per worker (a QuadFragment's members are zeroed on resize).
     const size_t rows = size_t(area.y1 - y0 + 1) / 2;
-    if (worker.quads.size() < rows * quadCount) worker.quads.resize(rows * quadCount);
-    QuadFragment* const slots = worker.quads.data();
+    QuadFragment* const slots = ScratchOf(worker.quads, rows * quadCount);
     // Every quad row's masks in one call (its constants set up once per triangle and tile).
     const QuadRowEdges<int64_t> first = MakeQuadRowEdges(t, x0, y0);
     const size_t stride = QuadMaskCapacity(quadCount);
-    worker.masks.resize(rows * stride);
+    uint8_t* const rowMasks = ScratchOf(worker.masks, rows * stride);
     if (useInt32) {
-        QuadRowsCoverage(NarrowQuadRowEdges(first), rows, quadCount, stride, worker.masks.data());
+        QuadRowsCoverage(NarrowQuadRowEdges(first), rows, quadCount, stride, rowMasks);
     } else {
-        QuadRowsCoverage(first, rows, quadCount, stride, worker.masks.data());
+        QuadRowsCoverage(first, rows, quadCount, stride, rowMasks);
     }
     size_t count = 0;
     for (size_t r = 0; r < rows; ++r) {
@@ -88,7 +88,7 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
         int64_t e0 = first.start[0] + down * first.stepY[0], e1 = first.start[1] + down * first.stepY[1],
                 e2 = first.start[2] + down * first.stepY[2];
         const int64_t step0 = 2 * first.stepX[0], step1 = 2 * first.stepX[1], step2 = 2 * first.stepX[2];
-        const uint8_t* const masks = worker.masks.data() + r * stride;
+        const uint8_t* const masks = rowMasks + r * stride;
         size_t covered = 0;
         for (size_t q = 0; q < quadCount; ++q) {
             const int x = x0 + 2 * int(q);
@@ -148,7 +148,9 @@ RasterStats Rasterize(std::span<const TriangleSetup> triangles, int width, int h
     const auto run = [&] {
         tbb::parallel_for(tbb::blocked_range<int>(0, grid.Count(), 1), [&](const tbb::blocked_range<int>& range) {
             ScopedFpEnvironment workerFp;
-            TileWorker worker;
+            // One per thread, kept across tiles and frames: a worker per range (often one tile)
+            // allocated and zero-filled its buffers anew for every tile.
+            thread_local TileWorker worker;
             for (int tile = range.begin(); tile < range.end(); ++tile) {
                 worker.stats = {};
                 const PixelRect rect = grid.Tile(tile);

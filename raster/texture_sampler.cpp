@@ -5,6 +5,8 @@
 // allocation, no libm, and no virtual call besides the LevelTexels geometry and Footprint.
 #include "raster/texture_sampler.h"
 
+#include "raster/scratch.h"
+
 #include "core/mip.h"
 
 #include <algorithm>
@@ -386,8 +388,8 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
     thread_local std::vector<LevelSelection> selections;
     thread_local std::vector<int32_t> lambdas;
     thread_local AddressScratch scratch;
-    selections.resize(batch.quads);
-    lambdas.resize(batch.quads);
+    ScratchOf(selections, batch.quads);
+    ScratchOf(lambdas, batch.quads);
     scratch.Reserve(4 * batch.quads + kAddressBlock);
 
     // R10-R12 per quad: derivatives from P0 (exact integer differences, scaled by a power of two);
