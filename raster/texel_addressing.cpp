@@ -1,6 +1,7 @@
 // The texel-addressing kernel (texel_addressing.h), compiled once per Highway target (D25)
 // through the foreach_target re-inclusion pattern (STYLE C2). Lanes are pixels; every operation
-// is int32 Add, Sub, And, shifts by a per-call count, Min, Max and compares: exact on every
+// is int32 Add, Sub, Mul (of products that fit), And, shifts by a per-call count, Min, Max and
+// compares, and the weights' exact int-to-float conversion and scaling by 1/256: exact on every
 // target, so the lane count cannot change a result (R9), and nothing R21 bans.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "raster/texel_addressing.cpp"
@@ -73,6 +74,32 @@ bool AddressTexelsKernel(const LevelAddressing& level, const int32_t* qu, const 
     return hn::AllFalse(d, outside);
 }
 
+bool AddressTexelOffsetsKernel(const LevelAddressing& level, int32_t levelWidth, const int32_t* qu,
+                               const int32_t* qv, size_t n, const TexelOffsets& out) {
+    using D = hn::ScalableTag<int32_t>;
+    const D d;
+    const hn::Rebind<float, D> df;
+    const size_t lanes = hn::Lanes(d);
+    const AxisVectors<D> u = Broadcast(d, level.u), v = Broadcast(d, level.v);
+    const hn::Vec<D> width = hn::Set(d, levelWidth);
+    const auto step = hn::Set(df, 1.0f / 256.0f);
+    auto outside = hn::FirstN(d, 0);
+    for (size_t i = 0; i < n; i += lanes) {
+        hn::Vec<D> i0, i1, j0, j1, alpha, beta;
+        AddressAxis(d, u, hn::LoadU(d, qu + i), &i0, &i1, &alpha, &outside);
+        AddressAxis(d, v, hn::LoadU(d, qv + i), &j0, &j1, &beta, &outside);
+        // j < levelHeight and i < levelWidth: j * width + i < width * height <= 2^31 - 1.
+        const hn::Vec<D> row0 = hn::Mul(j0, width), row1 = hn::Mul(j1, width);
+        hn::StoreU(hn::Add(row0, i0), d, out.o00 + i);
+        hn::StoreU(hn::Add(row0, i1), d, out.o10 + i);
+        hn::StoreU(hn::Add(row1, i0), d, out.o01 + i);
+        hn::StoreU(hn::Add(row1, i1), d, out.o11 + i);
+        hn::StoreU(hn::Mul(hn::ConvertTo(df, alpha), step), df, out.alpha + i);
+        hn::StoreU(hn::Mul(hn::ConvertTo(df, beta), step), df, out.beta + i);
+    }
+    return hn::AllFalse(d, outside);
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace softcam::raster
 HWY_AFTER_NAMESPACE();
@@ -80,10 +107,12 @@ HWY_AFTER_NAMESPACE();
 #if HWY_ONCE
 #include <algorithm>
 #include <bit>
+#include <climits>
 
 namespace softcam::raster {
 
 HWY_EXPORT(AddressTexelsKernel);
+HWY_EXPORT(AddressTexelOffsetsKernel);
 
 static_assert(HWY_MAX_BYTES / sizeof(int32_t) <= kAddressBlock, "kAddressBlock must cover the widest vector");
 
@@ -92,6 +121,14 @@ bool AddressTexels(const LevelAddressing& level, const int32_t* qu, const int32_
     if (n == 0) return true;
     return HWY_DYNAMIC_DISPATCH(AddressTexelsKernel)(level, qu, qv, (n + kAddressBlock - 1) / kAddressBlock *
                                                                          kAddressBlock, out);
+}
+
+bool AddressTexelOffsets(const LevelAddressing& level, int levelWidth, int levelHeight, const int32_t* qu,
+                         const int32_t* qv, size_t n, const TexelOffsets& out) {
+    if (int64_t{levelWidth} * levelHeight > int64_t{INT32_MAX}) return false;
+    if (n == 0) return true;
+    return HWY_DYNAMIC_DISPATCH(AddressTexelOffsetsKernel)(level, levelWidth, qu, qv,
+                                                           (n + kAddressBlock - 1) / kAddressBlock * kAddressBlock, out);
 }
 
 namespace {

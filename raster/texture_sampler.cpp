@@ -116,14 +116,19 @@ inline Rgba Lerp(Rgba a, Rgba b, float t) {
 }
 
 // R16's bilinear filter of the texels (x0,y0), (x1,y0), (x0,y1), (x1,y1) with weights in 1/256.
-inline __attribute__((always_inline)) Rgba BilinearTexels(const float* c00, const float* c10, const float* c01,
-                                                          const float* c11, int alpha, int beta) {
-    constexpr float kStep = 1.0f / 256.0f;
-    const float a = static_cast<float>(alpha) * kStep;  // exact: alpha < 2^8
-    const float b = static_cast<float>(beta) * kStep;
+// a = alpha / 256 and b = beta / 256, as floats (exact).
+inline __attribute__((always_inline)) Rgba BilinearTexelsWeighted(const float* c00, const float* c10, const float* c01,
+                                                                  const float* c11, float a, float b) {
     const Rgba row0 = Lerp(LoadRgba(c00), LoadRgba(c10), a);
     const Rgba row1 = Lerp(LoadRgba(c01), LoadRgba(c11), a);
     return Lerp(row0, row1, b);
+}
+inline __attribute__((always_inline)) Rgba BilinearTexels(const float* c00, const float* c10, const float* c01,
+                                                          const float* c11, int alpha, int beta) {
+    constexpr float kStep = 1.0f / 256.0f;
+    // exact: alpha, beta < 2^8 (AddressTexelOffsets forms the same floats)
+    return BilinearTexelsWeighted(c00, c10, c01, c11, static_cast<float>(alpha) * kStep,
+                                  static_cast<float>(beta) * kStep);
 }
 
 // R16's bilinear filter of one level; `texels` is anything with Footprint.
@@ -364,13 +369,19 @@ namespace {
 // the coarse level's.
 struct AddressScratch {
     std::vector<int32_t> data;
+    std::vector<float> weights;
     TexelAddresses level[2];
+    TexelOffsets offsets[2];  ///< the same for an in-memory chain's levels
     void Reserve(size_t n) {
-        if (data.size() < 12 * n) data.resize(12 * n);
-        int32_t* p = data.data();
-        for (TexelAddresses& a : level) {
-            a = {p, p + n, p + 2 * n, p + 3 * n, p + 4 * n, p + 5 * n};
+        int32_t* p = ScratchOf(data, 12 * n);
+        float* w = ScratchOf(weights, 4 * n);
+        for (int l = 0; l < 2; ++l) {
+            level[l] = {p, p + n, p + 2 * n, p + 3 * n, p + 4 * n, p + 5 * n};
+            // The offsets share the indices' memory (a run uses one or the other) and have their
+            // own for the float weights.
+            offsets[l] = {p, p + n, p + 2 * n, p + 3 * n, w, w + n};
             p += 6 * n;
+            w += 2 * n;
         }
     }
 };
@@ -422,13 +433,20 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         return AddressLevelInline(coordinate(k), level.width, level.height, zero.width, zero.height, wrapU_,
                                   level.shiftU, level.shiftV);
     };
-    // The kernel over n pixels from k0 at level l into `out`; false where it does not apply.
-    const auto kernelAddress = [&](int l, size_t k0, size_t n, const TexelAddresses& out) {
+    // The kernel over n pixels from k0 at level l into scratch slot `slot` (as texel offsets for
+    // an in-memory chain, else as indices); false where it does not apply.
+    const auto kernelAddress = [&](int l, size_t k0, size_t n, int slot) {
         const Level& level = levels_[size_t(l)];
         LevelAddressing addressing;
-        return MakeLevelAddressing(batch.originU, batch.originV, batch.offsetLevel, level.width, level.height,
-                                   zero.width, zero.height, wrapU_, &addressing) &&
-               AddressTexels(addressing, batch.qu + k0, batch.qv + k0, n, out);
+        if (!MakeLevelAddressing(batch.originU, batch.originV, batch.offsetLevel, level.width, level.height,
+                                 zero.width, zero.height, wrapU_, &addressing)) {
+            return false;
+        }
+        if (direct_) {
+            return AddressTexelOffsets(addressing, level.width, level.height, batch.qu + k0, batch.qv + k0, n,
+                                       scratch.offsets[slot]);
+        }
+        return AddressTexels(addressing, batch.qu + k0, batch.qv + k0, n, scratch.level[slot]);
     };
 
     // A tile set's footprints for the tight loops (the windows they keep span the batch's runs).
@@ -446,8 +464,7 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // offsets or the batch's padding, whose results are not used.
         // The fine level's coarse partner is l + 1 for every blended quad (delta != 0 means
         // fine < levelCount - 1).
-        const bool fast = kernelAddress(l, k0, n, scratch.level[0]) &&
-                          (!anyBlended || kernelAddress(l + 1, k0, n, scratch.level[1]));
+        const bool fast = kernelAddress(l, k0, n, 0) && (!anyBlended || kernelAddress(l + 1, k0, n, 1));
         // The addressed footprint k of a level for the tight loops below: a tile set's through
         // its windows (recording too when the pass also records), else the in-memory arrays.
         // The viewer's progressive frames draw and record in one pass: before that pass took the
@@ -458,13 +475,28 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // clamps every pixel's indices), and filtered into a scratch pixel: skipping them was a
         // branch per pixel that mispredicted at every partly covered quad, and small triangles
         // make many (docs/benchmarks.md: the sample's 1920x1080 raster stage 16.9 -> 14.3 ms).
-        const auto tileFetch = [&](int level, const TexelAddresses& t, size_t k, const float* c[4], bool covered)
-                                   __attribute__((always_inline)) {
+        // fetch(slot, level, k, c, &a, &b, covered): pixel k's four texels at `level` (addressed
+        // into scratch slot `slot`) and its weights as floats (alpha / 256, beta / 256: exact).
+        const auto tileFetch = [&](int slot, int level, size_t k, const float* c[4], float* a, float* b,
+                                   bool covered) __attribute__((always_inline)) {
+            const TexelAddresses& t = scratch.level[slot];
             tileFootprints->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c, covered);
+            *a = static_cast<float>(t.alpha[k]) * (1.0f / 256.0f);
+            *b = static_cast<float>(t.beta[k]) * (1.0f / 256.0f);
         };
-        const auto directFetch = [&](int level, const TexelAddresses& t, size_t k, const float* c[4], bool)
+        // An in-memory chain's level is one array: the kernel gave each texel's index in it.
+        const float* const directLevel[2] = {direct_ ? direct_->Data(l) : nullptr,
+                                             direct_ && l + 1 < count_ ? direct_->Data(l + 1) : nullptr};
+        const auto directFetch = [&](int slot, int, size_t k, const float* c[4], float* a, float* b, bool)
                                      __attribute__((always_inline)) {
-            direct_->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
+            const TexelOffsets& o = scratch.offsets[slot];
+            const float* const texels = directLevel[slot];
+            c[0] = texels + 4 * size_t(o.o00[k]);
+            c[1] = texels + 4 * size_t(o.o10[k]);
+            c[2] = texels + 4 * size_t(o.o01[k]);
+            c[3] = texels + 4 * size_t(o.o11[k]);
+            *a = o.alpha[k];
+            *b = o.beta[k];
         };
         const bool inlineTexels = direct_ || tiles_;
         // The tight loops' inputs as locals, by value: their pixel stores (memcpy) may alias any
@@ -483,22 +515,20 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // The common case (every magnified pixel, and bilinear sampling): the same filter as
         // BilinearInto.
         const auto bilinearLoop = [&](const auto& fetch) __attribute__((always_inline)) {
-            const TexelAddresses a = scratch.level[0];
             for (size_t q = q0; q < q1; ++q) {
                 const unsigned mask = masks[q];
                 for (int p = 0; p < 4; ++p) {
                     const size_t k = 4 * (q - q0) + size_t(p);
                     const float* c[4];
-                    fetch(l, a, k, c, (mask >> p) & 1u);
-                    StoreRgba(destination(mask, q, p), BilinearTexels(c[0], c[1], c[2], c[3], a.alpha[k], a.beta[k]));
+                    float a, b;
+                    fetch(0, l, k, c, &a, &b, (mask >> p) & 1u);
+                    StoreRgba(destination(mask, q, p), BilinearTexelsWeighted(c[0], c[1], c[2], c[3], a, b));
                 }
             }
         };
         // Minification (trilinear: anyBlended implies trilinear_): the same filter as the general
         // loop below (BilinearRgba twice, then the level lerp).
         const auto trilinearLoop = [&](const auto& fetch) __attribute__((always_inline)) {
-            const TexelAddresses a = scratch.level[0];
-            const TexelAddresses b = scratch.level[1];
             const LevelSelection* const selection = selections.data();
             for (size_t q = q0; q < q1; ++q) {
                 const unsigned mask = masks[q];
@@ -508,14 +538,15 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                     const size_t k = 4 * (q - q0) + size_t(p);
                     const bool covered = (mask >> p) & 1u;
                     const float* c[4];
-                    fetch(l, a, k, c, covered);
-                    const Rgba f = BilinearTexels(c[0], c[1], c[2], c[3], a.alpha[k], a.beta[k]);
+                    float a, b;
+                    fetch(0, l, k, c, &a, &b, covered);
+                    const Rgba f = BilinearTexelsWeighted(c[0], c[1], c[2], c[3], a, b);
                     if (delta == 0) {  // per quad: predictable
                         StoreRgba(destination(mask, q, p), f);
                         continue;
                     }
-                    fetch(l + 1, b, k, c, covered);
-                    const Rgba g = BilinearTexels(c[0], c[1], c[2], c[3], b.alpha[k], b.beta[k]);
+                    fetch(1, l + 1, k, c, &a, &b, covered);
+                    const Rgba g = BilinearTexelsWeighted(c[0], c[1], c[2], c[3], a, b);
                     StoreRgba(destination(mask, q, p), Lerp(f, g, weight));
                 }
             }
@@ -539,15 +570,16 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                 // on both levels, so that the misses overlap (1280x720 from a 16384x8192 chain,
                 // one thread: raster 38.5 -> 34.0 ms). A tile set's texels are not asked for
                 // early: there it gained nothing (docs/benchmarks.md).
-                const auto prefetch = [&](int level, const TexelAddresses& t, size_t k) {
+                const auto prefetch = [&](int slot, size_t k) {
                     const float* c[4];
-                    direct_->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c);
+                    float a, b;
+                    directFetch(slot, 0, k, c, &a, &b, true);
                     __builtin_prefetch(c[0]);
                     __builtin_prefetch(c[2]);
                 };
                 for (size_t q = q0; q < q1; ++q) {
-                    prefetch(l, scratch.level[0], 4 * (q - q0));
-                    prefetch(l + 1, scratch.level[1], 4 * (q - q0));
+                    prefetch(0, 4 * (q - q0));
+                    prefetch(1, 4 * (q - q0));
                 }
                 trilinearLoop(directFetch);
             }

@@ -883,7 +883,7 @@ std::vector<int32_t> RandomOffsets(std::mt19937_64& rng, size_t n, int64_t range
 
 TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherever it applies, on every target") {
     const std::vector<AddressingCase> cases = {{2048, 1024}, {1000, 600}, {1 << 24, 1 << 23}, {3, 50}, {1, 1}, {64, 16}};
-    size_t fast = 0, checked = 0, declined = 0, rejectedWide = 0;
+    size_t fast = 0, checked = 0, declined = 0, rejectedWide = 0, offsetsChecked = 0;
     const std::vector<std::string> ran = test::ForEachSimdTarget([&](const std::string& target) {
         std::mt19937_64 rng(4242);  // the same cases on every target
         size_t mismatches = 0;
@@ -927,6 +927,15 @@ TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherev
                     CHECK_FALSE(accepted);  // the kernel must notice offsets beyond its bound
                     continue;
                 }
+                // The same footprints as indices into the level's array and float weights.
+                std::vector<int32_t> offsetBuffer(4 * s, -7);
+                std::vector<float> weightBuffer(2 * s, -7.0f);
+                const TexelOffsets offsets{offsetBuffer.data(),         offsetBuffer.data() + s,
+                                           offsetBuffer.data() + 2 * s, offsetBuffer.data() + 3 * s,
+                                           weightBuffer.data(),         weightBuffer.data() + s};
+                const bool fits = int64_t{w} * h <= INT32_MAX;
+                const bool offsetsAccepted = AddressTexelOffsets(addressing, w, h, qu.data(), qv.data(), n, offsets);
+                CHECK(offsetsAccepted == (accepted && fits));
                 if (!accepted) continue;
                 ++fast;
                 for (size_t k = 0; k < n; ++k) {
@@ -934,8 +943,15 @@ TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherev
                     const TexelFootprint want = AddressLevel(t, w, h, c.width0, c.height0, wrapU);
                     const TexelFootprint got{out.i0[k], out.i1[k], out.j0[k], out.j1[k], out.alpha[k], out.beta[k]};
                     ++checked;
-                    const bool same = got.i0 == want.i0 && got.i1 == want.i1 && got.j0 == want.j0 && got.j1 == want.j1 &&
-                                      got.alpha == want.alpha && got.beta == want.beta;
+                    bool same = got.i0 == want.i0 && got.i1 == want.i1 && got.j0 == want.j0 && got.j1 == want.j1 &&
+                                got.alpha == want.alpha && got.beta == want.beta;
+                    if (offsetsAccepted) {
+                        const auto index = [&](int i, int j) { return int64_t{j} * w + i; };
+                        ++offsetsChecked;
+                        same = same && offsets.o00[k] == index(want.i0, want.j0) && offsets.o10[k] == index(want.i1, want.j0) &&
+                               offsets.o01[k] == index(want.i0, want.j1) && offsets.o11[k] == index(want.i1, want.j1) &&
+                               offsets.alpha[k] == float(want.alpha) / 256.0f && offsets.beta[k] == float(want.beta) / 256.0f;
+                    }
                     if (!same && ++mismatches <= 5) {
                         MESSAGE(target << " " << c.width0 << "x" << c.height0 << " level " << level << " wrap " << wrapU
                                        << " offsetLevel " << offsetLevel << " t = (" << t.u << ", " << t.v << "): got ("
@@ -989,6 +1005,8 @@ TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherev
                                        << " rejected for wide offsets");
     CHECK(ran.size() > 1);
     CHECK(checked > 100000);
+    CHECK(offsetsChecked > 50000);
+    CHECK(offsetsChecked < checked);  // levels too large for int32 indices were declined
     CHECK(declined > 0);       // non-power-of-two levels and saturating origins
     CHECK(rejectedWide > 0);
 }
