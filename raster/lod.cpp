@@ -2,8 +2,9 @@
 // derivatives, exactly rounded through a threshold table, and the level selection; the scalar
 // functions and QuadLods' SIMD kernel, compiled once per Highway target (D25) through the
 // foreach_target re-inclusion pattern (STYLE C2). The kernel's lanes are quads; its operations
-// are int32 Sub, Xor, And, shifts, Min, Max, compares and table gathers, and float ConvertTo, Mul
-// and Add as the scalar code orders them: the same bits on every target (R9), nothing R21 bans.
+// are int32 Sub, Xor, And, Or, shifts, Min, Max, compares and table gathers, float ConvertTo, Mul
+// and Add as the scalar code orders them, and for the threshold estimate float Mul, Add, Sub and
+// Floor in a fixed order: the same bits on every target (R9), nothing R21 bans.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "raster/lod.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
@@ -12,6 +13,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstddef>
 #include <cstring>
 
 #include "raster/texture_sampler.h"
