@@ -111,7 +111,8 @@ static_assert(AtMostTwoPerBucket(), "the LOD lookup's two correction steps must 
 inline constexpr float kLogPolynomial[8] = {0x1.00062ep-1f,  0x1.71515ap+7f, -0x1.70cd44p+6f, 0x1.e36acp+5f,
                                             -0x1.49aff6p+5f, 0x1.8290ccp+4f, -0x1.35de38p+3f, 0x1.d92e74p+0f};
 inline constexpr float kLogEstimateError = 0x1p-13f;  // measured: 4.7e-5
-// Twice the error, so that y -+ the window, rounded to float, still brackets y's true value.
+// Four times the error: y -+ the window, rounded to float (at most 2^-17 off for y < 129), still
+// lies beyond y's true value on either side.
 inline constexpr float kLogEstimateWindow = 0x1p-11f;
 
 // Quads per vector, at most (AVX-512 int32): the kernel's tail buffers.
@@ -209,6 +210,7 @@ HWY_INLINE void QuadLodVector(const int32_t* HWY_RESTRICT u, const int32_t* HWY_
 
 bool QuadLodsKernel(const int32_t* qu, const int32_t* qv, size_t quads, float scale, int32_t q, int32_t* lambda8,
                     LevelSelection* selections) {
+    static_assert(hn::MaxLanes(DI()) <= detail::kMaxQuadLanes, "the tail buffers must hold a vector of quads");
     const DI di;
     const size_t lanes = hn::Lanes(di);
     int32_t* const out = &selections[0].fine;
@@ -242,7 +244,6 @@ using namespace detail;
 
 HWY_EXPORT(QuadLodsKernel);
 
-static_assert(HWY_MAX_BYTES / sizeof(int32_t) <= kMaxQuadLanes, "kMaxQuadLanes must cover the widest vector");
 // QuadLodsKernel stores a selection as four consecutive int32.
 static_assert(sizeof(LevelSelection) == 4 * sizeof(int32_t) && offsetof(LevelSelection, fine) == 0 &&
               offsetof(LevelSelection, coarse) == 4 && offsetof(LevelSelection, delta) == 8 &&
@@ -296,6 +297,7 @@ float LodThresholdEstimate(float m) {
 }
 
 float LodThresholdEstimateError() { return kLogEstimateError; }
+float LodThresholdEstimateWindow() { return kLogEstimateWindow; }
 
 bool QuadLods(const int32_t* qu, const int32_t* qv, size_t quads, int offsetLevel, int levelCount, int32_t* lambda8,
               LevelSelection* selections) {

@@ -56,6 +56,7 @@ HWY_INLINE void AddressAxis(D d, const AxisVectors<D>& a, V x, V* i0, V* i1, V* 
 bool AddressTexelsKernel(const LevelAddressing& level, const int32_t* qu, const int32_t* qv, size_t n,
                          const TexelAddresses& out) {
     using D = hn::ScalableTag<int32_t>;
+    static_assert(hn::MaxLanes(D()) <= kAddressBlock, "kAddressBlock must cover a vector");
     const D d;
     const size_t lanes = hn::Lanes(d);
     const AxisVectors<D> u = Broadcast(d, level.u), v = Broadcast(d, level.v);
@@ -77,6 +78,7 @@ bool AddressTexelsKernel(const LevelAddressing& level, const int32_t* qu, const 
 bool AddressTexelOffsetsKernel(const LevelAddressing& level, int32_t levelWidth, const int32_t* qu,
                                const int32_t* qv, size_t n, const TexelOffsets& out) {
     using D = hn::ScalableTag<int32_t>;
+    static_assert(hn::MaxLanes(D()) <= kAddressBlock, "kAddressBlock must cover a vector");
     const D d;
     const hn::Rebind<float, D> df;
     const size_t lanes = hn::Lanes(d);

@@ -63,10 +63,12 @@ LevelSelection SelectLevels(int32_t lambda8, int levelCount);
 /// does not fit int32: the caller then uses the scalar functions.
 bool QuadLods(const int32_t* qu, const int32_t* qv, size_t quads, int offsetLevel, int levelCount, int32_t* lambda8,
               LevelSelection* selections);
-/// For tests: QuadLods' estimate of 128 log2(m) + 0.5 for m in [1, 2) (the same float operations
-/// as its kernel), and the bound on its error that the kernel relies on.
+/// For tests: QuadLods' estimate y of 128 log2(m) + 0.5 for m in [1, 2) (the same float
+/// operations as its kernel), the bound on its error that the kernel relies on, and the window w:
+/// the kernel takes floor(y) only where floor(y - w) == floor(y + w) in float.
 float LodThresholdEstimate(float m);
 float LodThresholdEstimateError();
+float LodThresholdEstimateWindow();
 
 /// R13-R15 for one level: the level coordinate u_l = u_0 * W_l / W_0 (D5) rounded to 1/256 in
 /// integers (round half up), minus the half texel: U = round(256 u_l) - 128; i0 = U >> 8 (floor),

@@ -1022,6 +1022,32 @@ TEST_CASE("texture sampler: QuadLods' estimate of 128 log2(m) + 0.5 is within it
     CHECK(worst < double(LodThresholdEstimateError()));
 }
 
+TEST_CASE("texture sampler: QuadLods' estimate window flags every threshold, where the estimate alone can be wrong") {
+    // At each threshold t_k and the float just below it, the count changes (k, then k - 1): the
+    // window must send these to the tables, and the estimate's own floor is wrong at some, so the
+    // fallback is needed. Elsewhere floor(y) is right wherever the window does not flag it.
+    const Thresholds& table = LodThresholds();
+    const float w = LodThresholdEstimateWindow();
+    size_t flagged = 0, points = 0, wrongAlone = 0;
+    for (int k = 1; k <= 128; ++k) {
+        const float t = table.t[size_t(k - 1)];
+        for (const float m : {t, std::nextafter(t, 0.0f)}) {
+            if (m < 1.0f || m >= 2.0f) continue;
+            const int count = m >= t ? k : k - 1;
+            const float y = LodThresholdEstimate(m);
+            ++points;
+            wrongAlone += int(std::floor(y)) != count ? 1 : 0;
+            const bool clear = std::floor(y - w) == std::floor(y + w);
+            flagged += clear ? 0 : 1;
+            if (clear) CHECK(int(std::floor(y)) == count);
+        }
+    }
+    MESSAGE(points << " points beside thresholds: " << flagged << " flagged, " << wrongAlone
+                   << " where the estimate's floor alone is wrong");
+    CHECK(flagged == points);
+    CHECK(wrongAlone > 0);
+}
+
 TEST_CASE("texture sampler: the SIMD QuadLods equals LodFromDerivatives and SelectLevels, on every target") {
     size_t checked = 0, declined = 0, minusInfinity = 0, blended = 0;
     const std::vector<std::string> ran = test::ForEachSimdTarget([&](const std::string& target) {
@@ -1050,8 +1076,8 @@ TEST_CASE("texture sampler: the SIMD QuadLods equals LodFromDerivatives and Sele
                 qu[0] = INT32_MIN, qu[1] = -1, qu[2] = INT32_MAX, qu[3] = 0;
             }
             if (trial % 500 == 0) {
-                // Every u difference from 1 to 4 * quads - 1 along x: rho2 = d^2 2^(2 offsetLevel - 16)
-                // exactly, some of them within the kernel's estimate window of a threshold.
+                // Small u differences along x (4q + 1 + trial / 500): rho2 = d^2 2^(2 offsetLevel - 16)
+                // exactly.
                 for (size_t q = 0; q < quads; ++q) {
                     for (int p = 0; p < 4; ++p) {
                         qu[4 * q + size_t(p)] = (p & 1) ? int32_t(4 * q + 1 + size_t(trial / 500)) : 0;
