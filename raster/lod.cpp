@@ -108,8 +108,11 @@ static_assert(AtMostTwoPerBucket(), "the LOD lookup's two correction steps must 
 // in [1, 2) it is within kLogEstimateError of the true value (tests/raster/texture_sampler_test.cpp
 // checks all 2^23), so floor(y) is R11's threshold count wherever y lies farther than
 // kLogEstimateWindow from an integer: the kernel needs no table there.
-inline constexpr float kLogPolynomial[8] = {0x1.00062ep-1f,  0x1.71515ap+7f, -0x1.70cd44p+6f, 0x1.e36acp+5f,
-                                            -0x1.49aff6p+5f, 0x1.8290ccp+4f, -0x1.35de38p+3f, 0x1.d92e74p+0f};
+inline constexpr int kLogDegree = 7;
+inline constexpr float kLogPolynomial[kLogDegree + 1] = {
+    0x1.00062ep-1f, 0x1.71515ap+7f, -0x1.70cd44p+6f, 0x1.e36acp+5f,
+    -0x1.49aff6p+5f, 0x1.8290ccp+4f, -0x1.35de38p+3f, 0x1.d92e74p+0f,
+};
 inline constexpr float kLogEstimateError = 0x1p-13f;  // measured: 4.7e-5
 // Four times the error: y -+ the window, rounded to float (at most 2^-17 off for y < 129), still
 // lies beyond y's true value on either side.
@@ -187,8 +190,10 @@ HWY_INLINE void QuadLodVector(const int32_t* HWY_RESTRICT u, const int32_t* HWY_
         // of this kernel's time; narrower targets, where Floor or the polynomial costs more than
         // their gathers, keep the tables.)
         const VF t = hn::Sub(hn::BitCast(df, hn::Or(m, hn::Set(di, 0x3F800000))), hn::Set(df, 1.0f));  // exact
-        VF y = hn::Set(df, detail::kLogPolynomial[7]);
-        for (int k = 6; k >= 0; --k) y = hn::Add(hn::Set(df, detail::kLogPolynomial[k]), hn::Mul(t, y));
+        VF y = hn::Set(df, detail::kLogPolynomial[detail::kLogDegree]);
+        for (int k = detail::kLogDegree - 1; k >= 0; --k) {
+            y = hn::Add(hn::Set(df, detail::kLogPolynomial[k]), hn::Mul(t, y));
+        }
         const VF window = hn::Set(df, detail::kLogEstimateWindow);
         const bool clear = hn::AllTrue(df, hn::Eq(hn::Floor(hn::Sub(y, window)), hn::Floor(hn::Add(y, window))));
         count = clear ? hn::ConvertTo(di, hn::Floor(y)) : countByTables();
@@ -288,11 +293,10 @@ LevelSelection SelectLevels(int32_t lambda8, int levelCount) {
     return s;
 }
 
-
 float LodThresholdEstimate(float m) {
     const float t = m - 1.0f;
-    float y = kLogPolynomial[7];
-    for (int k = 6; k >= 0; --k) y = kLogPolynomial[k] + t * y;
+    float y = kLogPolynomial[kLogDegree];
+    for (int k = kLogDegree - 1; k >= 0; --k) y = kLogPolynomial[k] + t * y;
     return y;
 }
 

@@ -53,53 +53,58 @@ HWY_INLINE void AddressAxis(D d, const AxisVectors<D>& a, V x, V* i0, V* i1, V* 
     }
 }
 
-bool AddressTexelsKernel(const LevelAddressing& level, const int32_t* qu, const int32_t* qv, size_t n,
-                         const TexelAddresses& out) {
-    using D = hn::ScalableTag<int32_t>;
-    static_assert(hn::MaxLanes(D()) <= kAddressBlock, "kAddressBlock must cover a vector");
-    const D d;
+using DI = hn::ScalableTag<int32_t>;
+using VI = hn::Vec<DI>;
+
+// Addresses the pixels [0, n) vector by vector and hands each vector's footprints to
+// store(i, i0, i1, j0, j1, alpha, beta), i its first pixel; false where the fast path does not
+// apply (the header's conditions).
+template <class Store>
+HWY_INLINE bool ForEachAddressedVector(const LevelAddressing& level, const int32_t* qu, const int32_t* qv, size_t n,
+                                       const Store& store) {
+    static_assert(hn::MaxLanes(DI()) <= kAddressBlock, "kAddressBlock must cover a vector");
+    const DI d;
     const size_t lanes = hn::Lanes(d);
-    const AxisVectors<D> u = Broadcast(d, level.u), v = Broadcast(d, level.v);
+    const AxisVectors<DI> u = Broadcast(d, level.u), v = Broadcast(d, level.v);
     auto outside = hn::FirstN(d, 0);
     for (size_t i = 0; i < n; i += lanes) {
-        hn::Vec<D> i0, i1, j0, j1, alpha, beta;
+        VI i0, i1, j0, j1, alpha, beta;
         AddressAxis(d, u, hn::LoadU(d, qu + i), &i0, &i1, &alpha, &outside);
         AddressAxis(d, v, hn::LoadU(d, qv + i), &j0, &j1, &beta, &outside);
+        store(i, i0, i1, j0, j1, alpha, beta);
+    }
+    return hn::AllFalse(d, outside);
+}
+
+bool AddressTexelsKernel(const LevelAddressing& level, const int32_t* qu, const int32_t* qv, size_t n,
+                         const TexelAddresses& out) {
+    const DI d;
+    return ForEachAddressedVector(level, qu, qv, n, [&](size_t i, VI i0, VI i1, VI j0, VI j1, VI alpha, VI beta) {
         hn::StoreU(i0, d, out.i0 + i);
         hn::StoreU(i1, d, out.i1 + i);
         hn::StoreU(j0, d, out.j0 + i);
         hn::StoreU(j1, d, out.j1 + i);
         hn::StoreU(alpha, d, out.alpha + i);
         hn::StoreU(beta, d, out.beta + i);
-    }
-    return hn::AllFalse(d, outside);
+    });
 }
 
 bool AddressTexelOffsetsKernel(const LevelAddressing& level, int32_t levelWidth, const int32_t* qu,
                                const int32_t* qv, size_t n, const TexelOffsets& out) {
-    using D = hn::ScalableTag<int32_t>;
-    static_assert(hn::MaxLanes(D()) <= kAddressBlock, "kAddressBlock must cover a vector");
-    const D d;
-    const hn::Rebind<float, D> df;
-    const size_t lanes = hn::Lanes(d);
-    const AxisVectors<D> u = Broadcast(d, level.u), v = Broadcast(d, level.v);
-    const hn::Vec<D> width = hn::Set(d, levelWidth);
+    const DI d;
+    const hn::Rebind<float, DI> df;
+    const VI width = hn::Set(d, levelWidth);
     const auto step = hn::Set(df, 1.0f / 256.0f);
-    auto outside = hn::FirstN(d, 0);
-    for (size_t i = 0; i < n; i += lanes) {
-        hn::Vec<D> i0, i1, j0, j1, alpha, beta;
-        AddressAxis(d, u, hn::LoadU(d, qu + i), &i0, &i1, &alpha, &outside);
-        AddressAxis(d, v, hn::LoadU(d, qv + i), &j0, &j1, &beta, &outside);
+    return ForEachAddressedVector(level, qu, qv, n, [&](size_t i, VI i0, VI i1, VI j0, VI j1, VI alpha, VI beta) {
         // j < levelHeight and i < levelWidth: j * width + i < width * height <= 2^31 - 1.
-        const hn::Vec<D> row0 = hn::Mul(j0, width), row1 = hn::Mul(j1, width);
+        const VI row0 = hn::Mul(j0, width), row1 = hn::Mul(j1, width);
         hn::StoreU(hn::Add(row0, i0), d, out.o00 + i);
         hn::StoreU(hn::Add(row0, i1), d, out.o10 + i);
         hn::StoreU(hn::Add(row1, i0), d, out.o01 + i);
         hn::StoreU(hn::Add(row1, i1), d, out.o11 + i);
         hn::StoreU(hn::Mul(hn::ConvertTo(df, alpha), step), df, out.alpha + i);
         hn::StoreU(hn::Mul(hn::ConvertTo(df, beta), step), df, out.beta + i);
-    }
-    return hn::AllFalse(d, outside);
+    });
 }
 
 }  // namespace HWY_NAMESPACE
@@ -116,8 +121,6 @@ namespace softcam::raster {
 HWY_EXPORT(AddressTexelsKernel);
 HWY_EXPORT(AddressTexelOffsetsKernel);
 
-static_assert(HWY_MAX_BYTES / sizeof(int32_t) <= kAddressBlock, "kAddressBlock must cover the widest vector");
-
 bool AddressTexels(const LevelAddressing& level, const int32_t* qu, const int32_t* qv, size_t n,
                    const TexelAddresses& out) {
     if (n == 0) return true;
@@ -129,8 +132,8 @@ bool AddressTexelOffsets(const LevelAddressing& level, int levelWidth, int level
                          const int32_t* qv, size_t n, const TexelOffsets& out) {
     if (int64_t{levelWidth} * levelHeight > int64_t{INT32_MAX}) return false;
     if (n == 0) return true;
-    return HWY_DYNAMIC_DISPATCH(AddressTexelOffsetsKernel)(level, levelWidth, qu, qv,
-                                                           (n + kAddressBlock - 1) / kAddressBlock * kAddressBlock, out);
+    const size_t padded = (n + kAddressBlock - 1) / kAddressBlock * kAddressBlock;
+    return HWY_DYNAMIC_DISPATCH(AddressTexelOffsetsKernel)(level, levelWidth, qu, qv, padded, out);
 }
 
 namespace {

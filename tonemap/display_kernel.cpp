@@ -1,9 +1,9 @@
 // The display-encode kernel (display_kernel.h), compiled once per Highway target (D25) through
 // the foreach_target re-inclusion pattern (STYLE C2). Lanes are pixels. Operations: float Mul,
 // Add, Sub, Div, Floor, compares, IfThenElse, ConvertTo, integer ops and the curve's S[e] by
-// GatherIndex or TableLookupLanes; Min/Max only after NaN has been replaced (RASTER_RULES R21). Every result is a
-// correctly rounded IEEE operation in a fixed order, so every target and the scalar reference
-// give the same bits.
+// GatherIndex or TableLookupLanes; Min/Max only after NaN has been replaced (RASTER_RULES R21).
+// Every result is a correctly rounded IEEE operation in a fixed order, so every target and the
+// scalar reference give the same bits.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "tonemap/display_kernel.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
