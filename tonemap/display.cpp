@@ -25,9 +25,8 @@ double Encode(EncodingCurve curve, double linear) {
 }
 
 double DitherNoise(uint32_t x, uint32_t y, uint32_t channel) {
-    const uint32_t seed = DitherHash(x ^ DitherHash(y ^ DitherHash(channel + 0x9e3779b9U)));
-    const uint32_t second = DitherHash(seed ^ 0x5bd1e995U);
-    const double r1 = (seed >> 8) * 0x1p-24, r2 = (second >> 8) * 0x1p-24;
+    const uint32_t s = DitherHash(x ^ DitherHash(y ^ DitherHash(channel + 0x9e3779b9U)));
+    const double r1 = (s >> 16) * 0x1p-16, r2 = (s & 0xFFFFu) * 0x1p-16;  // the hash's two halves
     return r1 + r2 - 1.0;
 }
 

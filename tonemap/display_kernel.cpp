@@ -16,7 +16,6 @@
 namespace softcam::tonemap::detail {
 inline constexpr float kHuge = 1e30f;          // |colour| clamp before the matrix: keeps it finite
 inline constexpr uint32_t kChannelSeed = 0x9e3779b9U;
-inline constexpr uint32_t kSecondSeed = 0x5bd1e995U;
 // Pixels per vector, at most (AVX-512 floats): the tail buffer's size.
 inline constexpr size_t kMaxLanes = 16;
 /// Hash(y ^ Hash(channel + seed)): the per-row part of the noise's seed.
@@ -45,16 +44,52 @@ HWY_INLINE VU Hash(DU du, VU v) {
     return v;
 }
 
-// TPDF noise (r1 + r2 - 1) for lanes x, as (s1 >> 8) + (s2 >> 8) - 2^24 in integers, then
-// scaled by 2^-24: exact.
+// TPDF noise (r1 + r2 - 1) for lanes x from one hash s per channel: r1 and r2 are its high and
+// low 16 bits / 2^16, summed as (s >> 16) + (s & 0xFFFF) - 2^16 in integers, then scaled by
+// 2^-16: exact. (Two hashes, 24 bits each, until 2026-12-22: a sixth of the kernel's operations
+// for resolution far below the 1/256 of a code that matters.)
 HWY_INLINE VF Noise(DF df, VU x, uint32_t rowSeed) {
     const DU du;
     const DI di;
-    const VU s1 = Hash(du, hn::Xor(x, hn::Set(du, rowSeed)));
-    const VU s2 = Hash(du, hn::Xor(s1, hn::Set(du, detail::kSecondSeed)));
-    const VI sum = hn::Sub(hn::BitCast(di, hn::Add(hn::ShiftRight<8>(s1), hn::ShiftRight<8>(s2))),
-                           hn::Set(di, int32_t{1} << 24));
-    return hn::Mul(hn::ConvertTo(df, sum), hn::Set(df, 0x1p-24f));
+    const VU s = Hash(du, hn::Xor(x, hn::Set(du, rowSeed)));
+    const VI sum = hn::Sub(hn::BitCast(di, hn::Add(hn::ShiftRight<16>(s), hn::And(s, hn::Set(du, 0xFFFFu)))),
+                           hn::Set(di, int32_t{1} << 16));
+    return hn::Mul(hn::ConvertTo(df, sum), hn::Set(df, 0x1p-16f));
+}
+
+// The kernel's constants, broadcast once per row. Without them the compiler reloads the
+// tables and flags after every store (an 8-bit output may alias them) and keeps G's Horner
+// steps in a loop, one channel after another: 16% of the kernel's samples on one loop branch
+// (perf, 2026-12-22).
+struct KernelVectors {
+    VF matrix[9];
+    VF power[kPowerDegree + 1];
+    VF window[2];  // S[kScaleWindowBase ..+ 15], in one or two vectors (Scale)
+    VF breakLinear, slope, offset, maxCode;
+    const float* scale;
+    bool scaleWindow, linearToe, dither;
+};
+
+HWY_INLINE KernelVectors MakeKernelVectors(DF df, const DisplayKernel& k) {
+    const CurveTables& t = *k.tables;
+    KernelVectors v;
+    for (size_t i = 0; i < 9; ++i) v.matrix[i] = hn::Set(df, k.matrix[i]);
+    for (size_t i = 0; i <= size_t(kPowerDegree); ++i) v.power[i] = hn::Set(df, t.power[i]);
+    constexpr size_t kLanes = hn::MaxLanes(DF());
+    v.scaleWindow = (kLanes == 16 || kLanes == 8) && t.scaleWindow;
+    v.window[0] = v.window[1] = hn::Zero(df);
+    if (v.scaleWindow) {
+        v.window[0] = hn::LoadU(df, t.scale.data() + kScaleWindowBase);
+        if constexpr (kLanes == 8) v.window[1] = hn::LoadU(df, t.scale.data() + kScaleWindowBase + 8);
+    }
+    v.breakLinear = hn::Set(df, t.breakLinear);
+    v.slope = hn::Set(df, t.slope);
+    v.offset = hn::Set(df, t.offset);
+    v.maxCode = hn::Set(df, float(k.maxCode));
+    v.scale = t.scale.data();
+    v.linearToe = t.linearToe;
+    v.dither = k.dither;
+    return v;
 }
 
 // S[e]. Where the curve has a linear toe that starts above 2^(kScaleWindowBase - 127) (sRGB,
@@ -62,43 +97,52 @@ HWY_INLINE VF Noise(DF df, VU x, uint32_t rowSeed) {
 // vectors of 8 or 16 lanes take S from registers by permutes (an exponent below the window
 // takes S[base], for a value the toe replaces) instead of a gather. The same S[e] wherever it
 // counts; 5% faster on AVX3 and AVX2 (docs/benchmarks.md).
-HWY_INLINE VF Scale(DF df, const CurveTables& t, VI e) {
+HWY_INLINE VF Scale(DF df, const KernelVectors& kv, VI e) {
     const DI di;
     constexpr size_t kLanes = hn::MaxLanes(DF());
     if constexpr (kLanes == 16 || kLanes == 8) {
-        if (t.scaleWindow) {
-            const float* window = t.scale.data() + kScaleWindowBase;
+        if (kv.scaleWindow) {
             const VI base = hn::Set(di, kScaleWindowBase);
             const VI w = hn::Sub(hn::Max(e, base), base);  // 0..15: e <= 127
             if constexpr (kLanes == 16) {
-                return hn::TableLookupLanes(hn::LoadU(df, window), hn::IndicesFromVec(df, w));
+                return hn::TableLookupLanes(kv.window[0], hn::IndicesFromVec(df, w));
             } else {
                 const auto low = hn::IndicesFromVec(df, hn::And(w, hn::Set(di, 7)));
-                const VF fromLow = hn::TableLookupLanes(hn::LoadU(df, window), low);
-                const VF fromHigh = hn::TableLookupLanes(hn::LoadU(df, window + 8), low);
+                const VF fromLow = hn::TableLookupLanes(kv.window[0], low);
+                const VF fromHigh = hn::TableLookupLanes(kv.window[1], low);
                 return hn::IfThenElse(hn::RebindMask(df, hn::Gt(w, hn::Set(di, 7))), fromHigh, fromLow);
             }
         }
     }
-    return hn::GatherIndex(df, t.scale.data(), e);
+    return hn::GatherIndex(df, kv.scale, e);
 }
 
-// v in [0, 1], +0 not -0 (the caller adds +0).
-HWY_INLINE VF Curve(DF df, const CurveTables& t, VF v) {
+// The curve of the three channels' v in [0, 1], +0 not -0 (the caller adds +0). The channels'
+// Horner steps interleave: three independent chains of dependent Mul and Add.
+HWY_INLINE void Curve3(DF df, const KernelVectors& kv, const VF v[3], VF out[3]) {
     const DI di;
-    const VI bits = hn::BitCast(di, v);
-    const VI e = hn::Min(hn::ShiftRight<23>(bits), hn::Set(di, 127));
-    const VF f = hn::Mul(hn::ConvertTo(df, hn::And(bits, hn::Set(di, 0x7FFFFF))), hn::Set(df, 0x1p-23f));
-    const VF x = hn::Sub(f, hn::Set(df, 0.5f));
-    VF g = hn::Set(df, t.power[kPowerDegree]);
-    for (int k = kPowerDegree - 1; k >= 0; --k) g = hn::Add(hn::Set(df, t.power[size_t(k)]), hn::Mul(x, g));
-    VF p = hn::Mul(Scale(df, t, e), g);
-    if (t.linearToe) {
-        p = hn::Sub(p, hn::Set(df, t.offset));
-        p = hn::IfThenElse(hn::Le(v, hn::Set(df, t.breakLinear)), hn::Mul(v, hn::Set(df, t.slope)), p);
+    VI e[3];
+    VF x[3], g[3];
+    for (int c = 0; c < 3; ++c) {
+        const VI bits = hn::BitCast(di, v[c]);
+        e[c] = hn::Min(hn::ShiftRight<23>(bits), hn::Set(di, 127));
+        const VF f = hn::Mul(hn::ConvertTo(df, hn::And(bits, hn::Set(di, 0x7FFFFF))), hn::Set(df, 0x1p-23f));
+        x[c] = hn::Sub(f, hn::Set(df, 0.5f));
+        g[c] = kv.power[kPowerDegree];
+    }
+#pragma GCC unroll 8
+    for (int k = kPowerDegree - 1; k >= 0; --k) {
+        for (int c = 0; c < 3; ++c) g[c] = hn::Add(kv.power[k], hn::Mul(x[c], g[c]));
     }
     const VF one = hn::Set(df, 1.0f);
-    return hn::IfThenElse(hn::Eq(v, one), one, p);
+    for (int c = 0; c < 3; ++c) {
+        VF p = hn::Mul(Scale(df, kv, e[c]), g[c]);
+        if (kv.linearToe) {
+            p = hn::Sub(p, kv.offset);
+            p = hn::IfThenElse(hn::Le(v[c], kv.breakLinear), hn::Mul(v[c], kv.slope), p);
+        }
+        out[c] = hn::IfThenElse(hn::Eq(v[c], one), one, p);
+    }
 }
 
 // One vector of pixels: the clipped linear values c[3], the encoded values enc[3], alpha.
@@ -108,7 +152,7 @@ struct Encoded {
     VF alpha;
 };
 
-HWY_INLINE Encoded EncodeVector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba) {
+HWY_INLINE Encoded EncodeVector(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba) {
     VF r, g, b, a;
     hn::LoadInterleaved4(df, rgba, r, g, b, a);
     const VF zero = hn::Zero(df), one = hn::Set(df, 1.0f);
@@ -129,13 +173,11 @@ HWY_INLINE Encoded EncodeVector(DF df, const DisplayKernel& k, const float* HWY_
     Encoded out;
     out.alpha = a;
     for (int row = 0; row < 3; ++row) {
-        const VF m0 = hn::Set(df, k.matrix[3 * row]), m1 = hn::Set(df, k.matrix[3 * row + 1]),
-                 m2 = hn::Set(df, k.matrix[3 * row + 2]);
-        const VF lin = hn::Add(hn::Add(hn::Mul(m0, in[0]), hn::Mul(m1, in[1])), hn::Mul(m2, in[2]));
-        const VF clipped = hn::Add(hn::Min(hn::Max(lin, zero), one), zero);
-        out.clipped[row] = clipped;
-        out.encoded[row] = Curve(df, *k.tables, clipped);
+        const VF lin = hn::Add(hn::Add(hn::Mul(kv.matrix[3 * row], in[0]), hn::Mul(kv.matrix[3 * row + 1], in[1])),
+                               hn::Mul(kv.matrix[3 * row + 2], in[2]));
+        out.clipped[row] = hn::Add(hn::Min(hn::Max(lin, zero), one), zero);
     }
+    Curve3(df, kv, out.clipped, out.encoded);
     return out;
 }
 
@@ -145,51 +187,50 @@ struct Codes {
     VI alpha;
 };
 
-HWY_INLINE Codes CodesOf(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, uint32_t x,
+HWY_INLINE Codes CodesOf(DF df, const KernelVectors& kv, int maxCode, const float* HWY_RESTRICT rgba, uint32_t x,
                          const uint32_t rowSeeds[3]) {
     const DI di;
     const DU du;
-    const Encoded e = EncodeVector(df, k, rgba);
-    const VF maxCode = hn::Set(df, float(k.maxCode)), half = hn::Set(df, 0.5f), zero = hn::Zero(df),
-             one = hn::Set(df, 1.0f);
-    const VI maxCodeI = hn::Set(di, k.maxCode), zeroI = hn::Zero(di);
+    const Encoded e = EncodeVector(df, kv, rgba);
+    const VF half = hn::Set(df, 0.5f), zero = hn::Zero(df), one = hn::Set(df, 1.0f);
+    const VI maxCodeI = hn::Set(di, maxCode), zeroI = hn::Zero(di);
     const auto visible = hn::Gt(e.alpha, zero);
     const VU xs = hn::Iota(du, x);
     Codes codes;
     for (int c = 0; c < 3; ++c) {
-        VF q = hn::Add(hn::Mul(e.encoded[c], maxCode), half);
-        if (k.dither) {
+        VF q = hn::Add(hn::Mul(e.encoded[c], kv.maxCode), half);
+        if (kv.dither) {
             const auto noisy = hn::And(visible, hn::And(hn::Ne(e.clipped[c], zero), hn::Ne(e.clipped[c], one)));
             q = hn::Add(q, hn::IfThenElseZero(noisy, Noise(df, xs, rowSeeds[c])));
         }
         codes.colour[c] = hn::Min(hn::Max(hn::ConvertTo(di, hn::Floor(q)), zeroI), maxCodeI);
     }
-    const VI ai = hn::ConvertTo(di, hn::Floor(hn::Add(hn::Mul(e.alpha, maxCode), half)));
+    const VI ai = hn::ConvertTo(di, hn::Floor(hn::Add(hn::Mul(e.alpha, kv.maxCode), half)));
     codes.alpha = hn::Min(hn::Max(ai, zeroI), maxCodeI);
     return codes;
 }
 
-HWY_INLINE void CodesVector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, uint32_t x,
+HWY_INLINE void CodesVector(DF df, const KernelVectors& kv, int maxCode, const float* HWY_RESTRICT rgba, uint32_t x,
                             const uint32_t rowSeeds[3], uint16_t* HWY_RESTRICT out) {
     const hn::Rebind<uint16_t, DI> d16;
-    const Codes c = CodesOf(df, k, rgba, x, rowSeeds);
+    const Codes c = CodesOf(df, kv, maxCode, rgba, x, rowSeeds);
     hn::StoreInterleaved4(hn::DemoteTo(d16, c.colour[0]), hn::DemoteTo(d16, c.colour[1]), hn::DemoteTo(d16, c.colour[2]),
                           hn::DemoteTo(d16, c.alpha), d16, out);
 }
 
 // The window's pixels: the colour codes' top 8 bits (codes >> shift), alpha 255; red first, or
 // blue first (bgra).
-HWY_INLINE void Rgba8Vector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, uint32_t x,
+HWY_INLINE void Rgba8Vector(DF df, const KernelVectors& kv, int maxCode, const float* HWY_RESTRICT rgba, uint32_t x,
                             const uint32_t rowSeeds[3], int shift, bool bgra, uint8_t* HWY_RESTRICT out) {
     const hn::Rebind<uint8_t, DI> d8;
-    const Codes c = CodesOf(df, k, rgba, x, rowSeeds);
+    const Codes c = CodesOf(df, kv, maxCode, rgba, x, rowSeeds);
     const auto narrow = [&](VI v) { return hn::DemoteTo(d8, hn::ShiftRightSame(v, shift)); };
     const auto first = narrow(c.colour[bgra ? 2 : 0]), third = narrow(c.colour[bgra ? 0 : 2]);
     hn::StoreInterleaved4(first, narrow(c.colour[1]), third, hn::Set(d8, uint8_t{255}), d8, out);
 }
 
-HWY_INLINE void FloatVector(DF df, const DisplayKernel& k, const float* HWY_RESTRICT rgba, float* HWY_RESTRICT out) {
-    const Encoded e = EncodeVector(df, k, rgba);
+HWY_INLINE void FloatVector(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba, float* HWY_RESTRICT out) {
+    const Encoded e = EncodeVector(df, kv, rgba);
     hn::StoreInterleaved4(e.encoded[0], e.encoded[1], e.encoded[2], e.alpha, df, out);
 }
 
@@ -214,24 +255,29 @@ HWY_INLINE void ForEachVector(const float* rgba, size_t n, uint32_t x0, Out* out
 void EncodeRowCodesKernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y,
                           uint16_t* out) {
     const DF df;
+    const KernelVectors kv = MakeKernelVectors(df, k);
+    const int maxCode = k.maxCode;
     const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
     ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint16_t* codes) {
-        CodesVector(df, k, in, x, rowSeeds, codes);
+        CodesVector(df, kv, maxCode, in, x, rowSeeds, codes);
     });
 }
 
 void EncodeRowRgba8Kernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
                           bool bgra, uint8_t* out) {
     const DF df;
+    const KernelVectors kv = MakeKernelVectors(df, k);
+    const int maxCode = k.maxCode;
     const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
     ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint8_t* pixels) {
-        Rgba8Vector(df, k, in, x, rowSeeds, shift, bgra, pixels);
+        Rgba8Vector(df, kv, maxCode, in, x, rowSeeds, shift, bgra, pixels);
     });
 }
 
 void EncodeRowFloatKernel(const DisplayKernel& k, const float* rgba, size_t n, float* out) {
     const DF df;
-    ForEachVector(rgba, n, 0, out, [&](const float* in, uint32_t, float* encoded) { FloatVector(df, k, in, encoded); });
+    const KernelVectors kv = MakeKernelVectors(df, k);
+    ForEachVector(rgba, n, 0, out, [&](const float* in, uint32_t, float* encoded) { FloatVector(df, kv, in, encoded); });
 }
 
 }  // namespace HWY_NAMESPACE
@@ -382,10 +428,9 @@ double ExactCurve(EncodingCurve curve, double v) {
 }
 
 float DitherNoiseFloat(uint32_t x, uint32_t y, uint32_t channel) {
-    const uint32_t s1 = DitherHash(x ^ detail::RowSeed(y, channel));
-    const uint32_t s2 = DitherHash(s1 ^ detail::kSecondSeed);
-    const int32_t sum = int32_t((s1 >> 8) + (s2 >> 8)) - (int32_t{1} << 24);
-    return float(sum) * 0x1p-24f;
+    const uint32_t s = DitherHash(x ^ detail::RowSeed(y, channel));
+    const int32_t sum = int32_t((s >> 16) + (s & 0xFFFFu)) - (int32_t{1} << 16);
+    return float(sum) * 0x1p-16f;
 }
 
 uint16_t QuantiseEncoded(float v, int maxCode, bool dither, uint32_t x, uint32_t y, uint32_t channel) {

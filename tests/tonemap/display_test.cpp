@@ -19,12 +19,12 @@ ImageRGBA Constant(int w, int h, float r, float g, float b, float a) {
 }
 }  // namespace
 
-TEST_CASE("DitherNoise is deterministic triangular noise in (-1, 1) with zero mean") {
+TEST_CASE("DitherNoise is deterministic triangular noise in -1 to 1 with zero mean") {
     double sum = 0, sumSquares = 0;
     const int n = 200000;
     for (int i = 0; i < n; ++i) {
         const double v = DitherNoise(uint32_t(i % 997), uint32_t(i / 997), uint32_t(i % 3));
-        CHECK(v > -1.0);
+        CHECK(v >= -1.0);
         CHECK(v < 1.0);
         CHECK(v == DitherNoise(uint32_t(i % 997), uint32_t(i / 997), uint32_t(i % 3)));
         sum += v;
@@ -32,6 +32,27 @@ TEST_CASE("DitherNoise is deterministic triangular noise in (-1, 1) with zero me
     }
     CHECK(std::fabs(sum / n) < 0.01);
     CHECK(sumSquares / n == doctest::Approx(1.0 / 6.0).epsilon(0.02));  // TPDF variance
+}
+
+TEST_CASE("DitherNoise is triangular, and independent across channels and neighbouring pixels") {
+    // TPDF: |n| < 1/2 with probability 3/4 (a uniform +-1 would give 1/2); one hash's two halves
+    // must act as two independent uniforms, and channels and neighbours must not correlate.
+    const int n = 200000;
+    int inner = 0;
+    double channels = 0, neighbours = 0, rows = 0;
+    for (int i = 0; i < n; ++i) {
+        const uint32_t x = uint32_t(i % 1000), y = uint32_t(i / 1000);
+        const double v = DitherNoise(x, y, 0);
+        inner += std::fabs(v) < 0.5;
+        channels += v * DitherNoise(x, y, 1);
+        neighbours += v * DitherNoise(x + 1, y, 0);
+        rows += v * DitherNoise(x, y + 1, 0);
+    }
+    CHECK(double(inner) / n == doctest::Approx(0.75).epsilon(0.01));
+    const double variance = 1.0 / 6.0;  // correlations below 0.01
+    CHECK(std::fabs(channels / n) < 0.01 * variance);
+    CHECK(std::fabs(neighbours / n) < 0.01 * variance);
+    CHECK(std::fabs(rows / n) < 0.01 * variance);
 }
 
 TEST_CASE("EncodeForDisplay maps 0.18 grey to 118 on average, and constant 0 and 1 stay constant (D15)") {
