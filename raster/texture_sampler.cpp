@@ -477,9 +477,13 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // make many (docs/benchmarks.md: the sample's 1920x1080 raster stage 16.9 -> 14.3 ms).
         // fetch(slot, level, k, c, &a, &b, covered): pixel k's four texels at `level` (addressed
         // into scratch slot `slot`) and its weights as floats (alpha / 256, beta / 256: exact).
+        // The scratch's pointers as locals: the thread_local's were reloaded for every pixel (its
+        // stores may alias them as far as the compiler knows).
+        const TexelAddresses addresses[2] = {scratch.level[0], scratch.level[1]};
+        const TexelOffsets offsets[2] = {scratch.offsets[0], scratch.offsets[1]};
         const auto tileFetch = [&](int slot, int level, size_t k, const float* c[4], float* a, float* b,
                                    bool covered) __attribute__((always_inline)) {
-            const TexelAddresses& t = scratch.level[slot];
+            const TexelAddresses& t = addresses[slot];
             tileFootprints->Footprint(level, t.i0[k], t.i1[k], t.j0[k], t.j1[k], c, covered);
             *a = static_cast<float>(t.alpha[k]) * (1.0f / 256.0f);
             *b = static_cast<float>(t.beta[k]) * (1.0f / 256.0f);
@@ -489,7 +493,7 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                                              direct_ && l + 1 < count_ ? direct_->Data(l + 1) : nullptr};
         const auto directFetch = [&](int slot, int, size_t k, const float* c[4], float* a, float* b, bool)
                                      __attribute__((always_inline)) {
-            const TexelOffsets& o = scratch.offsets[slot];
+            const TexelOffsets& o = offsets[slot];
             const float* const texels = directLevel[slot];
             c[0] = texels + 4 * size_t(o.o00[k]);
             c[1] = texels + 4 * size_t(o.o10[k]);
