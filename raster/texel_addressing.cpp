@@ -91,17 +91,19 @@ bool AddressTexelsKernel(const LevelAddressing& level, const int32_t* qu, const 
 
 bool AddressTexelOffsetsKernel(const LevelAddressing& level, int32_t levelWidth, const int32_t* qu,
                                const int32_t* qv, size_t n, const TexelOffsets& out) {
-    const DI d;
+    const hn::RebindToUnsigned<DI> du;
     const hn::Rebind<float, DI> df;
-    const VI width = hn::Set(d, levelWidth);
+    const auto width4 = hn::Set(du, 4 * uint32_t(levelWidth));  // levelWidth <= 2^28
     const auto step = hn::Set(df, 1.0f / 256.0f);
     return ForEachAddressedVector(level, qu, qv, n, [&](size_t i, VI i0, VI i1, VI j0, VI j1, VI alpha, VI beta) {
-        // j < levelHeight and i < levelWidth: j * width + i < width * height <= 2^31 - 1.
-        const VI row0 = hn::Mul(j0, width), row1 = hn::Mul(j1, width);
-        hn::StoreU(hn::Add(row0, i0), d, out.o00 + i);
-        hn::StoreU(hn::Add(row0, i1), d, out.o10 + i);
-        hn::StoreU(hn::Add(row1, i0), d, out.o01 + i);
-        hn::StoreU(hn::Add(row1, i1), d, out.o11 + i);
+        // 0 <= j < levelHeight and 0 <= i < levelWidth: 4 (j * width + i) < 4 width height <= 2^32,
+        // exact in uint32 lanes.
+        const auto row0 = hn::Mul(hn::BitCast(du, j0), width4), row1 = hn::Mul(hn::BitCast(du, j1), width4);
+        const auto column0 = hn::ShiftLeft<2>(hn::BitCast(du, i0)), column1 = hn::ShiftLeft<2>(hn::BitCast(du, i1));
+        hn::StoreU(hn::Add(row0, column0), du, out.o00 + i);
+        hn::StoreU(hn::Add(row0, column1), du, out.o10 + i);
+        hn::StoreU(hn::Add(row1, column0), du, out.o01 + i);
+        hn::StoreU(hn::Add(row1, column1), du, out.o11 + i);
         hn::StoreU(hn::Mul(hn::ConvertTo(df, alpha), step), df, out.alpha + i);
         hn::StoreU(hn::Mul(hn::ConvertTo(df, beta), step), df, out.beta + i);
     });
@@ -114,7 +116,6 @@ HWY_AFTER_NAMESPACE();
 #if HWY_ONCE
 #include <algorithm>
 #include <bit>
-#include <climits>
 
 namespace softcam::raster {
 
@@ -130,7 +131,7 @@ bool AddressTexels(const LevelAddressing& level, const int32_t* qu, const int32_
 
 bool AddressTexelOffsets(const LevelAddressing& level, int levelWidth, int levelHeight, const int32_t* qu,
                          const int32_t* qv, size_t n, const TexelOffsets& out) {
-    if (int64_t{levelWidth} * levelHeight > int64_t{INT32_MAX}) return false;
+    if (int64_t{levelWidth} * levelHeight > (int64_t{1} << 30)) return false;
     if (n == 0) return true;
     const size_t padded = (n + kAddressBlock - 1) / kAddressBlock * kAddressBlock;
     return HWY_DYNAMIC_DISPATCH(AddressTexelOffsetsKernel)(level, levelWidth, qu, qv, padded, out);

@@ -79,17 +79,19 @@ struct TexelAddresses {
 bool AddressTexels(const LevelAddressing& level, const int32_t* qu, const int32_t* qv, size_t n,
                    const TexelAddresses& out);
 
-/// The footprint of each pixel in a level held as one array of rows of `levelWidth` texels: the
-/// four texels' indices in it, o = j * levelWidth + i (o00 = (i0, j0), o10 = (i1, j0), o01 =
-/// (i0, j1), o11 = (i1, j1)), and the weights as floats, alpha / 256 and beta / 256 (exact).
+/// The footprint of each pixel in a level held as one array of rows of `levelWidth` RGBA float
+/// texels: the index of each of the four texels' first float in it, o = 4 (j * levelWidth + i)
+/// (o00 = (i0, j0), o10 = (i1, j0), o01 = (i0, j1), o11 = (i1, j1)), and the weights as floats,
+/// alpha / 256 and beta / 256 (exact). In floats, not texels: the sampler's load then needs no
+/// shift (x86 addressing scales an index by at most 8, a texel is 16 bytes).
 struct TexelOffsets {
-    int32_t *o00, *o10, *o01, *o11;
+    uint32_t *o00, *o10, *o01, *o11;
     float *alpha, *beta;
 };
 
 /// AddressTexels' footprints as TexelOffsets (the same buffer rules), for a level of levelWidth x
 /// levelHeight texels; false where AddressTexels is, or where levelWidth * levelHeight exceeds
-/// 2^31 - 1 (an index would not fit int32).
+/// 2^30 (an offset would not fit uint32).
 bool AddressTexelOffsets(const LevelAddressing& level, int levelWidth, int levelHeight, const int32_t* qu,
                          const int32_t* qv, size_t n, const TexelOffsets& out);
 

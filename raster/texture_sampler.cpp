@@ -379,7 +379,8 @@ struct AddressScratch {
             level[l] = {p, p + n, p + 2 * n, p + 3 * n, p + 4 * n, p + 5 * n};
             // The offsets share the indices' memory (a run uses one or the other) and have their
             // own for the float weights.
-            offsets[l] = {p, p + n, p + 2 * n, p + 3 * n, w, w + n};
+            uint32_t* const u = reinterpret_cast<uint32_t*>(p);  // int32 and uint32 may alias
+            offsets[l] = {u, u + n, u + 2 * n, u + 3 * n, w, w + n};
             p += 6 * n;
             w += 2 * n;
         }
@@ -495,10 +496,10 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                                      __attribute__((always_inline)) {
             const TexelOffsets& o = offsets[slot];
             const float* const texels = directLevel[slot];
-            c[0] = texels + 4 * size_t(o.o00[k]);
-            c[1] = texels + 4 * size_t(o.o10[k]);
-            c[2] = texels + 4 * size_t(o.o01[k]);
-            c[3] = texels + 4 * size_t(o.o11[k]);
+            c[0] = texels + size_t(o.o00[k]);
+            c[1] = texels + size_t(o.o10[k]);
+            c[2] = texels + size_t(o.o01[k]);
+            c[3] = texels + size_t(o.o11[k]);
             *a = o.alpha[k];
             *b = o.beta[k];
         };

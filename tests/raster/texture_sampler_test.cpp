@@ -928,12 +928,12 @@ TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherev
                     continue;
                 }
                 // The same footprints as indices into the level's array and float weights.
-                std::vector<int32_t> offsetBuffer(4 * s, -7);
+                std::vector<uint32_t> offsetBuffer(4 * s, 0xFFFFFFF9u);
                 std::vector<float> weightBuffer(2 * s, -7.0f);
                 const TexelOffsets offsets{offsetBuffer.data(),         offsetBuffer.data() + s,
                                            offsetBuffer.data() + 2 * s, offsetBuffer.data() + 3 * s,
                                            weightBuffer.data(),         weightBuffer.data() + s};
-                const bool fits = int64_t{w} * h <= INT32_MAX;
+                const bool fits = int64_t{w} * h <= (int64_t{1} << 30);
                 const bool offsetsAccepted = AddressTexelOffsets(addressing, w, h, qu.data(), qv.data(), n, offsets);
                 CHECK(offsetsAccepted == (accepted && fits));
                 if (!accepted) continue;
@@ -946,7 +946,7 @@ TEST_CASE("texture sampler: the SIMD texel addressing equals AddressLevel wherev
                     bool same = got.i0 == want.i0 && got.i1 == want.i1 && got.j0 == want.j0 && got.j1 == want.j1 &&
                                 got.alpha == want.alpha && got.beta == want.beta;
                     if (offsetsAccepted) {
-                        const auto index = [&](int i, int j) { return int64_t{j} * w + i; };
+                        const auto index = [&](int i, int j) { return 4 * (int64_t{j} * w + i); };
                         ++offsetsChecked;
                         same = same && offsets.o00[k] == index(want.i0, want.j0) && offsets.o10[k] == index(want.i1, want.j0) &&
                                offsets.o01[k] == index(want.i0, want.j1) && offsets.o11[k] == index(want.i1, want.j1) &&
