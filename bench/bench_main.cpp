@@ -23,6 +23,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
@@ -426,7 +427,6 @@ void BenchKernels() {
     // (3, 400), D4), step 362/256 texels per pixel (LOD 0.5, trilinear) or 64/256 (magnified:
     // bilinear from level 0), all pixels covered; first the addressing kernel alone on them.
     constexpr size_t kQuads = kPixels / 4;
-    const raster::FrameSampler sampler(chainTexels, true, true);
     struct QuadRow {
         int step;
         std::vector<int32_t> qu, qv;
@@ -580,6 +580,8 @@ void BenchKernels() {
                      {"ns_per_pixel", nsWindow / double(kPixels)},
                      {"checksum", windowSum}});
 
+        // A sampler per target, as per frame: it decides its filter when it is made.
+        const raster::FrameSampler sampler(chainTexels, true, true);
         for (const QuadRow& row : quadRows) {
             raster::FrameSampler::QuadBatch batch;
             batch.originU = originU;
@@ -589,6 +591,8 @@ void BenchKernels() {
             batch.masks = quadMasks.data();
             batch.out = quadPixels.data();
             batch.quads = kQuads;
+            // NaN first: a pass that wrote nothing shows in the checksum.
+            for (std::array<float, 4>& c : samples) c.fill(std::numeric_limits<float>::quiet_NaN());
             const double ns = BestNsPerPass([&] { sampler.SampleQuads(batch); });
             double sum = 0;
             for (const std::array<float, 4>& c : samples) sum += double(c[0]) + c[1] + c[2] + c[3];

@@ -6,6 +6,7 @@ softcam_add_library(raster
     mesh_renderer.cpp
     proxy_mesh.cpp
     quad_coverage.cpp
+    quad_filter.cpp
     rasterizer.cpp
     residency.cpp
     setup.cpp

@@ -5,6 +5,7 @@
 // allocation, no libm, and no virtual call besides the LevelTexels geometry and Footprint.
 #include "raster/texture_sampler.h"
 
+#include "raster/quad_filter.h"
 #include "raster/scratch.h"
 
 #include "core/mip.h"
@@ -41,16 +42,6 @@ inline int64_t ScaleToLevel(int64_t c, int sizeL, int size0, int shift) {
 
 inline int ClampIndex(int64_t i, int size) {
     return static_cast<int>(std::clamp<int64_t>(i, 0, size - 1));
-}
-
-// R16 float path: a + t (b - a) with t = k/256 exact. Unlike (1 - t) a + t b it returns a
-// exactly when a == b (so a constant texture stays constant, D3D11.3 §7.18.16.3), it is
-// monotonic in t (a composition of monotonic roundings with b - a fixed), and since t <= 255/256
-// it never leaves [min(a, b), max(a, b)].
-inline float Lerp(float a, float b, float t) {
-    const float d = b - a;
-    const float td = t * d;
-    return a + td;
 }
 
 // The sampler's hot path, inlined into the filter: an out-of-line call per level per pixel was a
@@ -109,6 +100,10 @@ inline Rgba LoadRgba(const float* p) {
 }
 inline void StoreRgba(float* p, Rgba v) { std::memcpy(p, &v, sizeof v); }
 
+// R16 float path, per channel: a + t (b - a) with t = k/256 exact. Unlike (1 - t) a + t b it
+// returns a exactly when a == b (so a constant texture stays constant, D3D11.3 §7.18.16.3), it is
+// monotonic in t (a composition of monotonic roundings with b - a fixed), and since t <= 255/256
+// it never leaves [min(a, b), max(a, b)].
 inline Rgba Lerp(Rgba a, Rgba b, float t) {
     const Rgba d = b - a;
     const Rgba td = t * d;
@@ -235,7 +230,8 @@ FrameSampler::FrameSampler(const LevelTexels& texels, bool wrapU, bool trilinear
       recorder_(RecorderOf(texels)),
       count_(texels.LevelCount()),
       wrapU_(wrapU),
-      trilinear_(trilinear) {
+      trilinear_(trilinear),
+      quadFilter_(QuadFilterAvailable()) {
     levels_.resize(size_t(std::max(count_, 0)));
     const int width0 = count_ > 0 ? texels.Width(0) : 0, height0 = count_ > 0 ? texels.Height(0) : 0;
     for (int l = 0; l < count_; ++l) {
@@ -467,11 +463,11 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // fine < levelCount - 1).
         const bool fast = kernelAddress(l, k0, n, 0) && (!anyBlended || kernelAddress(l + 1, k0, n, 1));
         // The addressed footprint k of a level for the tight loops below: a tile set's through
-        // its windows (recording too when the pass also records), else the in-memory arrays.
-        // The viewer's progressive frames draw and record in one pass: before that pass took the
-        // tight loops, its every pixel went through the general loop below (perf: 31% of a
-        // streaming session in the general loop's filter). Each loop is instantiated once per
-        // kind of texels, so that neither tests the kind per pixel.
+        // its windows (recording too when the pass also records), else the in-memory arrays
+        // (where the target is wide enough, FilterQuads takes an in-memory chain's runs). The viewer's
+        // progressive frames draw and record in one pass: before that pass took the tight loops,
+        // its every pixel went through the general loop below (perf: 31% of a streaming session
+        // in the general loop's filter).
         // Helper pixels (covered false) are fetched too, from valid texels (the kernel wraps or
         // clamps every pixel's indices), and filtered into a scratch pixel: skipping them was a
         // branch per pixel that mispredicted at every partly covered quad, and small triangles
@@ -489,17 +485,17 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
             *a = static_cast<float>(t.alpha[k]) * (1.0f / 256.0f);
             *b = static_cast<float>(t.beta[k]) * (1.0f / 256.0f);
         };
-        // An in-memory chain's level is one array: the kernel gave each texel's index in it.
+        // An in-memory chain's level is one array: the kernel gave each texel's first float in it.
         const float* const directLevel[2] = {direct_ ? direct_->Data(l) : nullptr,
                                              direct_ && l + 1 < count_ ? direct_->Data(l + 1) : nullptr};
         const auto directFetch = [&](int slot, int, size_t k, const float* c[4], float* a, float* b, bool)
                                      __attribute__((always_inline)) {
             const TexelOffsets& o = offsets[slot];
-            const float* const texels = directLevel[slot];
-            c[0] = texels + size_t(o.o00[k]);
-            c[1] = texels + size_t(o.o10[k]);
-            c[2] = texels + size_t(o.o01[k]);
-            c[3] = texels + size_t(o.o11[k]);
+            const float* const level = directLevel[slot];
+            c[0] = level + size_t(o.o00[k]);
+            c[1] = level + size_t(o.o10[k]);
+            c[2] = level + size_t(o.o01[k]);
+            c[3] = level + size_t(o.o11[k]);
             *a = o.alpha[k];
             *b = o.beta[k];
         };
@@ -556,10 +552,26 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                 }
             }
         };
+        // An in-memory chain's run through the SIMD quad filter (quad_filter.h, the same filter
+        // with a quad's pixels in one AVX-512 vector); false where it does not apply.
+        const auto filterQuads = [&] {
+            if (!quadFilter_) return false;
+            QuadFilterRun run;
+            run.fine = directLevel[0];
+            run.fineOffsets = offsets[0];
+            run.coarse = anyBlended ? directLevel[1] : nullptr;
+            run.coarseOffsets = offsets[1];
+            run.selections = anyBlended ? selections.data() + q0 : nullptr;
+            run.masks = masks + q0;
+            run.out = out + 4 * q0;
+            run.helper = helperPixel;
+            run.quads = q1 - q0;
+            return FilterQuads(run);  // declined if a test changed the target since
+        };
         if (fast && !anyBlended && inlineTexels) {
             if (tileFootprints) {
                 bilinearLoop(tileFetch);
-            } else {
+            } else if (!filterQuads()) {
                 bilinearLoop(directFetch);
             }
             q0 = q1;
@@ -586,7 +598,7 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                     prefetch(0, 4 * (q - q0));
                     prefetch(1, 4 * (q - q0));
                 }
-                trilinearLoop(directFetch);
+                if (!filterQuads()) trilinearLoop(directFetch);
             }
             q0 = q1;
             continue;

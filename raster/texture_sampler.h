@@ -183,6 +183,10 @@ private:
     std::vector<Level> levels_;
     int count_ = 0;
     bool wrapU_, trilinear_;
+    /// The dispatched target filters an in-memory chain's quads four pixels a vector
+    /// (FilterQuads, raster/quad_filter.h), as it was when the sampler was made (FilterQuads
+    /// declines, and the per-pixel loop runs, should a test have changed the target since).
+    bool quadFilter_;
 };
 
 }  // namespace softcam::raster

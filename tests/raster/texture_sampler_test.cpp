@@ -1216,3 +1216,49 @@ TEST_CASE("texture sampler: SampleQuads equals SampleTrilinearFixed and SampleBi
     MESSAGE("SampleQuads ran on " << test::Join(ran) << ", " << pixels << " pixels");
     CHECK(ran.size() > 1);
 }
+
+TEST_CASE("texture sampler: a sampler made under one target samples right under another (the quad filter declines)") {
+    // FrameSampler decides at construction whether the AVX-512 quad filter runs; a sampler made
+    // under the best target and used under each other one must fall back to the per-pixel
+    // filter, not skip the pixels (the kernel benchmark once did exactly that).
+    std::mt19937_64 rng(71);
+    const MipChain chain(RandomImage(128, 64, rng));
+    const MipChainTexels texels(chain);
+    const FrameSampler sampler(texels, /*wrapU=*/true, /*trilinear=*/true);
+    constexpr size_t kQuads = 16;
+    std::vector<int32_t> qu(4 * kQuads + kAddressBlock, 0), qv(qu.size(), 0);
+    for (size_t q = 0; q < kQuads; ++q) {
+        // LOD 0.5 and up: trilinear quads (the coarse level blended) and magnified ones.
+        const int step = q % 2 ? 362 : 64;
+        for (int p = 0; p < 4; ++p) {
+            qu[4 * q + size_t(p)] = int32_t(int(q) * 700 + (p & 1) * step);
+            qv[4 * q + size_t(p)] = int32_t(int(q) * 300 + (p >> 1) * step);
+        }
+    }
+    const int64_t originU = 256 * 5 + 17, originV = 256 * 9 + 3;
+    std::vector<uint8_t> masks(kQuads, 0xF);
+    const std::vector<std::string> ran = test::ForEachSimdTarget([&](const std::string& target) {
+        std::vector<std::array<float, 4>> out(4 * kQuads);
+        for (std::array<float, 4>& c : out) c.fill(std::numeric_limits<float>::quiet_NaN());
+        std::vector<float*> pointers(out.size());
+        for (size_t k = 0; k < out.size(); ++k) pointers[k] = out[k].data();
+        FrameSampler::QuadBatch batch;
+        batch.originU = originU;
+        batch.originV = originV;
+        batch.qu = qu.data();
+        batch.qv = qv.data();
+        batch.masks = masks.data();
+        batch.out = pointers.data();
+        batch.quads = kQuads;
+        std::vector<FrameSampler::QuadLod> lods(kQuads);
+        sampler.SampleQuads(batch, lods.data());
+        size_t mismatches = 0;
+        for (size_t k = 0; k < out.size(); ++k) {
+            const FixedTexcoord t{originU + qu[k], originV + qv[k]};
+            mismatches += !SameBits(out[k], SampleTrilinearFixed(texels, lods[k / 4].levels, t, true));
+        }
+        CAPTURE(target);
+        CHECK(mismatches == 0);
+    });
+    CHECK(ran.size() > 1);
+}

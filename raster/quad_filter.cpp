@@ -1,0 +1,141 @@
+// The quad filter (quad_filter.h), compiled once per Highway target (D25) through the
+// foreach_target re-inclusion pattern (STYLE C2). On AVX-512, lanes are the channels of a quad's
+// four pixels: a vector holds four RGBA texels, one per 128-bit block, each loaded from its own
+// address. Operations: 128-bit loads and stores, Combine, LowerHalf/UpperHalf, TableLookupLanes
+// (the weights' broadcast to their pixel's block), float Sub, Mul, Add: the per-pixel filter's
+// operations in its order (texture_sampler.cpp: Lerp, BilinearTexelsWeighted), lane by lane.
+// Other targets decline (FilterQuads returns false): the caller's per-pixel filter is faster there.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "raster/quad_filter.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "raster/quad_filter.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace softcam::raster {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+// Pixels per vector: a quad's four on AVX-512. Narrower targets have no kernel (0 below): the
+// caller's per-pixel loop in four floats was faster there than two pixels per AVX2 vector or one
+// per SSE4 vector in Highway vectors, and than that loop moved here (`softcam_bench --only
+// kernels`, sample_quads_magnified AVX2 2.64 -> 3.18 and 2.75 ns a pixel, SSE4 3.64 -> 3.96 and
+// 3.80; docs/benchmarks.md). A macro: the wide case's vector types do not exist on narrower
+// targets, so the preprocessor chooses. Re-defined for every target.
+#undef SOFTCAM_QUAD_FILTER_PIXELS
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+#define SOFTCAM_QUAD_FILTER_PIXELS 4
+#else
+#define SOFTCAM_QUAD_FILTER_PIXELS 0
+#endif
+inline constexpr size_t kPixels = SOFTCAM_QUAD_FILTER_PIXELS;
+
+// Pixel k's destination: its pixel where covered, else the helper. A select on the addresses: a
+// branch per pixel mispredicted at every partly covered quad.
+HWY_INLINE float* Destination(float* const* out, float* helperPixel, unsigned mask, size_t k) {
+    const uintptr_t pixel = reinterpret_cast<uintptr_t>(out[k]);
+    const uintptr_t helper = reinterpret_cast<uintptr_t>(helperPixel);
+    const uintptr_t select = uintptr_t{0} - ((mask >> (k & 3)) & 1u);  // all ones where covered
+    return reinterpret_cast<float*>((pixel & select) | (helper & ~select));
+}
+
+#if SOFTCAM_QUAD_FILTER_PIXELS == 0
+
+bool QuadFilterAvailableKernel() { return false; }
+bool FilterQuadsKernel(const QuadFilterRun&) { return false; }
+
+#else
+
+using DF = hn::CappedTag<float, 4 * kPixels>;
+using VF = hn::Vec<DF>;
+using D4 = hn::Full128<float>;
+static_assert(hn::MaxLanes(DF()) == 4 * kPixels, "a vector holds kPixels RGBA pixels");
+
+// The texels at texels + o[0 .. 3], one per block.
+HWY_INLINE VF LoadTexels(const float* HWY_RESTRICT texels, const uint32_t* o) {
+    const D4 d4;
+    const hn::Full256<float> d8;
+    const auto low = hn::Combine(d8, hn::LoadU(d4, texels + o[1]), hn::LoadU(d4, texels + o[0]));
+    const auto high = hn::Combine(d8, hn::LoadU(d4, texels + o[3]), hn::LoadU(d4, texels + o[2]));
+    return hn::Combine(DF(), high, low);
+}
+
+// Each block stored at its pixel's address.
+HWY_INLINE void StoreTexels(VF v, float* const dst[kPixels]) {
+    const D4 d4;
+    const hn::Full256<float> d8;
+    const auto low = hn::LowerHalf(d8, v), high = hn::UpperHalf(d8, v);
+    hn::StoreU(hn::LowerHalf(d4, low), d4, dst[0]);
+    hn::StoreU(hn::UpperHalf(d4, low), d4, dst[1]);
+    hn::StoreU(hn::LowerHalf(d4, high), d4, dst[2]);
+    hn::StoreU(hn::UpperHalf(d4, high), d4, dst[3]);
+}
+
+// A quad's four weights w[0..3], each over its pixel's block.
+HWY_INLINE VF Weights(const float* HWY_RESTRICT w) {
+    const DF df;
+    // Every block of LoadDup128 holds the four weights; block b takes lane b.
+    alignas(64) static constexpr int32_t kBlockOfPixel[16] = {0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3};
+    return hn::TableLookupLanes(hn::LoadDup128(df, w), hn::SetTableIndices(df, kBlockOfPixel));
+}
+
+HWY_INLINE VF Lerp(VF x, VF y, VF t) {
+    const VF d = hn::Sub(y, x);
+    const VF td = hn::Mul(t, d);
+    return hn::Add(x, td);
+}
+
+// R16's bilinear filter of one level for the quad whose first pixel is k.
+HWY_INLINE VF Bilinear(const float* HWY_RESTRICT texels, const TexelOffsets& o, size_t k) {
+    const VF a = Weights(o.alpha + k), b = Weights(o.beta + k);
+    const VF row0 = Lerp(LoadTexels(texels, o.o00 + k), LoadTexels(texels, o.o10 + k), a);
+    const VF row1 = Lerp(LoadTexels(texels, o.o01 + k), LoadTexels(texels, o.o11 + k), a);
+    return Lerp(row0, row1, b);
+}
+
+bool QuadFilterAvailableKernel() { return true; }
+
+bool FilterQuadsKernel(const QuadFilterRun& run) {
+    const DF df;
+    // The run's inputs as locals: the pixel stores may alias them as far as the compiler knows.
+    const float* const fine = run.fine;
+    const float* const coarse = run.coarse;
+    const TexelOffsets fineOffsets = run.fineOffsets, coarseOffsets = run.coarseOffsets;
+    const LevelSelection* const selections = run.selections;
+    const uint8_t* const masks = run.masks;
+    float* const* const out = run.out;
+    float* const helper = run.helper;
+    const size_t quads = run.quads;
+    for (size_t q = 0; q < quads; ++q) {
+        const unsigned mask = masks[q];
+        const int delta = selections ? selections[q].delta : 0;
+        const VF weight = hn::Set(df, static_cast<float>(delta) * (1.0f / 256.0f));
+        const size_t k = 4 * q;
+        float* dst[kPixels];
+        for (size_t p = 0; p < kPixels; ++p) dst[p] = Destination(out, helper, mask, k + p);
+        VF rgba = Bilinear(fine, fineOffsets, k);
+        if (delta != 0) rgba = Lerp(rgba, Bilinear(coarse, coarseOffsets, k), weight);  // per quad
+        StoreTexels(rgba, dst);
+    }
+    return true;
+}
+
+#endif
+
+}  // namespace HWY_NAMESPACE
+}  // namespace softcam::raster
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace softcam::raster {
+
+HWY_EXPORT(QuadFilterAvailableKernel);
+HWY_EXPORT(FilterQuadsKernel);
+
+bool QuadFilterAvailable() { return HWY_DYNAMIC_DISPATCH(QuadFilterAvailableKernel)(); }
+
+bool FilterQuads(const QuadFilterRun& run) { return HWY_DYNAMIC_DISPATCH(FilterQuadsKernel)(run); }
+
+}  // namespace softcam::raster
+#endif  // HWY_ONCE

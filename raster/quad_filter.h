@@ -1,0 +1,47 @@
+// R16's filter for a run of quads whose texels lie in in-memory arrays (DirectLevels): the
+// bilinear filter of one level, and for trilinear quads the coarse level's and their lerp, with
+// the four RGBA pixels of a quad in one AVX-512 vector (on narrower targets the caller filters
+// pixel by pixel: two or one pixels per vector were slower there). A Highway kernel compiled for every target
+// (D25, STYLE C2): every lane does what FrameSampler's per-pixel filter does for its channel
+// (Sub, Mul, Add in the same order, no FMA: RASTER_RULES R9), so every target gives the
+// per-pixel filter's bits.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "raster/texel_addressing.h"
+#include "raster/texture_sampler.h"
+
+namespace softcam::raster {
+
+/// One run of quads that share their fine level l (FrameSampler::SampleQuads).
+struct QuadFilterRun {
+    /// Level l's texels (RGBA float, rows of the level's width) and their offsets, weights for
+    /// the run's pixels (AddressTexelOffsets; pixel p of quad q at 4 q + p).
+    const float* fine = nullptr;
+    TexelOffsets fineOffsets{};
+    /// Level l + 1's, for quads whose selection blends; null (and unused) when none does.
+    const float* coarse = nullptr;
+    TexelOffsets coarseOffsets{};
+    /// Per quad: the level selection (its delta: the coarse level's weight in 1/256); null for
+    /// bilinear sampling (no quad blends).
+    const LevelSelection* selections = nullptr;
+    /// Per quad: which pixels are covered (bit p: pixel p).
+    const uint8_t* masks = nullptr;
+    /// Per pixel: where a covered pixel's RGBA goes. Helpers are filtered too (from valid
+    /// texels: the addressing clamps or wraps every index) into `helper` and thrown away.
+    float* const* out = nullptr;
+    float* helper = nullptr;  ///< four floats
+    size_t quads = 0;
+};
+
+/// Whether the target dispatch picks now (the best, or the one tests force) has the kernel: AVX-512.
+/// On narrower targets the caller's per-pixel filter is as fast.
+bool QuadFilterAvailable();
+/// Filters the run: every covered pixel's out[] receives its RGBA (fine level, lerped towards the
+/// coarse level by delta / 256 where the quad's delta is not 0). Dispatches as above; returns
+/// false, doing nothing, where QuadFilterAvailable() is false.
+bool FilterQuads(const QuadFilterRun& run);
+
+}  // namespace softcam::raster
