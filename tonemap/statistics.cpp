@@ -356,8 +356,11 @@ void CollectViewHistograms(const ImageRGBA& frame, const LumaWeights& luma, cons
         const float* line = frame.Row(y) + 4 * size_t(first);
         const float* samples = line;
         if (stride != 1) {
-            float* packed = scratch.rgba[0].data();
-            for (size_t i = 0; i < n; ++i) std::memcpy(packed + 4 * i, line + 4 * size_t(stride) * i, 4 * sizeof(float));
+            // Locals: the copies' stores may alias the captured stride and count as far as the
+            // compiler knows, which reloaded both for every sample.
+            float* const packed = scratch.rgba[0].data();
+            const size_t step = 4 * size_t(stride), count = n;
+            for (size_t i = 0; i < count; ++i) std::memcpy(packed + 4 * i, line + step * i, 4 * sizeof(float));
             samples = packed;
         }
         float* luminance = scratch.luminance[0].data();
