@@ -313,8 +313,9 @@ void CheckFrameOptions(const View& view, const RasterRenderOptions& options) {
 class SamplingSink final : public QuadSink {
 public:
     SamplingSink(const LevelTexels& texels, const std::vector<TriangleShading>& shading, bool wrapU, bool trilinear,
-                 const std::array<float, 3>& background, ImageRGBA& out, RasterDebug* debug)
-        : sampler_(texels, wrapU, trilinear), shading_(shading), out_(out), debug_(debug) {
+                 const std::array<float, 3>& background, ImageRGBA& out, RasterDebug* debug,
+                 const std::function<void(const ImageRGBA&, int, int, int, int)>& tileDone)
+        : sampler_(texels, wrapU, trilinear), shading_(shading), out_(out), debug_(debug), tileDone_(tileDone) {
         for (int c = 0; c < 3; ++c) backgroundPixel_[c] = background[size_t(c)];
         const float zero[4] = {};
         blackBackground_ = std::memcmp(backgroundPixel_, zero, sizeof zero) == 0;
@@ -332,6 +333,10 @@ public:
             }
             for (size_t x = 0; x < width; ++x) std::memcpy(row + 4 * x, backgroundPixel_, sizeof backgroundPixel_);
         }
+    }
+
+    void EndTile(const PixelRect& tile) override {
+        if (tileDone_) tileDone_(out_, tile.x0, tile.y0, tile.x1, tile.y1);
     }
 
     void Shade(const TriangleSetup& triangle, std::span<const QuadFragment> quads, const PixelRect& /*tile*/) override {
@@ -436,6 +441,7 @@ private:
     bool blackBackground_ = false;
     ImageRGBA& out_;
     RasterDebug* debug_;
+    const std::function<void(const ImageRGBA&, int, int, int, int)>& tileDone_;
 };
 
 }  // namespace
@@ -474,7 +480,7 @@ void RenderFrame(const LevelTexels& source, const InputMapping& mapping, const V
         options.debug->lod = ImageRGBA(view.width, view.height);
     }
     SamplingSink sink(source, assembled.shading, mapping.WrapU(), options.trilinear, options.background, out,
-                      options.debug);
+                      options.debug, options.tileDone);
     RasterOptions raster;
     raster.tileSize = options.tileSize;
     raster.threads = 0;  // the frame's arena
@@ -514,6 +520,7 @@ TexelFrameRenderer TileFrameRenderer(const InputMapping& mapping, const View& vi
         }
         RasterRenderOptions recording = options;
         recording.debug = nullptr;
+        recording.tileDone = nullptr;  // the recording pass's frame is discarded
         RenderRasterInto(texels, mapping, view, recording, out);
     };
 }

@@ -13,6 +13,7 @@
 
 #include <array>
 #include <cstddef>
+#include <functional>
 #include <vector>
 
 #include "core/image.h"
@@ -51,6 +52,12 @@ struct RasterRenderOptions {
     /// Guard band beyond the viewport, pixels (R3); clipped coordinates stay within +-2^15.
     double guardBandPixels = 8192;
     RasterDebug* debug = nullptr;
+    /// Called for every tile of the frame once its pixels are final, on the thread that drew
+    /// it (tiles concurrently, in no fixed order), with the frame and the tile's pixels [x0, x1)
+    /// x [y0, y1): for work that reads the tile while it is in the cache (the view histograms,
+    /// tonemap::ViewHistogramCollector). Only the pass that writes the frame calls it (not a
+    /// recording pass, residency.h).
+    std::function<void(const ImageRGBA& frame, int x0, int y0, int x1, int y1)> tileDone;
 };
 
 /// What a frame did, in counts (deterministic) and stage times (wall clock, for reports only).

@@ -158,6 +158,7 @@ RasterStats Rasterize(std::span<const TriangleSetup> triangles, int width, int h
                 for (const uint32_t index : bins[size_t(tile)]) {
                     RasterizeTriangleInTile(triangles[index], rect, options.forceInt64, worker, sink);
                 }
+                sink.EndTile(rect);
                 tileStats[size_t(tile)] = worker.stats;
             }
         });

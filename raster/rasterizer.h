@@ -52,6 +52,9 @@ public:
     /// before that tile's Shade calls: a sink that clears its pixels here writes each tile while
     /// it is in cache, instead of the whole frame in a pass of its own.
     virtual void BeginTile(const PixelRect& /*tile*/) {}
+    /// Called after a tile's last Shade call, on the same thread: its pixels are final (the
+    /// frame's other tiles may still be drawing).
+    virtual void EndTile(const PixelRect& /*tile*/) {}
     virtual void Shade(const TriangleSetup& triangle, std::span<const QuadFragment> quads,
                        const PixelRect& tile) = 0;
 };

@@ -8,6 +8,8 @@
 #include <cstddef>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
+#include <utility>
 
 #include "core/fp_env.h"
 #include "core/math.h"
@@ -329,64 +331,133 @@ StatisticsPlan PlanStatistics(const InputMapping& mapping, const View& view, con
     return plan;
 }
 
+namespace {
+
+// The view histogram's falloff, cos⁴(pi/2 min(d, 1)) with d = max(|2x/W|, |2y/H|) (ALGORITHMS
+// §4.3): cos⁴ falls with d, so the weight is the smaller of a column's and a row's, each a 16-bit
+// fixed-point table entry.
+uint32_t Falloff(double position, int size) {
+    const double d = std::min(std::fabs(2.0 * (position + 0.5 - 0.5 * size) / size), 1.0);
+    const double c = dmath::Cos(dmath::kHalfPi * d);
+    const double c2 = c * c;
+    return uint32_t(std::floor(c2 * c2 * kWeightOne + 0.5));
+}
+
+// `count` samples `stride` pixels apart from `line` (RGBA), with their columns' weights and the
+// row's: into acc[0] (weighted by position and coverage) and acc[1] (by coverage).
+void AccumulateViewSamples(const float* line, size_t count, int stride, const uint32_t* columnWeight, uint32_t wy,
+                           const LumaWeights& luma, RowScratch& scratch, std::array<Accumulator, 2>& acc) {
+    const float* samples = line;
+    if (stride != 1) {
+        float* const packed = scratch.rgba[0].data();
+        const size_t step = 4 * size_t(stride);
+        for (size_t i = 0; i < count; ++i) std::memcpy(packed + 4 * i, line + step * i, 4 * sizeof(float));
+        samples = packed;
+    }
+    float* const luminance = scratch.luminance[0].data();
+    int32_t* const bins = scratch.bins[0].data();
+    LuminanceRow(luma, samples, count, luminance);
+    BinRow(luminance, count, bins);
+    uint64_t* const weighted = acc[0].slots.data();
+    uint64_t* const plain = acc[1].slots.data();
+    for (size_t i = 0; i < count; ++i) {
+        const float alpha = samples[4 * i + 3];
+        const size_t slot = size_t(bins[i] + 1);
+        const uint32_t centre = std::min(columnWeight[i], wy);
+        if (alpha == 1.0f) {  // opaque: coverage 65535, and round(centre 65535 / 65535) = centre
+            plain[slot] += kWeightOne;
+            weighted[slot] += centre;
+            continue;
+        }
+        const uint32_t coverage = CoverageWeight(alpha);
+        if (coverage == 0) continue;  // background (D7)
+        plain[slot] += coverage;
+        weighted[slot] += uint32_t((uint64_t(centre) * coverage + kWeightOne / 2) / kWeightOne);
+    }
+}
+
+}  // namespace
+
+struct ViewHistogramCollector::State {
+    struct Partial {
+        RowScratch scratch;
+        std::array<Accumulator, 2> accumulators;
+        uint64_t samples = 0;
+    };
+    int width = 0, height = 0, stride = 1, first = 0, rows = 0, columns = 0;
+    LumaWeights luma;
+    // The weights of the sampled columns and rows only.
+    std::vector<uint32_t> columnWeight, rowWeight;
+    tbb::enumerable_thread_specific<Partial> partials;
+
+    // The sampled rows (or columns) j with begin <= first + j * stride < end.
+    std::pair<int, int> Samples(int begin, int end, int count) const {
+        const auto from = [&](int p) { return p <= first ? 0 : std::min(count, (p - first + stride - 1) / stride); };
+        return {from(begin), from(end)};
+    }
+};
+
+ViewHistogramCollector::ViewHistogramCollector(int width, int height, const LumaWeights& luma,
+                                               const StatisticsOptions& options)
+    : state_(std::make_unique<State>()) {
+    State& s = *state_;
+    s.width = std::max(0, width);
+    s.height = std::max(0, height);
+    s.stride = std::max(1, options.viewStride);
+    s.first = s.stride / 2;  // sample the middle of each stride x stride cell
+    s.rows = s.height > s.first ? (s.height - s.first + s.stride - 1) / s.stride : 0;
+    s.columns = s.width > s.first ? (s.width - s.first + s.stride - 1) / s.stride : 0;
+    s.luma = luma;
+    s.columnWeight.resize(size_t(s.columns));
+    s.rowWeight.resize(size_t(s.rows));
+    for (int i = 0; i < s.columns; ++i) s.columnWeight[size_t(i)] = Falloff(s.first + i * s.stride, s.width);
+    for (int j = 0; j < s.rows; ++j) s.rowWeight[size_t(j)] = Falloff(s.first + j * s.stride, s.height);
+}
+
+ViewHistogramCollector::~ViewHistogramCollector() = default;
+
+void ViewHistogramCollector::Add(const ImageRGBA& frame, int x0, int y0, int x1, int y1) {
+    const State& s = *state_;
+    if (frame.Width() != s.width || frame.Height() != s.height) {
+        throw std::logic_error("ViewHistogramCollector: a frame of another size");
+    }
+    const auto [i0, i1] = s.Samples(std::max(x0, 0), std::min(x1, s.width), s.columns);
+    const auto [j0, j1] = s.Samples(std::max(y0, 0), std::min(y1, s.height), s.rows);
+    if (i0 >= i1 || j0 >= j1) return;
+    ScopedFpEnvironment fp;
+    State::Partial& p = state_->partials.local();
+    if (p.scratch.luminance[0].size() < size_t(s.columns)) p.scratch.Reserve(size_t(s.columns));
+    const size_t count = size_t(i1 - i0);
+    for (int j = j0; j < j1; ++j) {
+        const float* line = frame.Pixel(s.first + i0 * s.stride, s.first + j * s.stride);
+        AccumulateViewSamples(line, count, s.stride, s.columnWeight.data() + i0, s.rowWeight[size_t(j)], s.luma,
+                              p.scratch, p.accumulators);
+    }
+    p.samples += uint64_t(count) * uint64_t(j1 - j0);
+}
+
+bool ViewHistogramCollector::Complete() const {
+    uint64_t samples = 0;
+    for (const State::Partial& p : state_->partials) samples += p.samples;
+    return samples == uint64_t(state_->rows) * uint64_t(state_->columns);
+}
+
+void ViewHistogramCollector::AddTo(FrameHistograms* out) const {
+    for (const State::Partial& p : state_->partials) {
+        p.accumulators[0].AddTo(&out->view);
+        p.accumulators[1].AddTo(&out->viewPlain);
+    }
+}
+
 void CollectViewHistograms(const ImageRGBA& frame, const LumaWeights& luma, const StatisticsOptions& options,
                            FrameHistograms* out) {
-    const int w = frame.Width(), h = frame.Height();
-    const int stride = std::max(1, options.viewStride);
-    // cos⁴(pi/2 min(d, 1)) with d = max(|2x/W|, |2y/H|) (ALGORITHMS §4.3): cos⁴ falls with d, so the
-    // weight is the smaller of a column's and a row's, each a 16-bit fixed-point table entry.
-    auto falloff = [](double position, int size) {
-        const double d = std::min(std::fabs(2.0 * (position + 0.5 - 0.5 * size) / size), 1.0);
-        const double c = dmath::Cos(dmath::kHalfPi * d);
-        const double c2 = c * c;
-        return uint32_t(std::floor(c2 * c2 * kWeightOne + 0.5));
-    };
-    const int first = stride / 2;  // sample the middle of each stride x stride cell
-    const int rows = h > first ? (h - first + stride - 1) / stride : 0;
-    const int columns = w > first ? (w - first + stride - 1) / stride : 0;
-    if (rows == 0 || columns == 0) return;
-    // The weights of the sampled columns and rows only.
-    std::vector<uint32_t> columnWeight(static_cast<size_t>(columns)), rowWeight(static_cast<size_t>(rows));
-    for (int i = 0; i < columns; ++i) columnWeight[size_t(i)] = falloff(first + i * stride, w);
-    for (int j = 0; j < rows; ++j) rowWeight[size_t(j)] = falloff(first + j * stride, h);
-    const size_t n = size_t(columns);
-
-    const auto merged = ParallelHistograms<2>(rows, n, [&](int row, RowScratch& scratch, std::array<Accumulator, 2>& acc) {
-        const int y = first + row * stride;
-        const float* line = frame.Row(y) + 4 * size_t(first);
-        const float* samples = line;
-        if (stride != 1) {
-            // Locals: the copies' stores may alias the captured stride and count as far as the
-            // compiler knows, which reloaded both for every sample.
-            float* const packed = scratch.rgba[0].data();
-            const size_t step = 4 * size_t(stride), count = n;
-            for (size_t i = 0; i < count; ++i) std::memcpy(packed + 4 * i, line + step * i, 4 * sizeof(float));
-            samples = packed;
-        }
-        float* luminance = scratch.luminance[0].data();
-        int32_t* bins = scratch.bins[0].data();
-        LuminanceRow(luma, samples, n, luminance);
-        BinRow(luminance, n, bins);
-        const uint32_t wy = rowWeight[size_t(row)];
-        uint64_t* weighted = acc[0].slots.data();
-        uint64_t* plain = acc[1].slots.data();
-        for (size_t i = 0; i < n; ++i) {
-            const float alpha = samples[4 * i + 3];
-            const size_t slot = size_t(bins[i] + 1);
-            const uint32_t centre = std::min(columnWeight[i], wy);
-            if (alpha == 1.0f) {  // opaque: coverage 65535, and round(centre 65535 / 65535) = centre
-                plain[slot] += kWeightOne;
-                weighted[slot] += centre;
-                continue;
-            }
-            const uint32_t coverage = CoverageWeight(alpha);
-            if (coverage == 0) continue;  // background (D7)
-            plain[slot] += coverage;
-            weighted[slot] += uint32_t((uint64_t(centre) * coverage + kWeightOne / 2) / kWeightOne);
-        }
+    ViewHistogramCollector collector(frame.Width(), frame.Height(), luma, options);
+    // Bands of 8 sampled rows in parallel.
+    const int stride = std::max(1, options.viewStride), band = 8 * stride;
+    tbb::parallel_for(0, (frame.Height() + band - 1) / band, [&](int b) {
+        collector.Add(frame, 0, b * band, frame.Width(), (b + 1) * band);
     });
-    out->view.Merge(merged[0]);
-    out->viewPlain.Merge(merged[1]);
+    collector.AddTo(out);
 }
 
 void CollectTexelHistograms(const LevelTexels& texels, const StatisticsPlan& plan, const LumaWeights& luma,

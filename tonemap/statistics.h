@@ -13,6 +13,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "core/color.h"
@@ -86,6 +87,30 @@ struct FrameHistograms {
 /// background, are left out, D7; luminance of the straight colour, max(Y, 0) as ALGORITHMS §4.1).
 void CollectViewHistograms(const ImageRGBA& frame, const LumaWeights& luma, const StatisticsOptions& options,
                            FrameHistograms* out);
+/// CollectViewHistograms split into rectangles of the frame, so that a renderer can count each
+/// tile while its pixels are still in the cache (raster::RasterRenderOptions::tileDone) instead
+/// of reading the frame back from memory afterwards (docs/exposure.md). Rectangles that cover the
+/// frame once, added from any threads in any order, give exactly CollectViewHistograms'
+/// histograms: every sample is counted by the same code, and the counts are integers, summed.
+/// CollectViewHistograms is itself this over bands of rows.
+class ViewHistogramCollector {
+public:
+    ViewHistogramCollector(int width, int height, const LumaWeights& luma, const StatisticsOptions& options = {});
+    ~ViewHistogramCollector();
+    ViewHistogramCollector(const ViewHistogramCollector&) = delete;
+    ViewHistogramCollector& operator=(const ViewHistogramCollector&) = delete;
+    /// Counts the samples of `frame` (width x height) in [x0, x1) x [y0, y1). Thread-safe.
+    void Add(const ImageRGBA& frame, int x0, int y0, int x1, int y1);
+    /// Whether as many samples were counted as the frame has: every one once, when the
+    /// rectangles did not overlap.
+    bool Complete() const;
+    /// Adds the counts to out's view histograms (view, viewPlain).
+    void AddTo(FrameHistograms* out) const;
+
+private:
+    struct State;
+    std::unique_ptr<State> state_;
+};
 /// Fills the context and gradient histograms from input texels. Reads only through `texels`, so a
 /// TileRecorder pass finds the tiles they need (complete mode; it only records, leaving `out`'s
 /// histograms untouched) and a TileSetTexels reads what is resident (progressive mode, coarser

@@ -122,8 +122,11 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
                                                     &stats);
                 if (!progressiveFrame.complete) throw std::logic_error("bench: a progressive frame lacks tiles");
             } else if (c.renderer == "raster" && scene.mips) {
-                // In-memory texels: one frame buffer reused, as the viewer does.
-                raster::RenderRasterInto(MipChainTexels(*scene.mips), scene.mapping, view, rasterInArena, image, &stats);
+                // In-memory texels: one frame buffer reused, and the view histograms counted tile
+                // by tile as the frame is drawn, as the viewer does.
+                raster::RasterRenderOptions frameOptions = rasterInArena;
+                if (meter) meter->CountViewWhileRendering(frameOptions, view.width, view.height);
+                raster::RenderRasterInto(MipChainTexels(*scene.mips), scene.mapping, view, frameOptions, image, &stats);
             } else {
                 image = c.renderer == "raster" ? RenderScene(scene, view, rasterInArena, nullptr, &stats)
                                                : RenderScene(scene, view, exactInArena);
@@ -177,7 +180,8 @@ nlohmann::json TimeCase(Scene& scene, const std::string& inputName, const ViewSp
         {"tonemap", frameStage ? nlohmann::json(c.tonemap) : nlohmann::json(nullptr)},
         // Per-stage medians in ms; statistics (metering: histograms and their analysis; with
         // metering_beside_render only what is left of it after rendering: the wait for the texel
-        // half, the view histograms, the analysis), tone and display encode (the built-in sRGB
+        // half, the view histograms (for in-memory texels counted during the raster stage, so
+        // only their sum here), the analysis), tone and display encode (the built-in sRGB
         // display, dithered to 8 bits, into the window's 8-bit pixels) with --stage frame only.
         {"metering_beside_render", frameStage ? nlohmann::json(meterBeside) : nlohmann::json(nullptr)},
         {"stages_ms",

@@ -211,7 +211,10 @@ private:
             result.predictedFrames = progressive_.predictedFrames;
             result.redrawnFrames = progressive_.redrawnFrames;
         } else {
-            raster::RenderRasterInto(MipChainTexels(*scene_.mips), scene_.mapping, view, options_, frame);
+            // The view histograms counted tile by tile as the frame is drawn (docs/viewer.md).
+            raster::RasterRenderOptions frameOptions = options_;
+            meter.CountViewWhileRendering(frameOptions, view.width, view.height);
+            raster::RenderRasterInto(MipChainTexels(*scene_.mips), scene_.mapping, view, frameOptions, frame);
         }
         result.renderMs = MsSince(start);
         auto t = Clock::now();

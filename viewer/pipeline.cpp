@@ -407,6 +407,7 @@ struct TexelMeterBeside::Task {
     tonemap::FrameHistograms histograms;
     tonemap::LumaWeights luma;
     bool finished = false;
+    std::unique_ptr<tonemap::ViewHistogramCollector> view;  ///< CountViewWhileRendering's
 };
 
 TexelMeterBeside::TexelMeterBeside(Scene& scene, const View& view, const tonemap::LumaWeights& luma,
@@ -431,8 +432,21 @@ TexelMeterBeside::~TexelMeterBeside() {
 tonemap::FrameHistograms TexelMeterBeside::Finish(const ImageRGBA& frame) {
     task_->finished = true;
     task_->group.wait();  // rethrows the metering's exception
-    tonemap::CollectViewHistograms(frame, task_->luma, {}, &task_->histograms);
+    const tonemap::ViewHistogramCollector* view = task_->view.get();
+    if (view && view->Complete()) {
+        view->AddTo(&task_->histograms);
+    } else {
+        tonemap::CollectViewHistograms(frame, task_->luma, {}, &task_->histograms);
+    }
     return std::move(task_->histograms);
+}
+
+void TexelMeterBeside::CountViewWhileRendering(raster::RasterRenderOptions& options, int width, int height) {
+    task_->view = std::make_unique<tonemap::ViewHistogramCollector>(width, height, task_->luma);
+    tonemap::ViewHistogramCollector* view = task_->view.get();
+    options.tileDone = [view](const ImageRGBA& frame, int x0, int y0, int x1, int y1) {
+        view->Add(frame, x0, y0, x1, y1);
+    };
 }
 
 tonemap::FrameHistograms MeterTexelsResident(Scene& scene, const View& view, const tonemap::LumaWeights& luma,

@@ -158,6 +158,12 @@ public:
     TexelMeterBeside(const TexelMeterBeside&) = delete;
     TexelMeterBeside& operator=(const TexelMeterBeside&) = delete;
     tonemap::FrameHistograms Finish(const ImageRGBA& frame);
+    /// Counts the frame's view histograms tile by tile as `options` draws it (width x height;
+    /// RasterRenderOptions::tileDone, tonemap::ViewHistogramCollector), while each tile is in the
+    /// cache, instead of in Finish, which then only adds them (the same histograms). For a render
+    /// that draws the frame once (RenderRasterInto); where the tiles did not cover the frame once,
+    /// Finish reads the frame as before.
+    void CountViewWhileRendering(raster::RasterRenderOptions& options, int width, int height);
 
 private:
     struct Task;

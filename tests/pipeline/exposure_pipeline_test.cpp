@@ -4,6 +4,7 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -230,6 +231,28 @@ TEST_CASE("the viewer's metering reads resident tiles only, and meters as comple
             CHECK(split.gradient == resident.gradient);
             CHECK(split.view == resident.view);
             CHECK(split.viewPlain == resident.viewPlain);
+        }
+        // The view histograms counted tile by tile as the frame is drawn (the bench's and the
+        // viewer's in-memory frames): the same, for any thread count and tile size.
+        for (int threads : {1, 2, 7}) {
+            for (int tileSize : {16, 64}) {
+                raster::RasterRenderOptions options;
+                options.threads = threads;
+                options.tileSize = tileSize;
+                TexelMeterBeside beside(memory, view, luma);
+                beside.CountViewWhileRendering(options, view.width, view.height);
+                ImageRGBA drawn;
+                raster::RenderRasterInto(MipChainTexels(*memory.mips), memory.mapping, view, options, drawn);
+                // Cleared before Finish: the histograms must come from the tiles as they were
+                // drawn, not from reading the frame again.
+                for (int y = 0; y < drawn.Height(); ++y) std::fill_n(drawn.Row(y), 4 * size_t(drawn.Width()), 0.0f);
+                const FrameHistograms counted = beside.Finish(drawn);
+                CAPTURE(threads);
+                CAPTURE(tileSize);
+                CHECK(counted.view == resident.view);
+                CHECK(counted.viewPlain == resident.viewPlain);
+                CHECK(counted.context == resident.context);
+            }
         }
     }
 }

@@ -1,7 +1,10 @@
 // Histograms, statistics and the three tone modes (issue 5; ALGORITHMS §4, §5, §9).
 #include <doctest/doctest.h>
 #include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
 
+#include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -160,6 +163,56 @@ TEST_CASE("the view histogram: cos^4 centre weights, coverage, background left o
     CHECK(none.view.Empty());
     CHECK(none.viewPlain.Empty());
     CHECK(none.view.underflow == 0);
+}
+
+TEST_CASE("the view histogram counted tile by tile equals the whole frame's, for any tiling and order") {
+    // A frame with every kind of pixel: opaque, partly covered, background, a wide range of
+    // luminance, zero and negative values.
+    std::mt19937_64 rng(83);
+    const int w = 203, h = 117;
+    ImageRGBA frame(w, h);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            float* p = frame.Pixel(x, y);
+            const int kind = int(rng() % 8);
+            const float a = kind == 0 ? 0.0f : kind == 1 ? float(rng() % 1000) / 1000.0f : 1.0f;
+            for (int c = 0; c < 3; ++c) p[c] = a * std::ldexp(float(rng() % 4096) / 4096.0f, int(rng() % 24) - 12);
+            if (kind == 2) p[1] = -p[1];
+            p[3] = a;
+        }
+    for (int stride : {1, 2, 3}) {
+        StatisticsOptions o;
+        o.viewStride = stride;
+        FrameHistograms whole;
+        CollectViewHistograms(frame, kGreyLuma, o, &whole);
+        CHECK_FALSE(whole.view.Empty());
+        for (int tile : {16, 37, 64}) {
+            std::vector<std::array<int, 4>> rects;
+            for (int y = 0; y < h; y += tile)
+                for (int x = 0; x < w; x += tile) rects.push_back({x, y, std::min(w, x + tile), std::min(h, y + tile)});
+            std::shuffle(rects.begin(), rects.end(), rng);
+            ViewHistogramCollector collector(w, h, kGreyLuma, o);
+            tbb::parallel_for(size_t(0), rects.size(), [&](size_t k) {
+                collector.Add(frame, rects[k][0], rects[k][1], rects[k][2], rects[k][3]);
+            });
+            CAPTURE(stride);
+            CAPTURE(tile);
+            CHECK(collector.Complete());
+            FrameHistograms tiled;
+            collector.AddTo(&tiled);
+            CHECK(tiled.view == whole.view);
+            CHECK(tiled.viewPlain == whole.viewPlain);
+            // A tile left out, or one counted twice, is noticed.
+            ViewHistogramCollector missing(w, h, kGreyLuma, o), twice(w, h, kGreyLuma, o);
+            for (size_t k = 0; k < rects.size(); ++k) {
+                if (k != 0) missing.Add(frame, rects[k][0], rects[k][1], rects[k][2], rects[k][3]);
+                twice.Add(frame, rects[k][0], rects[k][1], rects[k][2], rects[k][3]);
+            }
+            twice.Add(frame, rects[0][0], rects[0][1], rects[0][2], rects[0][3]);
+            CHECK_FALSE(missing.Complete());
+            CHECK_FALSE(twice.Complete());
+        }
+    }
 }
 
 TEST_CASE("statistics are identical for 1, 2, 3 and 7 threads") {
