@@ -52,11 +52,13 @@ struct RasterRenderOptions {
     /// Guard band beyond the viewport, pixels (R3); clipped coordinates stay within +-2^15.
     double guardBandPixels = 8192;
     RasterDebug* debug = nullptr;
-    /// Called for every tile of the frame once its pixels are final, on the thread that drew
+    /// Called for every tile of the frame once the pass has drawn it, on the thread that drew
     /// it (tiles concurrently, in no fixed order), with the frame and the tile's pixels [x0, x1)
     /// x [y0, y1): for work that reads the tile while it is in the cache (the view histograms,
-    /// tonemap::ViewHistogramCollector). Only the pass that writes the frame calls it (not a
-    /// recording pass, residency.h).
+    /// tonemap::ViewHistogramCollector). A recording pass (residency.h) does not call it; a
+    /// progressive frame's one-pass draw does, and may then be drawn again, calling it twice
+    /// per tile (the collector notices: its counts no longer match the frame's). For one-pass
+    /// renders, RenderRasterInto, the pixels it sees are the frame's.
     std::function<void(const ImageRGBA& frame, int x0, int y0, int x1, int y1)> tileDone;
 };
 

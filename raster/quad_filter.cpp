@@ -24,7 +24,7 @@ namespace hn = hwy::HWY_NAMESPACE;
 // 3.80; docs/benchmarks.md). A macro: the wide case's vector types do not exist on narrower
 // targets, so the preprocessor chooses. Re-defined for every target.
 #undef SOFTCAM_QUAD_FILTER_PIXELS
-#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+#if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3  // AVX3, AVX3_DL (and later Highways' AVX3_ZEN4, _SPR)
 #define SOFTCAM_QUAD_FILTER_PIXELS 4
 #else
 #define SOFTCAM_QUAD_FILTER_PIXELS 0

@@ -158,8 +158,10 @@ RasterStats Rasterize(std::span<const TriangleSetup> triangles, int width, int h
                 for (const uint32_t index : bins[size_t(tile)]) {
                     RasterizeTriangleInTile(triangles[index], rect, options.forceInt64, worker, sink);
                 }
-                sink.EndTile(rect);
+                // The tile's counts first: should EndTile start TBB work, this thread may take
+                // another tile meanwhile, which resets the worker.
                 tileStats[size_t(tile)] = worker.stats;
+                sink.EndTile(rect);
             }
         });
     };

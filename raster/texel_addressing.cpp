@@ -1,7 +1,8 @@
 // The texel-addressing kernel (texel_addressing.h), compiled once per Highway target (D25)
 // through the foreach_target re-inclusion pattern (STYLE C2). Lanes are pixels; every operation
 // is int32 Add, Sub, Mul (of products that fit), And, shifts by a per-call count, Min, Max and
-// compares, and the weights' exact int-to-float conversion and scaling by 1/256: exact on every
+// compares (the texel offsets: uint32 Mul, Add and shift, of values that fit), and the weights'
+// exact int-to-float conversion and scaling by 1/256: exact on every
 // target, so the lane count cannot change a result (R9), and nothing R21 bans.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "raster/texel_addressing.cpp"

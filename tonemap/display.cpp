@@ -26,7 +26,8 @@ double Encode(EncodingCurve curve, double linear) {
 
 double DitherNoise(uint32_t x, uint32_t y, uint32_t channel) {
     const uint32_t s = DitherHash(x ^ DitherHash(y ^ DitherHash(channel + 0x9e3779b9U)));
-    const double r1 = (s >> 16) * 0x1p-16, r2 = (s & 0xFFFFu) * 0x1p-16;  // the hash's two halves
+    // The hash's two halves, at the middle of their 2^-16 steps: n symmetric in (-1, 1).
+    const double r1 = ((s >> 16) + 0.5) * 0x1p-16, r2 = ((s & 0xFFFFu) + 0.5) * 0x1p-16;
     return r1 + r2 - 1.0;
 }
 

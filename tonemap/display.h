@@ -36,9 +36,10 @@ std::optional<DisplayTarget> DisplayByName(const std::string& name);
 /// (the IEC 61966-2-1 form for sRGB; the kernel uses OCIO's moncurve, within 1.5e-5 of it at the toe).
 double Encode(EncodingCurve curve, double linear);
 
-/// The dither noise for one channel of one pixel: TPDF in [-1, 1) LSB, n = r1 + r2 - 1 with r1, r2
-/// uniform in [0, 1) from an integer hash of (x, y, channel): its high and low 16 bits, so n is a
-/// multiple of 2^-16. Deterministic: a static view does not shimmer and tests are reproducible.
+/// The dither noise for one channel of one pixel: TPDF in (-1, 1) LSB, n = r1 + r2 - 1 with r1, r2
+/// uniform in (0, 1) from an integer hash of (x, y, channel): its high and low 16 bits, each at the
+/// middle of its 2^-16 step, so n is a multiple of 2^-16, symmetric about 0. Deterministic: a
+/// static view does not shimmer and tests are reproducible.
 double DitherNoise(uint32_t x, uint32_t y, uint32_t channel);
 
 struct EncodeOptions {

@@ -45,15 +45,16 @@ HWY_INLINE VU Hash(DU du, VU v) {
 }
 
 // TPDF noise (r1 + r2 - 1) for lanes x from one hash s per channel: r1 and r2 are its high and
-// low 16 bits / 2^16, summed as (s >> 16) + (s & 0xFFFF) - 2^16 in integers, then scaled by
-// 2^-16: exact. (Two hashes, 24 bits each, until 2026-12-22: a sixth of the kernel's operations
-// for resolution far below the 1/256 of a code that matters.)
+// low 16 bits plus 1/2, / 2^16 (the midpoints: n is symmetric about 0 in (-1, 1)), summed as
+// (s >> 16) + (s & 0xFFFF) + 1 - 2^16 in integers, then scaled by 2^-16: exact. (Two hashes, 24
+// bits each, until 2026-12-22: a sixth of the kernel's operations for resolution far below the
+// 1/256 of a code that matters.)
 HWY_INLINE VF Noise(DF df, VU x, uint32_t rowSeed) {
     const DU du;
     const DI di;
     const VU s = Hash(du, hn::Xor(x, hn::Set(du, rowSeed)));
     const VI sum = hn::Sub(hn::BitCast(di, hn::Add(hn::ShiftRight<16>(s), hn::And(s, hn::Set(du, 0xFFFFu)))),
-                           hn::Set(di, int32_t{1} << 16));
+                           hn::Set(di, (int32_t{1} << 16) - 1));
     return hn::Mul(hn::ConvertTo(df, sum), hn::Set(df, 0x1p-16f));
 }
 
@@ -429,7 +430,7 @@ double ExactCurve(EncodingCurve curve, double v) {
 
 float DitherNoiseFloat(uint32_t x, uint32_t y, uint32_t channel) {
     const uint32_t s = DitherHash(x ^ detail::RowSeed(y, channel));
-    const int32_t sum = int32_t((s >> 16) + (s & 0xFFFFu)) - (int32_t{1} << 16);
+    const int32_t sum = int32_t((s >> 16) + (s & 0xFFFFu)) - ((int32_t{1} << 16) - 1);
     return float(sum) * 0x1p-16f;
 }
 

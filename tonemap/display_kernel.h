@@ -103,7 +103,7 @@ void EncodeRowCodesScalar(const DisplayKernel& k, const float* rgba, size_t n, u
 void EncodeRowFloatScalar(const DisplayKernel& k, const float* rgba, size_t n, float* out);
 
 /// The dither noise as the kernel computes it: exactly DitherNoise(x, y, channel) (display.h),
-/// as a float (the value is a multiple of 2^-16 in [-1, 1), exact in float).
+/// as a float (the value is a multiple of 2^-16 in (-1, 1), exact in float).
 float DitherNoiseFloat(uint32_t x, uint32_t y, uint32_t channel);
 
 /// Quantises one display-encoded value (the OCIO and ICC paths, after their own transforms):

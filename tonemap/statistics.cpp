@@ -452,10 +452,10 @@ void ViewHistogramCollector::AddTo(FrameHistograms* out) const {
 void CollectViewHistograms(const ImageRGBA& frame, const LumaWeights& luma, const StatisticsOptions& options,
                            FrameHistograms* out) {
     ViewHistogramCollector collector(frame.Width(), frame.Height(), luma, options);
-    // Bands of 8 sampled rows in parallel.
-    const int stride = std::max(1, options.viewStride), band = 8 * stride;
-    tbb::parallel_for(0, (frame.Height() + band - 1) / band, [&](int b) {
-        collector.Add(frame, 0, b * band, frame.Width(), (b + 1) * band);
+    // Bands of 8 sampled rows in parallel (in int64: any stride).
+    const int64_t height = frame.Height(), band = 8 * int64_t(std::max(1, options.viewStride));
+    tbb::parallel_for(int64_t{0}, (height + band - 1) / band, [&](int64_t b) {
+        collector.Add(frame, 0, int(std::min(b * band, height)), frame.Width(), int(std::min((b + 1) * band, height)));
     });
     collector.AddTo(out);
 }

@@ -99,10 +99,12 @@ public:
     ~ViewHistogramCollector();
     ViewHistogramCollector(const ViewHistogramCollector&) = delete;
     ViewHistogramCollector& operator=(const ViewHistogramCollector&) = delete;
-    /// Counts the samples of `frame` (width x height) in [x0, x1) x [y0, y1). Thread-safe.
+    /// Counts the samples of `frame` (width x height; another size is a logic_error) in [x0, x1)
+    /// x [y0, y1). Thread-safe: Adds may run concurrently.
     void Add(const ImageRGBA& frame, int x0, int y0, int x1, int y1);
-    /// Whether as many samples were counted as the frame has: every one once, when the
-    /// rectangles did not overlap.
+    /// Whether as many samples were counted as the frame has: every one once, for rectangles
+    /// that do not overlap (a renderer's tiles; a frame's tiles reported twice give too many).
+    /// Call Complete and AddTo only once every Add has returned.
     bool Complete() const;
     /// Adds the counts to out's view histograms (view, viewPlain).
     void AddTo(FrameHistograms* out) const;

@@ -19,12 +19,12 @@ ImageRGBA Constant(int w, int h, float r, float g, float b, float a) {
 }
 }  // namespace
 
-TEST_CASE("DitherNoise is deterministic triangular noise in -1 to 1 with zero mean") {
+TEST_CASE("DitherNoise is deterministic triangular noise in (-1, 1) with zero mean") {
     double sum = 0, sumSquares = 0;
     const int n = 200000;
     for (int i = 0; i < n; ++i) {
         const double v = DitherNoise(uint32_t(i % 997), uint32_t(i / 997), uint32_t(i % 3));
-        CHECK(v >= -1.0);
+        CHECK(v > -1.0);
         CHECK(v < 1.0);
         CHECK(v == DitherNoise(uint32_t(i % 997), uint32_t(i / 997), uint32_t(i % 3)));
         sum += v;
