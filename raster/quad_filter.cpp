@@ -31,15 +31,6 @@ namespace hn = hwy::HWY_NAMESPACE;
 #endif
 inline constexpr size_t kPixels = SOFTCAM_QUAD_FILTER_PIXELS;
 
-// Pixel k's destination: its pixel where covered, else the helper. A select on the addresses: a
-// branch per pixel mispredicted at every partly covered quad.
-HWY_INLINE float* Destination(float* const* out, float* helperPixel, unsigned mask, size_t k) {
-    const uintptr_t pixel = reinterpret_cast<uintptr_t>(out[k]);
-    const uintptr_t helper = reinterpret_cast<uintptr_t>(helperPixel);
-    const uintptr_t select = uintptr_t{0} - ((mask >> (k & 3)) & 1u);  // all ones where covered
-    return reinterpret_cast<float*>((pixel & select) | (helper & ~select));
-}
-
 #if SOFTCAM_QUAD_FILTER_PIXELS == 0
 
 bool QuadFilterAvailableKernel() { return false; }
@@ -113,7 +104,7 @@ bool FilterQuadsKernel(const QuadFilterRun& run) {
         const VF weight = hn::Set(df, static_cast<float>(delta) * (1.0f / 256.0f));
         const size_t k = 4 * q;
         float* dst[kPixels];
-        for (size_t p = 0; p < kPixels; ++p) dst[p] = Destination(out, helper, mask, k + p);
+        for (size_t p = 0; p < kPixels; ++p) dst[p] = PixelDestination(out, helper, mask, k + p);
         VF rgba = Bilinear(fine, fineOffsets, k);
         if (delta != 0) rgba = Lerp(rgba, Bilinear(coarse, coarseOffsets, k), weight);  // per quad
         StoreTexels(rgba, dst);

@@ -36,6 +36,16 @@ struct QuadFilterRun {
     size_t quads = 0;
 };
 
+/// Where pixel k of a run goes: out[k] where its quad's mask covers it (bit k & 3), else `helper`.
+/// A select on the addresses: GCC compiles the plain conditional to a branch, which mispredicted
+/// at every partly covered quad. Shared by the kernel and FrameSampler's per-pixel loops.
+inline float* PixelDestination(float* const* out, float* helper, unsigned mask, size_t k) {
+    const uintptr_t pixel = reinterpret_cast<uintptr_t>(out[k]);
+    const uintptr_t scratch = reinterpret_cast<uintptr_t>(helper);
+    const uintptr_t select = uintptr_t{0} - ((mask >> (k & 3)) & 1u);  // all ones where covered
+    return reinterpret_cast<float*>((pixel & select) | (scratch & ~select));
+}
+
 /// Whether the target dispatch picks now (the best, or the one tests force) has the kernel: AVX-512.
 /// On narrower targets the caller's per-pixel filter is as fast.
 bool QuadFilterAvailable();

@@ -505,13 +505,9 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         const uint8_t* const masks = batch.masks;
         float* const* const out = batch.out;
         alignas(16) float helperPixel[4];
-        // Pp's destination: its pixel where covered, else the scratch pixel. A select on the
-        // addresses: GCC compiles the plain conditional to a branch.
+        // Pp's destination: its pixel where covered, else the scratch pixel.
         const auto destination = [&](unsigned mask, size_t q, int p) __attribute__((always_inline)) {
-            const uintptr_t pixel = reinterpret_cast<uintptr_t>(out[4 * q + size_t(p)]);
-            const uintptr_t helper = reinterpret_cast<uintptr_t>(helperPixel);
-            const uintptr_t select = uintptr_t{0} - ((mask >> p) & 1u);  // all ones where covered
-            return reinterpret_cast<float*>((pixel & select) | (helper & ~select));
+            return PixelDestination(out, helperPixel, mask, 4 * q + size_t(p));
         };
         // The common case (every magnified pixel, and bilinear sampling): the same filter as
         // BilinearInto.

@@ -758,13 +758,13 @@ TEST_CASE("the row-based metering gives the per-sample definition's histograms: 
         plan.context = c.context, plan.gradient = c.gradient;
         const TileSetTexels fast(source->Info(), tiles), reference(source->Info(), tiles),
             texelByTexel(source->Info(), tiles);
-        FrameHistograms expected, got, forwarded;
+        FrameHistograms expected, got, throughForwarding;
         ReferenceTexelHistograms(reference, plan, luma, &expected);
         CollectTexelHistograms(fast, plan, luma, &got);
         CHECK(got.context == expected.context);
         CHECK(got.gradient == expected.gradient);
-        CollectTexelHistograms(ForwardingTexels(texelByTexel), plan, luma, &forwarded);
-        CHECK(forwarded.context == expected.context);
+        CollectTexelHistograms(ForwardingTexels(texelByTexel), plan, luma, &throughForwarding);
+        CHECK(throughForwarding.context == expected.context);
         CHECK(fast.FallbackCount() > 0);  // the case reads absent tiles
         CHECK(fast.FallbackCount() == texelByTexel.FallbackCount());
     }
