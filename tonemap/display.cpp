@@ -24,12 +24,8 @@ double Encode(EncodingCurve curve, double linear) {
     return dmath::Exp2(dmath::Log2(linear) / 2.4);
 }
 
-double DitherNoise(uint32_t x, uint32_t y, uint32_t channel) {
-    const uint32_t s = DitherHash(x ^ DitherHash(y ^ DitherHash(channel + 0x9e3779b9U)));
-    // The hash's two halves, at the middle of their 2^-16 steps: n symmetric in (-1, 1).
-    const double r1 = ((s >> 16) + 0.5) * 0x1p-16, r2 = ((s & 0xFFFFu) + 0.5) * 0x1p-16;
-    return r1 + r2 - 1.0;
-}
+// The kernel's noise (display_kernel.cpp): a multiple of 2^-16, exact in float.
+double DitherNoise(uint32_t x, uint32_t y, uint32_t channel) { return DitherNoiseFloat(x, y, channel); }
 
 PngImage EncodeForDisplay(const ImageRGBA& scene, const EncodeOptions& options) {
     if (options.bits != 8 && options.bits != 10 && options.bits != 16)

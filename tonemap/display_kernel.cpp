@@ -58,15 +58,16 @@ HWY_INLINE VF Noise(DF df, VU x, uint32_t rowSeed) {
     return hn::Mul(hn::ConvertTo(df, sum), hn::Set(df, 0x1p-16f));
 }
 
-// The kernel's constants, broadcast once per row. Without them the compiler reloads the
-// tables and flags after every store (an 8-bit output may alias them) and keeps G's Horner
-// steps in a loop, one channel after another: 16% of the kernel's samples on one loop branch
-// (perf, 2026-12-22).
+// The kernel's constants, broadcast once per row, as locals the compiler need not reload after
+// each store (an 8-bit output may alias the tables and flags). With the channels' interleaved
+// Horner steps (Curve3): display_encode_rgba8 1% faster on AVX3, 6% on AVX2, 8% on SSE4
+// (docs/benchmarks.md, 2026-12-22).
 struct KernelVectors {
     VF matrix[9];
     VF power[kPowerDegree + 1];
     VF window[2];  // S[kScaleWindowBase ..+ 15], in one or two vectors (Scale)
     VF breakLinear, slope, offset, maxCode;
+    VI maxCodeI;
     const float* scale;
     bool scaleWindow, linearToe, dither;
 };
@@ -87,6 +88,7 @@ HWY_INLINE KernelVectors MakeKernelVectors(DF df, const DisplayKernel& k) {
     v.slope = hn::Set(df, t.slope);
     v.offset = hn::Set(df, t.offset);
     v.maxCode = hn::Set(df, float(k.maxCode));
+    v.maxCodeI = hn::Set(DI(), k.maxCode);
     v.scale = t.scale.data();
     v.linearToe = t.linearToe;
     v.dither = k.dither;
@@ -188,13 +190,13 @@ struct Codes {
     VI alpha;
 };
 
-HWY_INLINE Codes CodesOf(DF df, const KernelVectors& kv, int maxCode, const float* HWY_RESTRICT rgba, uint32_t x,
+HWY_INLINE Codes CodesOf(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba, uint32_t x,
                          const uint32_t rowSeeds[3]) {
     const DI di;
     const DU du;
     const Encoded e = EncodeVector(df, kv, rgba);
     const VF half = hn::Set(df, 0.5f), zero = hn::Zero(df), one = hn::Set(df, 1.0f);
-    const VI maxCodeI = hn::Set(di, maxCode), zeroI = hn::Zero(di);
+    const VI maxCodeI = kv.maxCodeI, zeroI = hn::Zero(di);
     const auto visible = hn::Gt(e.alpha, zero);
     const VU xs = hn::Iota(du, x);
     Codes codes;
@@ -211,20 +213,20 @@ HWY_INLINE Codes CodesOf(DF df, const KernelVectors& kv, int maxCode, const floa
     return codes;
 }
 
-HWY_INLINE void CodesVector(DF df, const KernelVectors& kv, int maxCode, const float* HWY_RESTRICT rgba, uint32_t x,
+HWY_INLINE void CodesVector(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba, uint32_t x,
                             const uint32_t rowSeeds[3], uint16_t* HWY_RESTRICT out) {
     const hn::Rebind<uint16_t, DI> d16;
-    const Codes c = CodesOf(df, kv, maxCode, rgba, x, rowSeeds);
+    const Codes c = CodesOf(df, kv, rgba, x, rowSeeds);
     hn::StoreInterleaved4(hn::DemoteTo(d16, c.colour[0]), hn::DemoteTo(d16, c.colour[1]), hn::DemoteTo(d16, c.colour[2]),
                           hn::DemoteTo(d16, c.alpha), d16, out);
 }
 
 // The window's pixels: the colour codes' top 8 bits (codes >> shift), alpha 255; red first, or
 // blue first (bgra).
-HWY_INLINE void Rgba8Vector(DF df, const KernelVectors& kv, int maxCode, const float* HWY_RESTRICT rgba, uint32_t x,
+HWY_INLINE void Rgba8Vector(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba, uint32_t x,
                             const uint32_t rowSeeds[3], int shift, bool bgra, uint8_t* HWY_RESTRICT out) {
     const hn::Rebind<uint8_t, DI> d8;
-    const Codes c = CodesOf(df, kv, maxCode, rgba, x, rowSeeds);
+    const Codes c = CodesOf(df, kv, rgba, x, rowSeeds);
     const auto narrow = [&](VI v) { return hn::DemoteTo(d8, hn::ShiftRightSame(v, shift)); };
     const auto first = narrow(c.colour[bgra ? 2 : 0]), third = narrow(c.colour[bgra ? 0 : 2]);
     hn::StoreInterleaved4(first, narrow(c.colour[1]), third, hn::Set(d8, uint8_t{255}), d8, out);
@@ -257,10 +259,9 @@ void EncodeRowCodesKernel(const DisplayKernel& k, const float* rgba, size_t n, u
                           uint16_t* out) {
     const DF df;
     const KernelVectors kv = MakeKernelVectors(df, k);
-    const int maxCode = k.maxCode;
     const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
     ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint16_t* codes) {
-        CodesVector(df, kv, maxCode, in, x, rowSeeds, codes);
+        CodesVector(df, kv, in, x, rowSeeds, codes);
     });
 }
 
@@ -268,10 +269,9 @@ void EncodeRowRgba8Kernel(const DisplayKernel& k, const float* rgba, size_t n, u
                           bool bgra, uint8_t* out) {
     const DF df;
     const KernelVectors kv = MakeKernelVectors(df, k);
-    const int maxCode = k.maxCode;
     const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
     ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint8_t* pixels) {
-        Rgba8Vector(df, kv, maxCode, in, x, rowSeeds, shift, bgra, pixels);
+        Rgba8Vector(df, kv, in, x, rowSeeds, shift, bgra, pixels);
     });
 }
 
