@@ -17,31 +17,22 @@ namespace softcam::raster {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-// Pixels per vector: a quad's four on AVX-512. Narrower targets have no kernel (0 below): the
-// caller's per-pixel loop in four floats was faster there than two pixels per AVX2 vector or one
-// per SSE4 vector in Highway vectors, and than that loop moved here (`softcam_bench --only
-// kernels`, sample_quads_magnified AVX2 2.64 -> 3.18 and 2.75 ns a pixel, SSE4 3.64 -> 3.96 and
-// 3.80; docs/benchmarks.md). A macro: the wide case's vector types do not exist on narrower
-// targets, so the preprocessor chooses. Re-defined for every target.
-#undef SOFTCAM_QUAD_FILTER_PIXELS
-#if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3  // AVX3, AVX3_DL (and later Highways' AVX3_ZEN4, _SPR)
-#define SOFTCAM_QUAD_FILTER_PIXELS 4
-#else
-#define SOFTCAM_QUAD_FILTER_PIXELS 0
-#endif
-inline constexpr size_t kPixels = SOFTCAM_QUAD_FILTER_PIXELS;
-
-#if SOFTCAM_QUAD_FILTER_PIXELS == 0
+// A kernel on AVX-512 only, a quad per vector. Narrower targets have none: the caller's
+// per-pixel loop in four floats was faster there than two pixels per AVX2 vector or one per SSE4
+// vector in Highway vectors, and than that loop moved here (`softcam_bench --only kernels`,
+// sample_quads_magnified AVX2 2.64 -> 3.18 and 2.75 ns a pixel, SSE4 3.64 -> 3.96 and 3.80;
+// docs/benchmarks.md). The preprocessor chooses: the 512-bit types do not exist on narrower
+// targets. AVX3, AVX3_DL (and later Highways' AVX3_ZEN4, _SPR):
+#if !(HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3)
 
 bool QuadFilterAvailableKernel() { return false; }
 bool FilterQuadsKernel(const QuadFilterRun&) { return false; }
 
 #else
 
-using DF = hn::CappedTag<float, 4 * kPixels>;
+using DF = hn::Full512<float>;  // a quad's four RGBA pixels, one per 128-bit block
 using VF = hn::Vec<DF>;
 using D4 = hn::Full128<float>;
-static_assert(hn::MaxLanes(DF()) == 4 * kPixels, "a vector holds kPixels RGBA pixels");
 
 // The texels at texels + o[0 .. 3], one per block.
 HWY_INLINE VF LoadTexels(const float* HWY_RESTRICT texels, const uint32_t* o) {
@@ -53,7 +44,7 @@ HWY_INLINE VF LoadTexels(const float* HWY_RESTRICT texels, const uint32_t* o) {
 }
 
 // Each block stored at its pixel's address.
-HWY_INLINE void StoreTexels(VF v, float* const dst[kPixels]) {
+HWY_INLINE void StoreTexels(VF v, float* const dst[4]) {
     const D4 d4;
     const hn::Full256<float> d8;
     const auto low = hn::LowerHalf(d8, v), high = hn::UpperHalf(d8, v);
@@ -103,8 +94,8 @@ bool FilterQuadsKernel(const QuadFilterRun& run) {
         const int delta = selections ? selections[q].delta : 0;
         const VF weight = hn::Set(df, static_cast<float>(delta) * (1.0f / 256.0f));
         const size_t k = 4 * q;
-        float* dst[kPixels];
-        for (size_t p = 0; p < kPixels; ++p) dst[p] = PixelDestination(out, helper, mask, k + p);
+        float* dst[4];
+        for (size_t p = 0; p < 4; ++p) dst[p] = PixelDestination(out, helper, mask, k + p);
         VF rgba = Bilinear(fine, fineOffsets, k);
         if (delta != 0) rgba = Lerp(rgba, Bilinear(coarse, coarseOffsets, k), weight);  // per quad
         StoreTexels(rgba, dst);

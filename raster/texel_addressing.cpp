@@ -123,19 +123,22 @@ namespace softcam::raster {
 HWY_EXPORT(AddressTexelsKernel);
 HWY_EXPORT(AddressTexelOffsetsKernel);
 
+namespace {
+// n rounded up to whole blocks: the kernels address (and the buffers hold) that many.
+size_t WholeBlocks(size_t n) { return (n + kAddressBlock - 1) / kAddressBlock * kAddressBlock; }
+}  // namespace
+
 bool AddressTexels(const LevelAddressing& level, const int32_t* qu, const int32_t* qv, size_t n,
                    const TexelAddresses& out) {
     if (n == 0) return true;
-    return HWY_DYNAMIC_DISPATCH(AddressTexelsKernel)(level, qu, qv, (n + kAddressBlock - 1) / kAddressBlock *
-                                                                         kAddressBlock, out);
+    return HWY_DYNAMIC_DISPATCH(AddressTexelsKernel)(level, qu, qv, WholeBlocks(n), out);
 }
 
 bool AddressTexelOffsets(const LevelAddressing& level, int levelWidth, int levelHeight, const int32_t* qu,
                          const int32_t* qv, size_t n, const TexelOffsets& out) {
     if (int64_t{levelWidth} * levelHeight > (int64_t{1} << 30)) return false;
     if (n == 0) return true;
-    const size_t padded = (n + kAddressBlock - 1) / kAddressBlock * kAddressBlock;
-    return HWY_DYNAMIC_DISPATCH(AddressTexelOffsetsKernel)(level, levelWidth, qu, qv, padded, out);
+    return HWY_DYNAMIC_DISPATCH(AddressTexelOffsetsKernel)(level, levelWidth, qu, qv, WholeBlocks(n), out);
 }
 
 namespace {
