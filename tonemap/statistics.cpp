@@ -145,25 +145,42 @@ private:
     bool contiguous_ = false;
 };
 
-/// Rows [0, rows) filled in parallel into per-thread accumulators (`slots` of them each), merged
-/// by addition (order-independent: integers). fill(row, scratch, accumulators).
-template <size_t kSlots, typename Fill>
-std::array<LogHistogram, kSlots> ParallelHistograms(int rows, size_t rowSamples, Fill fill) {
+/// Per-thread accumulators (kSlots histograms each) with their row buffers, merged by addition
+/// (order-independent: integers).
+template <size_t kSlots>
+struct ThreadHistograms {
     struct Partial {
         RowScratch scratch;
         std::array<Accumulator, kSlots> accumulators;
+        uint64_t samples = 0;  ///< what the filler counted, if it counts
     };
-    tbb::enumerable_thread_specific<Partial> partial;
+    tbb::enumerable_thread_specific<Partial> partials;
+
+    /// This thread's, its buffers holding rows of at least rowSamples.
+    Partial& Local(size_t rowSamples) {
+        Partial& p = partials.local();
+        if (p.scratch.luminance[0].size() < rowSamples) p.scratch.Reserve(rowSamples);
+        return p;
+    }
+    std::array<LogHistogram, kSlots> Merged() const {
+        std::array<LogHistogram, kSlots> merged;
+        for (const Partial& p : partials)
+            for (size_t k = 0; k < kSlots; ++k) p.accumulators[k].AddTo(&merged[k]);
+        return merged;
+    }
+};
+
+/// Rows [0, rows) filled in parallel into per-thread accumulators (`slots` of them each), merged
+/// by addition. fill(row, scratch, accumulators).
+template <size_t kSlots, typename Fill>
+std::array<LogHistogram, kSlots> ParallelHistograms(int rows, size_t rowSamples, Fill fill) {
+    ThreadHistograms<kSlots> threads;
     tbb::parallel_for(tbb::blocked_range<int>(0, rows, 8), [&](const tbb::blocked_range<int>& r) {
         ScopedFpEnvironment fp;
-        Partial& p = partial.local();
-        p.scratch.Reserve(rowSamples);
+        auto& p = threads.Local(rowSamples);
         for (int row = r.begin(); row < r.end(); ++row) fill(row, p.scratch, p.accumulators);
     });
-    std::array<LogHistogram, kSlots> merged;
-    for (const Partial& p : partial)
-        for (size_t k = 0; k < kSlots; ++k) p.accumulators[k].AddTo(&merged[k]);
-    return merged;
+    return threads.Merged();
 }
 
 /// The smallest stride s with ceil(w/s) * ceil(h/s) <= budget.
@@ -379,16 +396,11 @@ void AccumulateViewSamples(const float* line, size_t count, int stride, const ui
 }  // namespace
 
 struct ViewHistogramCollector::State {
-    struct Partial {
-        RowScratch scratch;
-        std::array<Accumulator, 2> accumulators;
-        uint64_t samples = 0;
-    };
     int width = 0, height = 0, stride = 1, first = 0, rows = 0, columns = 0;
     LumaWeights luma;
     // The weights of the sampled columns and rows only.
     std::vector<uint32_t> columnWeight, rowWeight;
-    tbb::enumerable_thread_specific<Partial> partials;
+    ThreadHistograms<2> threads;  // 0: weighted by position and coverage, 1: by coverage
 
     // The sampled rows (or columns) j with begin <= first + j * stride < end.
     std::pair<int, int> Samples(int begin, int end, int count) const {
@@ -425,8 +437,7 @@ void ViewHistogramCollector::Add(const ImageRGBA& frame, int x0, int y0, int x1,
     const auto [j0, j1] = s.Samples(std::max(y0, 0), std::min(y1, s.height), s.rows);
     if (i0 >= i1 || j0 >= j1) return;
     ScopedFpEnvironment fp;
-    State::Partial& p = state_->partials.local();
-    if (p.scratch.luminance[0].size() < size_t(s.columns)) p.scratch.Reserve(size_t(s.columns));
+    auto& p = state_->threads.Local(size_t(s.columns));
     const size_t count = size_t(i1 - i0);
     for (int j = j0; j < j1; ++j) {
         const float* line = frame.Pixel(s.first + i0 * s.stride, s.first + j * s.stride);
@@ -438,15 +449,14 @@ void ViewHistogramCollector::Add(const ImageRGBA& frame, int x0, int y0, int x1,
 
 bool ViewHistogramCollector::Complete() const {
     uint64_t samples = 0;
-    for (const State::Partial& p : state_->partials) samples += p.samples;
+    for (const auto& p : state_->threads.partials) samples += p.samples;
     return samples == uint64_t(state_->rows) * uint64_t(state_->columns);
 }
 
 void ViewHistogramCollector::AddTo(FrameHistograms* out) const {
-    for (const State::Partial& p : state_->partials) {
-        p.accumulators[0].AddTo(&out->view);
-        p.accumulators[1].AddTo(&out->viewPlain);
-    }
+    const std::array<LogHistogram, 2> merged = state_->threads.Merged();
+    out->view.Merge(merged[0]);
+    out->viewPlain.Merge(merged[1]);
 }
 
 void CollectViewHistograms(const ImageRGBA& frame, const LumaWeights& luma, const StatisticsOptions& options,
