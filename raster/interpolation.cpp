@@ -116,6 +116,49 @@ void InterpolateTexcoordsKernel(const AttributePlanes& planes, const int32_t* e0
 #endif
 }
 
+// QuadPixelEdges: lanes are quads. Each edge's value at the quads' P0 in wrapping uint32 Mul and
+// Add (exact where the value fits int32, header), then P1..P3 one step away, interleaved so that
+// a quad's four pixels are adjacent. The last partial vector goes quad by quad, the same
+// arithmetic in scalar uint32.
+void QuadPixelEdgesKernel(const QuadEdgeEquations& equations, const int32_t* HWY_RESTRICT x,
+                          const int32_t* HWY_RESTRICT y, size_t quads, int32_t* HWY_RESTRICT e0,
+                          int32_t* HWY_RESTRICT e1, int32_t* HWY_RESTRICT e2) {
+    const hn::ScalableTag<uint32_t> du;
+    const hn::RebindToSigned<decltype(du)> di;
+    using V = hn::Vec<decltype(du)>;
+    const size_t lanes = hn::Lanes(du);
+    uint32_t* const out[3] = {reinterpret_cast<uint32_t*>(e0), reinterpret_cast<uint32_t*>(e1),
+                              reinterpret_cast<uint32_t*>(e2)};
+    V atOrigin[3], stepX[3], stepY[3], stepXY[3];
+    for (int i = 0; i < 3; ++i) {
+        atOrigin[i] = hn::Set(du, equations.atOrigin[size_t(i)]);
+        stepX[i] = hn::Set(du, equations.stepX[size_t(i)]);
+        stepY[i] = hn::Set(du, equations.stepY[size_t(i)]);
+        stepXY[i] = hn::Add(stepX[i], stepY[i]);
+    }
+    size_t q = 0;
+    for (; q + lanes <= quads; q += lanes) {
+        const V qx = hn::BitCast(du, hn::LoadU(di, x + q));
+        const V qy = hn::BitCast(du, hn::LoadU(di, y + q));
+        for (int i = 0; i < 3; ++i) {
+            const V p0 = hn::Add(hn::Add(hn::Mul(qx, stepX[i]), hn::Mul(qy, stepY[i])), atOrigin[i]);
+            hn::StoreInterleaved4(p0, hn::Add(p0, stepX[i]), hn::Add(p0, stepY[i]), hn::Add(p0, stepXY[i]), du,
+                                  out[i] + 4 * q);
+        }
+    }
+    for (; q < quads; ++q) {
+        for (size_t i = 0; i < 3; ++i) {
+            const uint32_t p0 = uint32_t(x[q]) * equations.stepX[i] + uint32_t(y[q]) * equations.stepY[i] +
+                                equations.atOrigin[i];
+            uint32_t* const pixel = out[i] + 4 * q;
+            pixel[0] = p0;
+            pixel[1] = p0 + equations.stepX[i];
+            pixel[2] = p0 + equations.stepY[i];
+            pixel[3] = p0 + equations.stepX[i] + equations.stepY[i];
+        }
+    }
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace softcam::raster
 HWY_AFTER_NAMESPACE();
@@ -132,6 +175,7 @@ HWY_AFTER_NAMESPACE();
 namespace softcam::raster {
 
 HWY_EXPORT(InterpolateTexcoordsKernel);
+HWY_EXPORT(QuadPixelEdgesKernel);
 
 void InterpolateTexcoords(const AttributePlanes& planes, const int32_t* e0, const int32_t* e1,
                           const int32_t* e2, size_t n, int32_t* qu, int32_t* qv) {
@@ -164,6 +208,36 @@ void InterpolateTexcoordsScalar(const AttributePlanes& planes, const int32_t* e0
         const float v = ((f0 * pv[0] + f1 * pv[1]) + f2 * pv[2]) / den;
         qu[i] = QuantiseScalar(u);
         qv[i] = QuantiseScalar(v);
+    }
+}
+
+QuadEdgeEquations QuadEdgeEquationsOf(const TriangleSetup& triangle) {
+    QuadEdgeEquations equations;
+    for (size_t i = 0; i < 3; ++i) {
+        const EdgeFunction& e = triangle.edge[i];
+        // int64 (exact), then reduced modulo 2^32.
+        equations.atOrigin[i] = uint32_t(uint64_t(e.AtPixel(0, 0)));
+        equations.stepX[i] = uint32_t(uint64_t(e.StepX()));
+        equations.stepY[i] = uint32_t(uint64_t(e.StepY()));
+    }
+    return equations;
+}
+
+void QuadPixelEdges(const QuadEdgeEquations& equations, const int32_t* x, const int32_t* y, size_t quads,
+                    int32_t* e0, int32_t* e1, int32_t* e2) {
+    if (quads == 0) return;
+    HWY_DYNAMIC_DISPATCH(QuadPixelEdgesKernel)(equations, x, y, quads, e0, e1, e2);
+}
+
+void QuadPixelEdgesScalar(const TriangleSetup& triangle, const int32_t* x, const int32_t* y, size_t quads,
+                          int32_t* e0, int32_t* e1, int32_t* e2) {
+    int32_t* const out[3] = {e0, e1, e2};
+    for (size_t q = 0; q < quads; ++q) {
+        for (int p = 0; p < 4; ++p) {
+            for (size_t i = 0; i < 3; ++i) {
+                out[i][4 * q + size_t(p)] = int32_t(triangle.edge[i].AtPixel(x[q] + (p & 1), y[q] + (p >> 1)));
+            }
+        }
     }
 }
 

@@ -29,6 +29,8 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "raster/setup.h"
+
 namespace softcam::raster {
 
 /// Per-triangle constants of the kernel.
@@ -52,6 +54,23 @@ void InterpolateTexcoords(const AttributePlanes& planes, const int32_t* e0, cons
 void InterpolateTexcoordsScalar(const AttributePlanes& planes, const int32_t* e0, const int32_t* e1,
                                 const int32_t* e2, size_t n, int32_t* qu, int32_t* qv);
 
+/// A triangle's edge functions at quad origins, modulo 2^32: E_i at pixel (x, y) is
+/// atOrigin_i + x stepX_i + y stepY_i (EdgeFunction::AtPixel: stepX = 256 a, stepY = 256 b,
+/// atOrigin = 128 a + 128 b + c). Wrapping uint32 arithmetic gives E_i exactly wherever E_i fits
+/// int32, which is what a shift of 0 (EdgeShiftFor) guarantees over the triangle's widened bounds.
+struct QuadEdgeEquations {
+    std::array<uint32_t, 3> atOrigin{}, stepX{}, stepY{};
+};
+QuadEdgeEquations QuadEdgeEquationsOf(const TriangleSetup& triangle);
+/// The three edge values of every pixel of `quads` quads with P0 at (x[k], y[k]): e_i[4 k + p] =
+/// E_i at pixel p of quad k (P0 (x, y), P1 (x+1, y), P2 (x, y+1), P3 (x+1, y+1)), the layout
+/// InterpolateTexcoords reads. Only for triangles of shift 0 (above); exact there. Exactly
+/// 4 * quads elements of each e_i are written. Dispatches like InterpolateTexcoords.
+void QuadPixelEdges(const QuadEdgeEquations& equations, const int32_t* x, const int32_t* y, size_t quads,
+                    int32_t* e0, int32_t* e1, int32_t* e2);
+/// Its scalar reference: EdgeFunction::AtPixel in int64, narrowed.
+void QuadPixelEdgesScalar(const TriangleSetup& triangle, const int32_t* x, const int32_t* y, size_t quads,
+                          int32_t* e0, int32_t* e1, int32_t* e2);
 /// The smallest right shift s >= 0 with (maxAbsEdge >> s) < 2^30, so that every E of a triangle
 /// whose edge values are bounded by maxAbsEdge in magnitude fits int32 with a margin after the
 /// (arithmetic, flooring) shift: E >> s lies in [-2^30, 2^30). 0 for maxAbsEdge <= 0.

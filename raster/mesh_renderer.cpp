@@ -339,10 +339,9 @@ public:
         if (tileDone_) tileDone_(out_, tile.x0, tile.y0, tile.x1, tile.y1);
     }
 
-    void Shade(const TriangleSetup& triangle, std::span<const QuadFragment> quads, const PixelRect& /*tile*/) override {
+    void Shade(const TriangleSetup& triangle, const QuadList& quads, const PixelRect& /*tile*/) override {
         const TriangleShading& s = shading_[triangle.id];
         thread_local std::vector<int32_t> buffer;
-        thread_local std::vector<uint8_t> masks;
         thread_local std::vector<float*> pixels;
         thread_local std::vector<FrameSampler::QuadLod> lods;
         const size_t n = 4 * quads.size();
@@ -354,46 +353,32 @@ public:
         int32_t* qv = scratch + 4 * stride;
         std::fill(qu + n, qu + stride, 0);
         std::fill(qv + n, qv + stride, 0);
-        uint8_t* const quadMasks = ScratchOf(masks, quads.size());
         float** const quadPixelsAll = ScratchOf(pixels, n);
         const int width = out_.Width(), height = out_.Height();
         const size_t rowFloats = 4 * size_t(width);
-        int64_t stepX[3], stepY[3];  // an edge's step one pixel right and one down (QuadFragment::Edge)
-        for (int i = 0; i < 3; ++i) {
-            stepX[i] = triangle.edge[size_t(i)].StepX();
-            stepY[i] = triangle.edge[size_t(i)].StepY();
-        }
         const int shift = s.shift;
-        // Unshifted (most triangles): every |E| over the triangle's widened bounds is below 2^30
-        // (EdgeShiftFor), so P0's value and the steps to P1..P3 (differences of two such values)
-        // fit int32 and their sums are exact there: four lanes at once, no 64-bit shift.
-        using Int4 = int32_t __attribute__((vector_size(16)));
-        Int4 pixelSteps[3];
-        for (int i = 0; i < 3; ++i) {
-            pixelSteps[i] = Int4{0, int32_t(stepX[i]), int32_t(stepY[i]), int32_t(stepX[i] + stepY[i])};
-        }
-        for (size_t q = 0; q < quads.size(); ++q) {
-            const QuadFragment& quad = quads[q];
-            for (int i = 0; i < 3; ++i) {
-                const int64_t atP0 = quad.edgeAtP0[size_t(i)];
-                int32_t* const quadEdges = e[i] + 4 * q;
-                if (shift == 0) {
-                    const Int4 values = int32_t(atP0) + pixelSteps[i];
-                    std::memcpy(quadEdges, &values, sizeof values);
-                    continue;
+        if (shift == 0) {
+            // Most triangles: every |E| over the triangle's widened bounds is below 2^30
+            // (EdgeShiftFor), so each pixel's value is exact in int32, four pixels a quad at once.
+            QuadPixelEdges(QuadEdgeEquationsOf(triangle), quads.x, quads.y, quads.size(), e[0], e[1], e[2]);
+        } else {
+            for (size_t q = 0; q < quads.size(); ++q) {
+                const QuadFragment quad = quads[q];
+                for (int i = 0; i < 3; ++i) {
+                    int32_t* const quadEdges = e[i] + 4 * q;
+                    for (int p = 0; p < 4; ++p) quadEdges[p] = int32_t(quad.Edge(triangle, i, p) >> shift);
                 }
-                quadEdges[0] = int32_t(atP0 >> shift);
-                quadEdges[1] = int32_t((atP0 + stepX[i]) >> shift);
-                quadEdges[2] = int32_t((atP0 + stepY[i]) >> shift);
-                quadEdges[3] = int32_t((atP0 + stepX[i] + stepY[i]) >> shift);
             }
-            quadMasks[q] = quad.mask;
-            // Every pixel's address without a branch (a test of each mask bit mispredicted at
-            // every partly covered quad); the sampler writes only the covered ones. A helper
-            // beyond an odd frame edge gets its quad's P0 instead: no pointer leaves the frame.
-            float* const p0 = out_.Pixel(quad.x, quad.y);
-            const size_t right = quad.x + 1 < width ? 4 : 0;
-            const size_t down = quad.y + 1 < height ? rowFloats : 0;
+        }
+        // Every pixel's address without a branch (a test of each mask bit mispredicted at every
+        // partly covered quad); the sampler writes only the covered ones. A helper beyond an odd
+        // frame edge gets its quad's P0 instead: no pointer leaves the frame.
+        float* const frame = out_.Pixel(0, 0);
+        for (size_t q = 0; q < quads.size(); ++q) {
+            const int x = quads.x[q], y = quads.y[q];
+            float* const p0 = frame + size_t(y) * rowFloats + 4 * size_t(x);
+            const size_t right = x + 1 < width ? 4 : 0;
+            const size_t down = y + 1 < height ? rowFloats : 0;
             float** const quadPixels = quadPixelsAll + 4 * q;
             quadPixels[0] = p0;
             quadPixels[1] = p0 + right;
@@ -408,13 +393,13 @@ public:
         batch.offsetLevel = s.offsetLevel;
         batch.qu = qu;
         batch.qv = qv;
-        batch.masks = quadMasks;
+        batch.masks = quads.mask;
         batch.out = quadPixelsAll;
         batch.quads = quads.size();
         sampler_.SampleQuads(batch, debug_ ? ScratchOf(lods, quads.size()) : nullptr);
         if (!debug_) return;
         for (size_t q = 0; q < quads.size(); ++q) {
-            const QuadFragment& quad = quads[q];
+            const QuadFragment quad = quads[q];
             const FrameSampler::QuadLod& lod = lods[q];
             const int32_t* u = qu + 4 * q;
             const int32_t* v = qv + 4 * q;

@@ -91,6 +91,49 @@ void QuadRowsCoverageKernel(const QuadRowEdges<T>& edges, size_t rows, size_t qu
     }
 }
 
+// CompactQuads: lanes are quads again, quad q + k of a row in lane k. The scissor is two masks
+// (the row's, and the right edge's where a lane's x reaches it), then Compress keeps the lanes
+// with a pixel left, in order; each array gets a whole vector stored at the running count.
+CompactedQuads CompactQuadsKernel(const uint8_t* HWY_RESTRICT masks, size_t rows, size_t quadCount, size_t stride,
+                                  int x0, int y0, int xLimit, int yLimit, int32_t* HWY_RESTRICT outX,
+                                  int32_t* HWY_RESTRICT outY, uint8_t* HWY_RESTRICT outMasks) {
+    const hn::ScalableTag<int32_t> d;
+    const hn::Rebind<uint8_t, decltype(d)> d8;
+    using V = hn::Vec<decltype(d)>;
+    const size_t lanes = hn::Lanes(d);
+    const V laneX = hn::Add(hn::Set(d, x0), hn::ShiftLeft<1>(hn::Iota(d, 0)));  // x0 + 2k
+    // A quad whose P1 lies at or beyond xLimit (x + 1 >= xLimit) keeps only its left pixels.
+    const V lastColumn = hn::Set(d, xLimit - 2);
+    const V leftPixels = hn::Set(d, 0b0101), one = hn::Set(d, 1), zero = hn::Zero(d);
+    V bits = zero;  // per lane, the kept masks' set bits (at most 4 per quad: no overflow below 2^29 quads)
+    size_t count = 0;
+    for (size_t r = 0; r < rows; ++r) {
+        const int y = y0 + 2 * int(r);
+        const V rowScissor = hn::Set(d, y + 1 < yLimit ? 0b1111 : 0b0011);
+        const V rowY = hn::Set(d, y);
+        const uint8_t* const rowMasks = masks + r * stride;
+        for (size_t q = 0; q < quadCount; q += lanes) {
+            const V x = hn::Add(laneX, hn::Set(d, int32_t(2 * q)));
+            V mask = hn::And(hn::PromoteTo(d, hn::LoadU(d8, rowMasks + q)), rowScissor);
+            mask = hn::IfThenElse(hn::Gt(x, lastColumn), hn::And(mask, leftPixels), mask);
+            const auto keep = hn::And(hn::FirstN(d, quadCount - q), hn::Ne(mask, zero));
+            hn::StoreU(hn::Compress(x, keep), d, outX + count);
+            hn::StoreU(rowY, d, outY + count);
+            hn::StoreU(hn::DemoteTo(d8, hn::Compress(mask, keep)), d8, outMasks + count);
+            count += hn::CountTrue(d, keep);
+            const V kept = hn::IfThenElseZero(keep, mask);
+            bits = hn::Add(bits, hn::Add(hn::Add(hn::And(kept, one), hn::And(hn::ShiftRight<1>(kept), one)),
+                                         hn::Add(hn::And(hn::ShiftRight<2>(kept), one), hn::ShiftRight<3>(kept))));
+        }
+    }
+    HWY_ALIGN int32_t perLane[kMaxQuadsPerVector];
+    hn::Store(bits, d, perLane);
+    CompactedQuads result;
+    result.quads = count;
+    for (size_t k = 0; k < lanes; ++k) result.coveredPixels += size_t(perLane[k]);
+    return result;
+}
+
 void QuadRowsCoverage32(const QuadRowEdges<int32_t>& edges, size_t rows, size_t quadCount, size_t stride,
                         uint8_t* masks) {
     QuadRowsCoverageKernel(edges, rows, quadCount, stride, masks);
@@ -109,6 +152,7 @@ namespace softcam::raster {
 
 HWY_EXPORT(QuadRowsCoverage32);
 HWY_EXPORT(QuadRowsCoverage64);
+HWY_EXPORT(CompactQuadsKernel);
 
 void QuadRowCoverage(const QuadRowEdges<int64_t>& edges, size_t quadCount, uint8_t* masks) {
     HWY_DYNAMIC_DISPATCH(QuadRowsCoverage64)(edges, 1, quadCount, 0, masks);
@@ -123,6 +167,33 @@ void QuadRowsCoverage(const QuadRowEdges<int64_t>& edges, size_t rows, size_t qu
 void QuadRowsCoverage(const QuadRowEdges<int32_t>& edges, size_t rows, size_t quadCount, size_t stride,
                       uint8_t* masks) {
     HWY_DYNAMIC_DISPATCH(QuadRowsCoverage32)(edges, rows, quadCount, stride, masks);
+}
+
+CompactedQuads CompactQuads(const uint8_t* masks, size_t rows, size_t quadCount, size_t stride, int x0, int y0,
+                            int xLimit, int yLimit, int32_t* x, int32_t* y, uint8_t* quadMasks) {
+    return HWY_DYNAMIC_DISPATCH(CompactQuadsKernel)(masks, rows, quadCount, stride, x0, y0, xLimit, yLimit, x, y,
+                                                    quadMasks);
+}
+
+CompactedQuads CompactQuadsScalar(const uint8_t* masks, size_t rows, size_t quadCount, size_t stride, int x0,
+                                  int y0, int xLimit, int yLimit, int32_t* x, int32_t* y, uint8_t* quadMasks) {
+    CompactedQuads result;
+    for (size_t r = 0; r < rows; ++r) {
+        const int qy = y0 + 2 * int(r);
+        for (size_t q = 0; q < quadCount; ++q) {
+            const int qx = x0 + 2 * int(q);
+            unsigned mask = masks[r * stride + q];
+            if (qx + 1 >= xLimit) mask &= 0b0101u;  // P1, P3 beyond the right edge
+            if (qy + 1 >= yLimit) mask &= 0b0011u;  // P2, P3 beyond the bottom edge
+            if (mask == 0) continue;
+            x[result.quads] = qx;
+            y[result.quads] = qy;
+            quadMasks[result.quads] = uint8_t(mask);
+            ++result.quads;
+            for (int p = 0; p < 4; ++p) result.coveredPixels += (mask >> p) & 1u;
+        }
+    }
+    return result;
 }
 
 namespace {

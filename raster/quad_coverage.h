@@ -51,6 +51,24 @@ void QuadRowsCoverage(const QuadRowEdges<int64_t>& edges, size_t rows, size_t qu
 void QuadRowsCoverage(const QuadRowEdges<int32_t>& edges, size_t rows, size_t quadCount, size_t stride,
                       uint8_t* masks);
 
+/// The covered quads of `rows` rows of masks (as QuadRowsCoverage writes them: row r's quad q at
+/// masks[r * stride + q], P0 at (x0 + 2q, y0 + 2r)), in row-major order, with the tile scissor
+/// applied: a pixel at x >= xLimit or y >= yLimit is cleared (the tile's right and bottom edges;
+/// they cut a quad only at an odd framebuffer edge), and quads left with no pixel are dropped.
+/// Writes the kept quads' P0 and masks to x, y and quadMasks and returns how many; each array
+/// must hold rows * quadCount + kMaxQuadsPerVector elements (whole vectors are stored, and
+/// QuadList promises readable elements past the count). Mask bytes up to QuadMaskCapacity of
+/// each row are read. `coveredPixels` receives the kept masks' set bits. Dispatches as above.
+struct CompactedQuads {
+    size_t quads = 0;
+    size_t coveredPixels = 0;
+};
+CompactedQuads CompactQuads(const uint8_t* masks, size_t rows, size_t quadCount, size_t stride, int x0, int y0,
+                            int xLimit, int yLimit, int32_t* x, int32_t* y, uint8_t* quadMasks);
+/// Its scalar reference: writes exactly the kept quads.
+CompactedQuads CompactQuadsScalar(const uint8_t* masks, size_t rows, size_t quadCount, size_t stride, int x0,
+                                  int y0, int xLimit, int yLimit, int32_t* x, int32_t* y, uint8_t* quadMasks);
+
 /// The scalar references: the same rule written directly, each pixel's edge values evaluated in
 /// int64 from the row's start. Writes exactly masks[0, quadCount).
 void QuadRowCoverageScalar(const QuadRowEdges<int64_t>& edges, size_t quadCount, uint8_t* masks);

@@ -50,7 +50,8 @@ PixelRect Intersect(const PixelRect& a, const PixelRect& b) {
 // Per-tile work: reusable buffers and the counts this tile contributes.
 struct TileWorker {
     std::vector<uint8_t> masks;
-    std::vector<QuadFragment> quads;
+    std::vector<int32_t> quadX, quadY;
+    std::vector<uint8_t> quadMasks;
     RasterStats stats;
 };
 
@@ -61,14 +62,14 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
     // Tile origins are even, so aligning down stays inside the tile.
     const int x0 = area.x0 & ~1, y0 = area.y0 & ~1;
     const size_t quadCount = size_t(area.x1 - x0 + 1) / 2;
+    const size_t rows = size_t(area.y1 - y0 + 1) / 2;
     const bool useInt32 = t.fitsInt32 && !forceInt64;
 
-    // Every quad of the area is written to the next free slot and the count advances only for
-    // those with a covered pixel: testing each mask instead mispredicted at every edge of a small
-    // triangle. The slots grow once per worker (a QuadFragment's members are zeroed on resize).
-    const size_t rows = size_t(area.y1 - y0 + 1) / 2;
-    QuadFragment* const slots = ScratchOf(worker.quads, rows * quadCount);
-    // Every quad row's masks in one call (its constants set up once per triangle and tile).
+    // Every quad row's masks in one call (its constants set up once per triangle and tile), then
+    // the covered quads gathered from them into the sink's arrays with the tile scissor: both
+    // SIMD kernels. (The gathering was a scalar loop that wrote a 40-byte record for every quad
+    // of the area, covered or not; it and its reading back in the sink took as long as the
+    // texture filter.)
     const QuadRowEdges<int64_t> first = MakeQuadRowEdges(t, x0, y0);
     const size_t stride = QuadMaskCapacity(quadCount);
     uint8_t* const rowMasks = ScratchOf(worker.masks, rows * stride);
@@ -77,40 +78,20 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
     } else {
         QuadRowsCoverage(first, rows, quadCount, stride, rowMasks);
     }
-    size_t count = 0;
-    for (size_t r = 0; r < rows; ++r) {
-        const int y = y0 + 2 * int(r);
-        // The tile scissor: pixels beyond an odd framebuffer edge belong to no tile.
-        const unsigned rowScissor = y + 1 < tile.y1 ? 0b1111u : 0b0011u;
-        // P0's edge values as three scalars, not an array: GCC kept the array on the stack and
-        // its every step went through memory (perf: a quarter of this loop's time on that load).
-        const int64_t down = 2 * int64_t(r);
-        int64_t e0 = first.start[0] + down * first.stepY[0], e1 = first.start[1] + down * first.stepY[1],
-                e2 = first.start[2] + down * first.stepY[2];
-        const int64_t step0 = 2 * first.stepX[0], step1 = 2 * first.stepX[1], step2 = 2 * first.stepX[2];
-        const uint8_t* const masks = rowMasks + r * stride;
-        size_t covered = 0;
-        for (size_t q = 0; q < quadCount; ++q) {
-            const int x = x0 + 2 * int(q);
-            const unsigned scissor = x + 1 < tile.x1 ? rowScissor : rowScissor & 0b0101u;
-            const uint8_t mask = uint8_t(masks[q] & scissor);
-            QuadFragment& quad = slots[count];
-            quad.x = x;
-            quad.y = y;
-            quad.mask = mask;
-            quad.edgeAtP0 = {e0, e1, e2};
-            e0 += step0;
-            e1 += step1;
-            e2 += step2;
-            count += mask != 0;
-            // The baseline x86-64 build has no POPCNT: std::popcount would be a libgcc call.
-            covered += size_t((mask & 1) + ((mask >> 1) & 1) + ((mask >> 2) & 1) + (mask >> 3));
-        }
-        worker.stats.coveredPixels += covered;
-    }
-    if (count == 0) return;
-    worker.stats.quads += count;
-    sink.Shade(t, std::span<const QuadFragment>(slots, count), tile);
+    const size_t capacity = rows * quadCount + kMaxQuadsPerVector;
+    QuadList quads;
+    int32_t* const x = ScratchOf(worker.quadX, capacity);
+    int32_t* const y = ScratchOf(worker.quadY, capacity);
+    uint8_t* const masks = ScratchOf(worker.quadMasks, capacity);
+    const CompactedQuads kept = CompactQuads(rowMasks, rows, quadCount, stride, x0, y0, tile.x1, tile.y1, x, y, masks);
+    if (kept.quads == 0) return;
+    worker.stats.quads += kept.quads;
+    worker.stats.coveredPixels += kept.coveredPixels;
+    quads.x = x;
+    quads.y = y;
+    quads.mask = masks;
+    quads.count = kept.quads;
+    sink.Shade(t, quads, tile);
 }
 
 }  // namespace

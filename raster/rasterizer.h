@@ -26,17 +26,28 @@ struct QuadFragment {
     /// tile). Uncovered pixels are helpers: their edge values are still exact (R8), for
     /// derivatives.
     uint8_t mask = 0;
-    /// edgeAtP0[i] = E_i at P0's centre, unbiased (EdgeFunction::AtPixel); Edge gives every pixel's.
-    std::array<int64_t, 3> edgeAtP0{};
-
     /// E_i at Pp's centre, exact: Edge(t, 0, p) + Edge(t, 1, p) + Edge(t, 2, p) equals the
     /// triangle's doubleArea, and Edge(t, i, p) / doubleArea is vertex[i]'s barycentric weight.
-    /// `t` is the triangle the quad was rasterized for. (P0's values alone are stored: the other
-    /// three are one step of the edge away, and a quad of 12 values cost its writing and reading.)
+    /// `t` is the triangle the quad was rasterized for.
     int64_t Edge(const TriangleSetup& t, int i, int p) const {
-        const EdgeFunction& e = t.edge[size_t(i)];
-        return edgeAtP0[size_t(i)] + (p & 1) * e.StepX() + (p >> 1) * e.StepY();
+        return t.edge[size_t(i)].AtPixel(x + (p & 1), y + (p >> 1));
     }
+};
+
+/// The covered quads of one triangle in one tile, in row-major order, as parallel arrays: quad k
+/// is (x[k], y[k], mask[k]). The rasterizer writes them in this form (CompactQuads,
+/// quad_coverage.h) so that a sink's SIMD kernels read them as they are; a quad of positions
+/// and masks is 9 bytes, where one with its edge values was 40. Past `count`, each array has
+/// kMaxQuadsPerVector more readable elements (of no meaning), so kernels may load whole vectors.
+struct QuadList {
+    const int32_t* x = nullptr;
+    const int32_t* y = nullptr;
+    const uint8_t* mask = nullptr;
+    size_t count = 0;
+
+    size_t size() const { return count; }
+    bool empty() const { return count == 0; }
+    QuadFragment operator[](size_t k) const { return {x[k], y[k], mask[k]}; }
 };
 
 /// Receives the covered quads. Shade is called once per (tile, triangle) pair that covers a
@@ -55,8 +66,7 @@ public:
     /// Called after a tile's last Shade call, on the same thread: its pixels are final (the
     /// frame's other tiles may still be drawing).
     virtual void EndTile(const PixelRect& /*tile*/) {}
-    virtual void Shade(const TriangleSetup& triangle, std::span<const QuadFragment> quads,
-                       const PixelRect& tile) = 0;
+    virtual void Shade(const TriangleSetup& triangle, const QuadList& quads, const PixelRect& tile) = 0;
 };
 
 struct RasterOptions {

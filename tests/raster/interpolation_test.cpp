@@ -321,6 +321,87 @@ TEST_CASE("interpolation: the kernel equals the scalar reference on every compil
     CHECK(checked > 10000);
 }
 
+TEST_CASE("interpolation: QuadPixelEdges gives every quad pixel's exact edge values on every compiled SIMD target") {
+    // Triangles of every size anywhere in the largest frame (far from the origin E's constant term
+    // is far beyond int32: the kernel's arithmetic modulo 2^32 must still give the exact value),
+    // each with quads at random even positions over its bounds widened by the quad alignment
+    // (helpers included), in batches of every length 0..40 (partial vectors on every target).
+    constexpr int kFrame = kMaxFramebufferSide;
+    std::mt19937_64 rng(4242);
+    struct Case {
+        TriangleSetup triangle;
+        std::vector<int32_t> x, y;
+        std::array<std::vector<int32_t>, 3> expected;
+    };
+    std::vector<Case> cases;
+    size_t skippedShifted = 0, farFromOrigin = 0;
+    while (cases.size() < 600) {
+        const int size = int(UniformInt(rng, 1, 300));
+        const int cx = int(UniformInt(rng, size, kFrame - size)), cy = int(UniformInt(rng, size, kFrame - size));
+        std::array<FixedPoint, 3> corners;
+        for (FixedPoint& c : corners) {
+            c = {int32_t(UniformInt(rng, (cx - size) * kSubpixelScale, (cx + size) * kSubpixelScale)),
+                 int32_t(UniformInt(rng, (cy - size) * kSubpixelScale, (cy + size) * kSubpixelScale))};
+        }
+        Case c;
+        if (SetupTriangle(corners, kFrame, kFrame, 0, &c.triangle) != SetupResult::Accepted) continue;
+        const TriangleSetup& t = c.triangle;
+        // The renderer's condition for the kernel: shift 0 over the widened bounds.
+        int64_t maxAbs = 0, atOrigin = 0;
+        for (const EdgeFunction& e : t.edge) {
+            for (const int x : {t.bounds.x0 - 2, t.bounds.x1 + 1})
+                for (const int y : {t.bounds.y0 - 2, t.bounds.y1 + 1}) maxAbs = std::max(maxAbs, std::abs(e.AtPixel(x, y)));
+            atOrigin = std::max(atOrigin, std::abs(e.AtPixel(0, 0)));
+        }
+        if (EdgeShiftFor(maxAbs) != 0) {
+            ++skippedShifted;
+            continue;
+        }
+        farFromOrigin += atOrigin > std::numeric_limits<int32_t>::max();
+        const size_t n = cases.size() % 41;
+        for (size_t k = 0; k < n; ++k) {
+            c.x.push_back(int32_t(UniformInt(rng, (t.bounds.x0 - 1) / 2, (t.bounds.x1 - 1) / 2) * 2));
+            c.y.push_back(int32_t(UniformInt(rng, (t.bounds.y0 - 1) / 2, (t.bounds.y1 - 1) / 2) * 2));
+        }
+        for (int i = 0; i < 3; ++i) c.expected[size_t(i)].resize(4 * n);
+        QuadPixelEdgesScalar(t, c.x.data(), c.y.data(), n, c.expected[0].data(), c.expected[1].data(),
+                             c.expected[2].data());
+        for (size_t k = 0; k < n; ++k) {
+            for (int p = 0; p < 4; ++p) {
+                const std::array<int64_t, 3> exact = t.EdgeValuesAt(c.x[k] + (p & 1), c.y[k] + (p >> 1));
+                for (size_t i = 0; i < 3; ++i) REQUIRE(c.expected[i][4 * k + size_t(p)] == exact[i]);  // fits int32
+            }
+        }
+        cases.push_back(std::move(c));
+    }
+    CHECK(farFromOrigin > 300);
+    MESSAGE("triangles of shift > 0, not the kernel's: " << skippedShifted);
+
+    size_t checked = 0;
+    const std::vector<std::string> ran = softcam::test::ForEachSimdTarget([&](const std::string& target) {
+        size_t mismatches = 0, overwrites = 0;
+        for (const Case& c : cases) {
+            const size_t n = c.x.size();
+            constexpr int32_t kSentinel = 0x5A5A5A5A;
+            std::array<std::vector<int32_t>, 3> e;
+            for (std::vector<int32_t>& v : e) v.assign(4 * n + 80, kSentinel);
+            QuadPixelEdges(QuadEdgeEquationsOf(c.triangle), c.x.data(), c.y.data(), n, e[0].data(), e[1].data(),
+                           e[2].data());
+            for (size_t i = 0; i < 3; ++i) {
+                for (size_t j = 0; j < 4 * n; ++j) mismatches += e[i][j] != c.expected[i][j];
+                for (size_t j = 4 * n; j < e[i].size(); ++j) overwrites += e[i][j] != kSentinel;
+            }
+            checked += n;
+        }
+        CAPTURE(target);
+        CHECK(mismatches == 0);
+        CHECK(overwrites == 0);
+    });
+    MESSAGE("quad pixel edge kernel ran on: " << softcam::test::Join(ran));
+    CHECK(ran.size() > 1);
+    CHECK(checked > 10000);
+}
+
 TEST_CASE("interpolation: at a vertex the result is that vertex's value, quantised (R6)") {
     std::mt19937_64 rng(7);
     constexpr double kUnit = 0x1p-24;                 // float's unit roundoff

@@ -55,8 +55,13 @@ class RecordingSink : public QuadSink {
 public:
     RecordingSink(int width, int height) : width_(width), pixels_(size_t(width) * height) {}
 
-    void Shade(const TriangleSetup& t, std::span<const QuadFragment> quads, const PixelRect& tile) override {
-        for (const QuadFragment& quad : quads) {
+    void Shade(const TriangleSetup& t, const QuadList& quads, const PixelRect& tile) override {
+        for (size_t k = 0; k < quads.size(); ++k) {
+            const QuadFragment quad = quads[k];
+            // Row-major order (the interface's promise).
+            if (k > 0 && (quads.y[k] < quads.y[k - 1] || (quads.y[k] == quads.y[k - 1] && quads.x[k] <= quads.x[k - 1]))) {
+                ++violations;
+            }
             if (quad.x % 2 != 0 || quad.y % 2 != 0 || quad.mask == 0 || quad.mask > 15) ++violations;
             for (int p = 0; p < 4; ++p) {
                 const int x = quad.x + (p & 1), y = quad.y + (p >> 1);
@@ -698,6 +703,65 @@ TEST_CASE("The multi-row coverage kernel equals the scalar reference row by row,
     CHECK(ran.size() > 1);
     CHECK(rowsChecked > 1000);
     CHECK(narrowTriangles > 100);
+}
+
+TEST_CASE("CompactQuads keeps the covered quads in order with the tile scissor, as the scalar reference, on every compiled SIMD target") {
+    // Rows of random masks (the bytes past each row's quadCount too, up to its capacity: they are
+    // not the row's and must be ignored), at random even origins, with the scissor's limits
+    // beyond the rows or cutting their last column and row (an odd frame edge).
+    std::mt19937 rng(808);
+    struct Case {
+        std::vector<uint8_t> masks;
+        size_t rows = 0, quadCount = 0, stride = 0;
+        int x0 = 0, y0 = 0, xLimit = 0, yLimit = 0;
+    };
+    std::vector<Case> cases;
+    for (size_t k = 0; k < 400; ++k) {
+        Case c;
+        c.quadCount = k % 37;
+        c.rows = 1 + k % 5;
+        c.stride = QuadMaskCapacity(c.quadCount) + (k % 3) * 16;
+        c.x0 = 2 * std::uniform_int_distribution<int>(0, 2000)(rng);
+        c.y0 = 2 * std::uniform_int_distribution<int>(0, 2000)(rng);
+        const int right = c.x0 + 2 * int(c.quadCount), bottom = c.y0 + 2 * int(c.rows);
+        c.xLimit = k % 4 == 1 ? right - 1 : right + int(k % 7);
+        c.yLimit = k % 4 == 2 ? bottom - 1 : k % 4 == 3 ? c.y0 + 1 : bottom + int(k % 5);
+        // Mostly empty or full quads, as a triangle's bounds have, and some of every mask.
+        std::uniform_int_distribution<int> kind(0, 9), any(0, 15);
+        c.masks.resize(c.rows * c.stride);
+        for (uint8_t& m : c.masks) {
+            const int draw = kind(rng);
+            m = uint8_t(draw < 4 ? 0 : draw < 7 ? 15 : any(rng));
+        }
+        cases.push_back(std::move(c));
+    }
+    size_t keptQuads = 0, cutQuads = 0;
+    const std::vector<std::string> ran = softcam::test::ForEachSimdTarget([&](const std::string& target) {
+        size_t mismatches = 0, overwrites = 0;
+        for (const Case& c : cases) {
+            const size_t capacity = c.rows * c.quadCount + kMaxQuadsPerVector;
+            std::vector<int32_t> x(capacity + 1, -7), y(capacity + 1, -7), rx(capacity), ry(capacity);
+            std::vector<uint8_t> m(capacity + 1, 0xEE), rm(capacity);
+            const CompactedQuads kernel = CompactQuads(c.masks.data(), c.rows, c.quadCount, c.stride, c.x0, c.y0,
+                                                       c.xLimit, c.yLimit, x.data(), y.data(), m.data());
+            const CompactedQuads reference = CompactQuadsScalar(c.masks.data(), c.rows, c.quadCount, c.stride, c.x0,
+                                                                c.y0, c.xLimit, c.yLimit, rx.data(), ry.data(), rm.data());
+            mismatches += kernel.quads != reference.quads || kernel.coveredPixels != reference.coveredPixels;
+            for (size_t q = 0; q < std::min(kernel.quads, reference.quads); ++q) {
+                mismatches += x[q] != rx[q] || y[q] != ry[q] || m[q] != rm[q];
+                cutQuads += rm[q] != c.masks[size_t((ry[q] - c.y0) / 2) * c.stride + size_t((rx[q] - c.x0) / 2)];
+            }
+            overwrites += x.back() != -7 || y.back() != -7 || m.back() != 0xEE;  // nothing past the capacity
+            keptQuads += reference.quads;
+        }
+        CAPTURE(target);
+        CHECK(mismatches == 0);
+        CHECK(overwrites == 0);
+    });
+    MESSAGE("quad compaction kernel ran on: " << softcam::test::Join(ran));
+    CHECK(ran.size() > 1);
+    CHECK(keptQuads > 5000);
+    CHECK(cutQuads > 100);  // the scissor took pixels off
 }
 
 TEST_CASE("The rasterizer gives identical output on every compiled SIMD target (R22)") {
