@@ -452,8 +452,11 @@ void BenchKernels() {
                                            addressBuffer.data() + 2 * stride, addressBuffer.data() + 3 * stride,
                                            addressBuffer.data() + 4 * stride, addressBuffer.data() + 5 * stride};
     std::vector<uint8_t> quadMasks(kQuads, 0xF);
-    std::vector<float*> quadPixels(kPixels);
-    for (size_t k = 0; k < kPixels; ++k) quadPixels[k] = samples[k].data();
+    // The quads tile a frame two rows high left to right (quad q at (2q, 0)): `samples`, rows of
+    // 2 kQuads pixels.
+    std::vector<int32_t> quadX(kQuads), quadY(kQuads, 0);
+    for (size_t q = 0; q < kQuads; ++q) quadX[q] = int32_t(2 * q);
+    const raster::QuadPixels quadPixels{samples[0].data(), 8 * kQuads, quadX.data(), quadY.data()};
 
     struct ResetTargets {
         ~ResetTargets() { hwy::SetSupportedTargetsForTest(0); }
@@ -589,7 +592,7 @@ void BenchKernels() {
             batch.qu = row.qu.data();
             batch.qv = row.qv.data();
             batch.masks = quadMasks.data();
-            batch.out = quadPixels.data();
+            batch.out = quadPixels;
             batch.quads = kQuads;
             // NaN first: a pass that wrote nothing shows in the checksum.
             for (std::array<float, 4>& c : samples) c.fill(std::numeric_limits<float>::quiet_NaN());

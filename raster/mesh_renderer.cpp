@@ -342,7 +342,6 @@ public:
     void Shade(const TriangleSetup& triangle, const QuadList& quads, const PixelRect& /*tile*/) override {
         const TriangleShading& s = shading_[triangle.id];
         thread_local std::vector<int32_t> buffer;
-        thread_local std::vector<float*> pixels;
         thread_local std::vector<FrameSampler::QuadLod> lods;
         const size_t n = 4 * quads.size();
         // qu and qv are followed by the kAddressBlock elements SampleQuads may read.
@@ -353,9 +352,6 @@ public:
         int32_t* qv = scratch + 4 * stride;
         std::fill(qu + n, qu + stride, 0);
         std::fill(qv + n, qv + stride, 0);
-        float** const quadPixelsAll = ScratchOf(pixels, n);
-        const int width = out_.Width(), height = out_.Height();
-        const size_t rowFloats = 4 * size_t(width);
         const int shift = s.shift;
         if (shift == 0) {
             // Most triangles: every |E| over the triangle's widened bounds is below 2^30
@@ -370,21 +366,6 @@ public:
                 }
             }
         }
-        // Every pixel's address without a branch (a test of each mask bit mispredicted at every
-        // partly covered quad); the sampler writes only the covered ones. A helper beyond an odd
-        // frame edge gets its quad's P0 instead: no pointer leaves the frame.
-        float* const frame = out_.Pixel(0, 0);
-        for (size_t q = 0; q < quads.size(); ++q) {
-            const int x = quads.x[q], y = quads.y[q];
-            float* const p0 = frame + size_t(y) * rowFloats + 4 * size_t(x);
-            const size_t right = x + 1 < width ? 4 : 0;
-            const size_t down = y + 1 < height ? rowFloats : 0;
-            float** const quadPixels = quadPixelsAll + 4 * q;
-            quadPixels[0] = p0;
-            quadPixels[1] = p0 + right;
-            quadPixels[2] = p0 + down;
-            quadPixels[3] = p0 + down + right;
-        }
         InterpolateTexcoords(s.planes, e[0], e[1], e[2], n, qu, qv);
 
         FrameSampler::QuadBatch batch;
@@ -394,7 +375,8 @@ public:
         batch.qu = qu;
         batch.qv = qv;
         batch.masks = quads.mask;
-        batch.out = quadPixelsAll;
+        // Each covered pixel's address is formed where it is written (PixelDestination).
+        batch.out = {out_.Pixel(0, 0), 4 * size_t(out_.Width()), quads.x, quads.y};
         batch.quads = quads.size();
         sampler_.SampleQuads(batch, debug_ ? ScratchOf(lods, quads.size()) : nullptr);
         if (!debug_) return;

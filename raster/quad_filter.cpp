@@ -86,7 +86,7 @@ bool FilterQuadsKernel(const QuadFilterRun& run) {
     const TexelOffsets fineOffsets = run.fineOffsets, coarseOffsets = run.coarseOffsets;
     const LevelSelection* const selections = run.selections;
     const uint8_t* const masks = run.masks;
-    float* const* const out = run.out;
+    const QuadPixels out = run.out;
     float* const helper = run.helper;
     const size_t quads = run.quads;
     for (size_t q = 0; q < quads; ++q) {
@@ -95,7 +95,8 @@ bool FilterQuadsKernel(const QuadFilterRun& run) {
         const VF weight = hn::Set(df, static_cast<float>(delta) * (1.0f / 256.0f));
         const size_t k = 4 * q;
         float* dst[4];
-        for (size_t p = 0; p < 4; ++p) dst[p] = PixelDestination(out, helper, mask, k + p);
+        const uintptr_t p0 = QuadP0Address(out, q);
+        for (unsigned p = 0; p < 4; ++p) dst[p] = PixelDestination(p0, out.rowFloats, helper, mask, p);
         VF rgba = Bilinear(fine, fineOffsets, k);
         if (delta != 0) rgba = Lerp(rgba, Bilinear(coarse, coarseOffsets, k), weight);  // per quad
         StoreTexels(rgba, dst);

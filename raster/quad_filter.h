@@ -29,23 +29,31 @@ struct QuadFilterRun {
     const LevelSelection* selections = nullptr;
     /// Per quad: which pixels are covered (bit p: pixel p).
     const uint8_t* masks = nullptr;
-    /// Per pixel: where a covered pixel's RGBA goes. Helpers are filtered too (from valid
-    /// texels: the addressing clamps or wraps every index) into `helper` and thrown away.
-    float* const* out = nullptr;
+    /// Where the run's covered pixels go (its quad 0 is out's quad 0). Helpers are filtered too
+    /// (from valid texels: the addressing clamps or wraps every index) into `helper` and thrown
+    /// away.
+    QuadPixels out;
     float* helper = nullptr;  ///< four floats
     size_t quads = 0;
 };
 
-/// Where pixel k of a run goes: out[k] where its quad's mask covers it (bit k & 3), else `helper`.
-/// A select on the addresses: GCC compiles the plain conditional to a branch, which mispredicted
-/// at every partly covered quad. Shared by the kernel and FrameSampler's per-pixel loops.
-inline float* PixelDestination(float* const* out, float* helper, unsigned mask, size_t k) {
-    const uintptr_t pixel = reinterpret_cast<uintptr_t>(out[k]);
+/// Where pixel p of quad q goes: its pixel in `out` where the quad's mask covers it, else
+/// `helper`. A select on the addresses, formed as integers (a helper's may lie outside the frame):
+/// GCC compiles the plain conditional to a branch, which mispredicted at every partly covered
+/// quad. Shared by the kernel and FrameSampler's per-pixel loops.
+inline uintptr_t QuadP0Address(const QuadPixels& out, size_t q) {
+    return reinterpret_cast<uintptr_t>(out.frame) +
+           sizeof(float) * (out.rowFloats * size_t(out.y[q]) + 4 * size_t(out.x[q]));
+}
+inline float* PixelDestination(uintptr_t p0, size_t rowFloats, float* helper, unsigned mask, unsigned p) {
+    const uintptr_t pixel = p0 + sizeof(float) * (rowFloats * (p >> 1) + 4 * (p & 1));
     const uintptr_t scratch = reinterpret_cast<uintptr_t>(helper);
-    const uintptr_t select = uintptr_t{0} - ((mask >> (k & 3)) & 1u);  // all ones where covered
+    const uintptr_t select = uintptr_t{0} - ((mask >> p) & 1u);  // all ones where covered
     return reinterpret_cast<float*>((pixel & select) | (scratch & ~select));
 }
-
+inline float* PixelDestination(const QuadPixels& out, float* helper, unsigned mask, size_t q, unsigned p) {
+    return PixelDestination(QuadP0Address(out, q), out.rowFloats, helper, mask, p);
+}
 /// Whether the target dispatch picks now (the best, or the one tests force) has the kernel: AVX-512.
 /// On narrower targets the caller's per-pixel filter is as fast.
 bool QuadFilterAvailable();

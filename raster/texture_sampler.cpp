@@ -503,11 +503,11 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         // The tight loops' inputs as locals, by value: their pixel stores (memcpy) may alias any
         // memory as far as the compiler knows, which otherwise reloads every pointer per pixel.
         const uint8_t* const masks = batch.masks;
-        float* const* const out = batch.out;
+        const QuadPixels out = batch.out;
         alignas(16) float helperPixel[4];
         // Pp's destination: its pixel where covered, else the scratch pixel.
         const auto destination = [&](unsigned mask, size_t q, int p) __attribute__((always_inline)) {
-            return PixelDestination(out, helperPixel, mask, 4 * q + size_t(p));
+            return PixelDestination(out, helperPixel, mask, q, unsigned(p));
         };
         // The common case (every magnified pixel, and bilinear sampling): the same filter as
         // BilinearInto.
@@ -559,7 +559,7 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
             run.coarseOffsets = offsets[1];
             run.selections = anyBlended ? selections.data() + q0 : nullptr;
             run.masks = masks + q0;
-            run.out = out + 4 * q0;
+            run.out = out.From(q0);
             run.helper = helperPixel;
             run.quads = q1 - q0;
             return FilterQuads(run);  // declined if a test changed the target since
@@ -619,18 +619,18 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         }
         for (size_t q = q0; q < q1; ++q) {
             const unsigned mask = masks[q];
-            float* const* quadOut = out + 4 * q;
             for (int p = 0; p < 4; ++p) {
                 if (!(mask & (1u << p))) continue;
+                float* const pixel = destination(mask, q, p);  // covered: the frame's pixel
                 const size_t k = 4 * q + size_t(p);
                 const TexelFootprint fine = fast ? FootprintAt(scratch.level[0], k - k0) : scalarAddress(l, k);
                 if (!blended(q)) {
-                    BilinearInto(texels, l, fine, quadOut[p]);
+                    BilinearInto(texels, l, fine, pixel);
                     continue;
                 }
                 const TexelFootprint coarse = fast ? FootprintAt(scratch.level[1], k - k0) : scalarAddress(l + 1, k);
                 const Rgba f = BilinearRgba(texels, l, fine), c = BilinearRgba(texels, l + 1, coarse);
-                StoreRgba(quadOut[p], Lerp(f, c, static_cast<float>(selections[q].delta) * (1.0f / 256.0f)));
+                StoreRgba(pixel, Lerp(f, c, static_cast<float>(selections[q].delta) * (1.0f / 256.0f)));
             }
         }
         q0 = q1;

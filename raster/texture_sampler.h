@@ -134,6 +134,19 @@ std::array<float, 4> SampleTrilinearFixed(const DirectLevels& texels, const Leve
                                           FixedTexcoord t, bool wrapU);
 
 
+/// Where a batch's covered pixels go (FrameSampler::QuadBatch, QuadFilterRun): quad q's pixel Pp
+/// (P0 (x, y), P1 (x+1, y), P2 (x, y+1), P3 (x+1, y+1)) is the RGBA at frame + rowFloats (y[q] +
+/// (p >> 1)) + 4 (x[q] + (p & 1)). Only covered pixels are written; a helper beyond an odd frame
+/// edge names no pixel of the frame, and its address is never formed as a pointer.
+struct QuadPixels {
+    float* frame = nullptr;
+    size_t rowFloats = 0;  ///< 4 x the frame's width
+    const int32_t* x = nullptr;
+    const int32_t* y = nullptr;
+    /// The same pixels for the quads from q on.
+    QuadPixels From(size_t q) const { return {frame, rowFloats, x + q, y + q}; }
+};
+
 /// The rasterizer's per-quad sampler for one frame: exactly SampleTrilinearFixed's and
 /// SampleBilinearFixed's arithmetic (the same inline code, so the same bits; tested), with what
 /// the per-pixel path would otherwise redo worked out once per frame: each level's size and
@@ -158,7 +171,7 @@ public:
         const int32_t* qu = nullptr;
         const int32_t* qv = nullptr;
         const uint8_t* masks = nullptr;  ///< per quad: bit p set when Pp is covered
-        float* const* out = nullptr;     ///< per quad, 4 pixel pointers (RGBA), used where covered
+        QuadPixels out;                  ///< where each quad's covered pixels go
         size_t quads = 0;
     };
     /// Every quad of the batch (R10-R16): its LOD from R10's coarse derivatives (the offset

@@ -108,6 +108,23 @@ float ReferenceLerp(float a, float b, int k) {
     return a + scaled;
 }
 
+// The pixels a batch of quads writes: a frame two rows high that the quads tile left to right
+// (quad q at (2q, 0)), every pixel first set to `fill`.
+class QuadFrame {
+public:
+    QuadFrame(size_t quads, float fill)
+        : quads_(quads), pixels_(4 * quads, {fill, fill, fill, fill}), x_(quads), y_(quads, 0) {
+        for (size_t q = 0; q < quads; ++q) x_[q] = int32_t(2 * q);
+    }
+    std::array<float, 4>& At(size_t q, int p) { return pixels_[size_t(p >> 1) * 2 * quads_ + 2 * q + size_t(p & 1)]; }
+    QuadPixels Out() { return {pixels_[0].data(), 8 * quads_, x_.data(), y_.data()}; }
+
+private:
+    size_t quads_;
+    std::vector<std::array<float, 4>> pixels_;
+    std::vector<int32_t> x_, y_;
+};
+
 bool SameBits(const std::array<float, 4>& a, const std::array<float, 4>& b) {
     for (int c = 0; c < 4; ++c)
         if (Bits(a[c]) != Bits(b[c])) return false;
@@ -1163,8 +1180,7 @@ TEST_CASE("texture sampler: SampleQuads equals SampleTrilinearFixed and SampleBi
                 // runs of one level alternate with level changes.
                 std::vector<int32_t> qu(4 * batch.quads + kAddressBlock, 0), qv(qu.size(), 0);
                 std::vector<uint8_t> masks(batch.quads);
-                std::vector<std::array<float, 4>> out(4 * batch.quads, {-1, -1, -1, -1});
-                std::vector<float*> pointers(4 * batch.quads);
+                QuadFrame out(batch.quads, -1);
                 double scale = std::ldexp(1.0, static_cast<int>(rng() % 12) - 3);
                 for (size_t q = 0; q < batch.quads; ++q) {
                     if (rng() % 4 == 0) scale = std::ldexp(1.0, static_cast<int>(rng() % 12) - 3) * (1 + (rng() % 256) / 256.0);
@@ -1173,14 +1189,13 @@ TEST_CASE("texture sampler: SampleQuads equals SampleTrilinearFixed and SampleBi
                         const double dx = (p & 1) * scale * 256, dy = (p >> 1) * scale * 256;
                         qu[4 * q + size_t(p)] = static_cast<int32_t>(x0 + dx + double(rng() % 64));
                         qv[4 * q + size_t(p)] = static_cast<int32_t>(y0 + dy + double(rng() % 64));
-                        pointers[4 * q + size_t(p)] = out[4 * q + size_t(p)].data();
                     }
                     masks[q] = static_cast<uint8_t>(1 + rng() % 15);
                 }
                 batch.qu = qu.data();
                 batch.qv = qv.data();
                 batch.masks = masks.data();
-                batch.out = pointers.data();
+                batch.out = out.Out();
                 std::vector<FrameSampler::QuadLod> lods(batch.quads);
                 sampler.SampleQuads(batch, lods.data());
                 const float scaleToTexels = std::ldexp(1.0f, batch.offsetLevel - 8);
@@ -1194,7 +1209,7 @@ TEST_CASE("texture sampler: SampleQuads equals SampleTrilinearFixed and SampleBi
                     lodMismatches += lods[q].lambda8 != lambda8 || lods[q].levels.fine != s.fine ||
                                      lods[q].levels.delta != s.delta || lods[q].levels.nearest != s.nearest;
                     for (int p = 0; p < 4; ++p) {
-                        const std::array<float, 4>& got = out[4 * q + size_t(p)];
+                        const std::array<float, 4>& got = out.At(q, p);
                         if (!(masks[q] & (1 << p))) {
                             mismatches += !SameBits(got, {-1, -1, -1, -1});  // helpers are not written
                             continue;
@@ -1238,24 +1253,21 @@ TEST_CASE("texture sampler: a sampler made under one target samples right under 
     const int64_t originU = 256 * 5 + 17, originV = 256 * 9 + 3;
     std::vector<uint8_t> masks(kQuads, 0xF);
     const std::vector<std::string> ran = test::ForEachSimdTarget([&](const std::string& target) {
-        std::vector<std::array<float, 4>> out(4 * kQuads);
-        for (std::array<float, 4>& c : out) c.fill(std::numeric_limits<float>::quiet_NaN());
-        std::vector<float*> pointers(out.size());
-        for (size_t k = 0; k < out.size(); ++k) pointers[k] = out[k].data();
+        QuadFrame out(kQuads, std::numeric_limits<float>::quiet_NaN());
         FrameSampler::QuadBatch batch;
         batch.originU = originU;
         batch.originV = originV;
         batch.qu = qu.data();
         batch.qv = qv.data();
         batch.masks = masks.data();
-        batch.out = pointers.data();
+        batch.out = out.Out();
         batch.quads = kQuads;
         std::vector<FrameSampler::QuadLod> lods(kQuads);
         sampler.SampleQuads(batch, lods.data());
         size_t mismatches = 0;
-        for (size_t k = 0; k < out.size(); ++k) {
+        for (size_t k = 0; k < 4 * kQuads; ++k) {
             const FixedTexcoord t{originU + qu[k], originV + qv[k]};
-            mismatches += !SameBits(out[k], SampleTrilinearFixed(texels, lods[k / 4].levels, t, true));
+            mismatches += !SameBits(out.At(k / 4, int(k % 4)), SampleTrilinearFixed(texels, lods[k / 4].levels, t, true));
         }
         CAPTURE(target);
         CHECK(mismatches == 0);
