@@ -41,7 +41,7 @@ struct RasterDebug {
 
 struct RasterRenderOptions {
     /// Screen tile side (even, >= 2) and worker threads (0 = all cores).
-    int tileSize = 64;
+    int tileSize = kDefaultTileSize;
     int threads = 0;
     /// Trilinear between the two levels around lambda, or bilinear on the nearest level.
     bool trilinear = true;

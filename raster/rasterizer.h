@@ -69,9 +69,14 @@ public:
     virtual void Shade(const TriangleSetup& triangle, const QuadList& quads, const PixelRect& tile) = 0;
 };
 
+/// The default screen tile side. Frames are the same for any size (D1); 128 was the fastest of
+/// 32-256 at 1920x1080 on the reference machine (a sixth fewer bin entries and per-tile
+/// calls than 64, and a tile's 256 KB of float pixels still in L2; docs/benchmarks.md, 2026-12-22).
+inline constexpr int kDefaultTileSize = 128;
+
 struct RasterOptions {
     /// Side of the square screen tiles in pixels: even, at least 2 (R8), e.g. 16 to 256.
-    int tileSize = 64;
+    int tileSize = kDefaultTileSize;
     /// Worker threads; 0 = oneTBB's default (all cores).
     int threads = 0;
     /// Rasterize every triangle with the int64 kernel, even those that fit int32 (R4's test).

@@ -50,7 +50,7 @@ void AddInputMappingOptions(CLI::App* command, InputMappingOptions* options);
 
 /// The rasterizer's flags, shared by render and bench.
 struct RasterFlags {
-    int tileSize = 64;
+    int tileSize = raster::kDefaultTileSize;
     std::string simdTarget = "auto";
 };
 /// Adds --tile-size and --simd-target.

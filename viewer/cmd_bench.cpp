@@ -61,7 +61,7 @@ struct CaseConfig {
     /// complete (every tile loaded first: render's path) or progressive (the viewer's: one pass
     /// draws from the resident tiles and records what it touches; metered from resident tiles).
     std::string mode = "complete";
-    int frames = 20, warmup = 2, threads = 0, tileSize = 64;
+    int frames = 20, warmup = 2, threads = 0, tileSize = raster::kDefaultTileSize;
 };
 
 using Clock = std::chrono::steady_clock;
