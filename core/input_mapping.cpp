@@ -122,26 +122,48 @@ double InputMapping::CentreLongitude() const {
     return 0.5 * (thetaLeft + thetaRight);
 }
 
-Vec3 InputMapping::TexelToDirection(double u, double v) const {
+Vec3 InputMapping::TexelToDirection(double u, double v) const { return DirectionFromTerms(ColumnTerms(u), RowTerms(v)); }
+
+InputMapping::AxisTerms InputMapping::ColumnTerms(double u) const {
+    AxisTerms t;
+    if (projection == Projection::Planar) {
+        t.a = (u - cx) / focal;
+        return t;
+    }
+    const double theta = thetaLeft + (u / width) * (thetaRight - thetaLeft);
+    dmath::SinCos(theta, &t.a, &t.b);  // sin, cos of the longitude
+    return t;
+}
+
+InputMapping::AxisTerms InputMapping::RowTerms(double v) const {
+    AxisTerms t;
+    switch (projection) {
+        case Projection::Planar:
+            t.a = (cy - v) / focal;
+            break;
+        case Projection::Cylindrical:
+            t.a = top + (v / height) * (bottom - top);  // the height on the unit cylinder
+            break;
+        case Projection::Spherical:
+            dmath::SinCos(top + (v / height) * (bottom - top), &t.a, &t.b);  // sin, cos of the latitude
+            break;
+    }
+    return t;
+}
+
+Vec3 InputMapping::DirectionFromTerms(const AxisTerms& column, const AxisTerms& row) const {
     Vec3 d;
     switch (projection) {
         case Projection::Planar:
-            d = Normalize(Vec3((u - cx) / focal, (cy - v) / focal, 1.0));
+            d = Normalize(Vec3(column.a, row.a, 1.0));
             break;
-        case Projection::Cylindrical: {
-            const double theta = thetaLeft + (u / width) * (thetaRight - thetaLeft);
-            const double h = top + (v / height) * (bottom - top);
-            double s, c;
-            dmath::SinCos(theta, &s, &c);
-            d = Normalize(Vec3(s, h, c));
+        case Projection::Cylindrical:
+            d = Normalize(Vec3(column.a, row.a, column.b));
             break;
-        }
-        case Projection::Spherical: {
-            const double theta = thetaLeft + (u / width) * (thetaRight - thetaLeft);
-            const double phi = top + (v / height) * (bottom - top);
-            d = DirectionFromLonLat(theta, phi);
+        case Projection::Spherical:
+            // DirectionFromLonLat's products: (cos phi sin theta, sin phi, cos phi cos theta).
+            d = Vec3(row.b * column.a, row.a, row.b * column.b);
             break;
-        }
     }
     return pose * d;
 }

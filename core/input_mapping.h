@@ -90,6 +90,17 @@ struct InputMapping {
     /// Unit world direction of texel coordinates (u, v) (ALGORITHMS §2.2). Defined for any (u, v),
     /// also outside the extent (the mapping's natural continuation).
     Vec3 TexelToDirection(double u, double v) const;
+    /// TexelToDirection in two halves, for callers that evaluate the points of a grid: what
+    /// depends on u alone (a column's terms: planar (u - cx) / focal; otherwise the longitude's
+    /// sine and cosine), what depends on v alone (a row's), and their combination.
+    /// TexelToDirection(u, v) is DirectionFromTerms(ColumnTerms(u), RowTerms(v)), so the two
+    /// give the same bits.
+    struct AxisTerms {
+        double a = 0, b = 0;
+    };
+    AxisTerms ColumnTerms(double u) const;
+    AxisTerms RowTerms(double v) const;
+    Vec3 DirectionFromTerms(const AxisTerms& column, const AxisTerms& row) const;
     /// Texel coordinates of a world direction (ALGORITHMS §2.3), with the +-180 degree wrap.
     /// Outside the extent, `inside` is false but (u, v) still holds the continuation, which the
     /// exact renderer's footprint estimate uses for helper pixels.

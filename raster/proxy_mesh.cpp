@@ -106,6 +106,7 @@ public:
                 lattices[k] = inherited.empty() ? Lattice(frontier[k]) : Lattice(frontier[k], inherited[k]);
             }
             deferring_ = false;
+            PrepareTerms(frontier[0].depth, pending_.size());
             ProjectPending();
             std::vector<Evaluation> evaluations(frontier.size());
             tbb::parallel_for(tbb::blocked_range<size_t>(0, frontier.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
@@ -164,7 +165,67 @@ private:
         if (wrapU_ && I == spanI_) I = 0;
         if (topPole_ && J == 0) return mapping_.pose * Vec3(0, 1, 0);
         if (bottomPole_ && J == spanJ_) return mapping_.pose * Vec3(0, -1, 0);
+        const int64_t unit = latticeTerms_.unit;
+        if (unit != 0 && I % unit == 0 && J % unit == 0) {
+            return mapping_.DirectionFromTerms(latticeTerms_.columns[size_t(I / unit)],
+                                               latticeTerms_.rows[size_t(J / unit)]);
+        }
         return mapping_.TexelToDirection(LatticeU(I), LatticeV(J));
+    }
+
+    // The mapping's column and row terms (InputMapping::ColumnTerms, RowTerms) of a depth's
+    // lattice points and of its cells' centroid test points, worked out once per depth: a
+    // level's points share a few thousand columns and rows, and evaluating the trigonometry
+    // twice per point and per test point was a third of the projections' time. The same bits
+    // as TexelToDirection (InputMapping's contract). Only where the grid is not much larger than
+    // the points that use it (a deep level refines a few cells at a singular point).
+    struct LatticeTerms {
+        int64_t unit = 0;  ///< columns[k] holds lattice column k * unit; 0: none
+        std::vector<InputMapping::AxisTerms> columns, rows;
+    };
+    struct CentroidTerms {
+        int depth = -1;  ///< the cells' depth; -1: none
+        /// Per cell column i (row j) at that depth: the terms of the two centroids' u (v).
+        std::vector<InputMapping::AxisTerms> columnA, columnB, rowA, rowB;
+    };
+    void PrepareTerms(int depth, size_t points) {
+        const int64_t unit = Step(Cell{depth, 0, 0}) / 2;
+        const size_t columns = size_t(spanI_ / unit) + 1, rows = size_t(spanJ_ / unit) + 1;
+        latticeTerms_.unit = 0;
+        centroidTerms_.depth = -1;
+        if (unit == 0 || columns + rows > 2 * points + 64) return;
+        latticeTerms_.columns.resize(columns);
+        latticeTerms_.rows.resize(rows);
+        const int64_t s = 2 * unit;  // the cells' side
+        const size_t cellColumns = size_t(spanI_ / s), cellRows = size_t(spanJ_ / s);
+        centroidTerms_.columnA.resize(cellColumns);
+        centroidTerms_.columnB.resize(cellColumns);
+        centroidTerms_.rowA.resize(cellRows);
+        centroidTerms_.rowB.resize(cellRows);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, columns + rows, 256), [&](const tbb::blocked_range<size_t>& r) {
+            ScopedFpEnvironment fp;
+            for (size_t k = r.begin(); k < r.end(); ++k) {
+                if (k < columns) {
+                    latticeTerms_.columns[k] = mapping_.ColumnTerms(LatticeU(int64_t(k) * unit));
+                    if (k < cellColumns) {
+                        // EvaluateCell's centroid coordinates, exactly as it forms them.
+                        const double u0 = LatticeU(int64_t(k) * s), u1 = LatticeU(int64_t(k + 1) * s);
+                        centroidTerms_.columnA[k] = mapping_.ColumnTerms((u0 + 2 * u1) / 3);
+                        centroidTerms_.columnB[k] = mapping_.ColumnTerms((2 * u0 + u1) / 3);
+                    }
+                    continue;
+                }
+                const size_t j = k - columns;
+                latticeTerms_.rows[j] = mapping_.RowTerms(LatticeV(int64_t(j) * unit));
+                if (j < cellRows) {
+                    const double w0 = LatticeV(int64_t(j) * s), w1 = LatticeV(int64_t(j + 1) * s);
+                    centroidTerms_.rowA[j] = mapping_.RowTerms((2 * w0 + w1) / 3);
+                    centroidTerms_.rowB[j] = mapping_.RowTerms((w0 + 2 * w1) / 3);
+                }
+            }
+        });
+        latticeTerms_.unit = unit;
+        centroidTerms_.depth = depth;
     }
 
     // The vertex of lattice point (I, J), created on first use. While `deferring_`, new vertices
@@ -232,8 +293,11 @@ private:
 
     // The true screen position of texel point (u, v).
     bool Truth(double u, double v, double referenceX, double* x, double* y) const {
+        return TruthOf(mapping_.TexelToDirection(u, v), referenceX, x, y);
+    }
+    bool TruthOf(const Vec3& world, double referenceX, double* x, double* y) const {
         MeshVertex p;
-        ProjectDirection(view_, cullZ_, worldToCamera_ * mapping_.TexelToDirection(u, v), nullptr, &p);
+        ProjectDirection(view_, cullZ_, worldToCamera_ * world, nullptr, &p);
         if (p.status != VertexStatus::Visible || !(p.w > 0)) return false;
         *x = Unwrap(p.x / p.w, referenceX, period_);
         *y = p.y / p.w;
@@ -354,7 +418,16 @@ private:
                 const MeshVertex& p = mesh_.vertices[t.truth];
                 tx = Unwrap(p.x / p.w, dx, period_), ty = p.y / p.w;
             } else if (known) {
-                known = Truth(t.u, t.v, dx, &tx, &ty);
+                // The two centroids (tests 5 and 6), from the depth's terms where prepared.
+                const bool first = &t == &tests[5];
+                if (centroidTerms_.depth == c.depth) {
+                    const CentroidTerms& ct = centroidTerms_;
+                    const Vec3 world = mapping_.DirectionFromTerms(first ? ct.columnA[size_t(c.i)] : ct.columnB[size_t(c.i)],
+                                                                   first ? ct.rowA[size_t(c.j)] : ct.rowB[size_t(c.j)]);
+                    known = TruthOf(world, dx, &tx, &ty);
+                } else {
+                    known = Truth(t.u, t.v, dx, &tx, &ty);
+                }
             }
             if (!known) {
                 e.error = kInfinity;
@@ -640,6 +713,8 @@ private:
         int64_t I, J;
     };
     std::vector<Pending> pending_;
+    LatticeTerms latticeTerms_;
+    CentroidTerms centroidTerms_;
     bool deferring_ = false;
 };
 
