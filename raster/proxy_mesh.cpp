@@ -86,6 +86,7 @@ public:
         // lattice points at 150 degrees, 1920x1080): growing from 2^15 copied and rehashed them
         // twice (mesh stage 8.6-8.8 -> 8.0-8.2 ms at two threads).
         mesh_.vertices.reserve(size_t(1) << 17);
+        latticePoints_.reserve(size_t(1) << 17);
         std::vector<Cell> frontier;
         for (int64_t j = 0; j < rootsV_; ++j)
             for (int64_t i = 0; i < rootsU_; ++i) frontier.push_back({0, i, j});
@@ -106,7 +107,7 @@ public:
                 lattices[k] = inherited.empty() ? Lattice(frontier[k]) : Lattice(frontier[k], inherited[k]);
             }
             deferring_ = false;
-            PrepareTerms(frontier[0].depth, pending_.size());
+            PrepareTerms(frontier[0].depth, mesh_.vertices.size() - projected_);
             ProjectPending();
             std::vector<Evaluation> evaluations(frontier.size());
             tbb::parallel_for(tbb::blocked_range<size_t>(0, frontier.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
@@ -229,28 +230,32 @@ private:
     }
 
     // The vertex of lattice point (I, J), created on first use. While `deferring_`, new vertices
-    // are only allocated and queued, and ProjectPending() projects them in parallel.
+    // are only allocated, and ProjectPending() projects them (those from projected_ on) in
+    // parallel.
     uint32_t Vertex(int64_t I, int64_t J) {
         const auto [index, inserted] = vertexIndex_.TryEmplace(VertexKey(I, J), uint32_t(mesh_.vertices.size()));
         const uint32_t id = *index;  // before anything else may grow the table
         if (!inserted) return id;
+        latticePoints_.push_back({I, J});
         if (deferring_) {
             mesh_.vertices.emplace_back();
-            pending_.push_back({id, I, J});
             return id;
         }
+        SOFTCAM_CHECK(projected_ == mesh_.vertices.size());  // none left unprojected
         mesh_.vertices.push_back(ProjectLattice(I, J));
+        projected_ = mesh_.vertices.size();
         return id;
     }
 
     void ProjectPending() {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, pending_.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+        const size_t begin = projected_, end = mesh_.vertices.size();
+        tbb::parallel_for(tbb::blocked_range<size_t>(begin, end, 256), [&](const tbb::blocked_range<size_t>& r) {
             ScopedFpEnvironment fp;  // R23 on every worker
             for (size_t k = r.begin(); k < r.end(); ++k) {
-                mesh_.vertices[pending_[k].index] = ProjectLattice(pending_[k].I, pending_[k].J);
+                mesh_.vertices[k] = ProjectLattice(latticePoints_[k].I, latticePoints_[k].J);
             }
         });
-        pending_.clear();
+        projected_ = end;
     }
 
     // A pure function of (I, J): the same bits whichever cell or thread asks.
@@ -708,11 +713,15 @@ private:
     FlatHashSet split_{size_t(1) << 12};
     FlatHashSet culled_{size_t(1) << 12};
     FlatHashMap<Evaluation> evaluated_{size_t(1) << 15};
-    struct Pending {
-        uint32_t index;
+    // Each vertex's lattice point, appended as vertices are: the projections read the new ones.
+    // (A queue of pending points reused from level to level made the serial lattice index write
+    // into memory the other workers had just read, a cache-line transfer per few points: at two
+    // threads that phase took half as long again as at one.)
+    struct LatticePoint {
         int64_t I, J;
     };
-    std::vector<Pending> pending_;
+    std::vector<LatticePoint> latticePoints_;
+    size_t projected_ = 0;  ///< vertices [0, projected_) are projected
     LatticeTerms latticeTerms_;
     CentroidTerms centroidTerms_;
     bool deferring_ = false;
