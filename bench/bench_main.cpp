@@ -325,12 +325,14 @@ struct CoverageRows {
     std::string triangle;  // "WxH" of the bounds
     std::vector<raster::QuadRowEdges<int64_t>> edges;
     size_t quadCount = 0, capacity = 0;
+    int x0 = 0, y0 = 0;  // quad (0, 0)'s P0
     std::vector<uint8_t> masks;
 
     explicit CoverageRows(const raster::TriangleSetup& t) {
         const raster::PixelRect& b = t.bounds;
         triangle = std::to_string(b.Width()) + "x" + std::to_string(b.Height());
-        const int x0 = b.x0 & ~1;
+        x0 = b.x0 & ~1;
+        y0 = b.y0 & ~1;
         quadCount = size_t(b.x1 - x0 + 1) / 2;
         capacity = raster::QuadMaskCapacity(quadCount);
         for (int y = b.y0 & ~1; y < b.y1; y += 2) edges.push_back(raster::MakeQuadRowEdges(t, x0, y));
@@ -484,6 +486,44 @@ void BenchKernels() {
         coverage("coverage_int32", smallRows, smallEdges32);
         coverage("coverage_int64", smallRows, smallRows.edges);
         coverage("coverage_int64", largeRows, largeRows.edges);
+
+        // The covered quads of the 120x100 triangle's masks (the last coverage pass's) gathered
+        // into arrays, as the rasterizer does per triangle and tile, and their pixels' edge values
+        // (its shift is 0): per quad of the bounds, and per covered quad.
+        const size_t room = smallRows.Quads() + raster::kMaxQuadsPerVector;
+        std::vector<int32_t> quadXs(room), quadYs(room);
+        std::vector<uint8_t> keptMasks(room);
+        raster::CompactedQuads kept;
+        const double nsCompact = BestNsPerPass([&] {
+            kept = raster::CompactQuads(smallRows.masks.data(), smallRows.edges.size(), smallRows.quadCount,
+                                        smallRows.capacity, smallRows.x0, smallRows.y0, 1920, 1080, quadXs.data(),
+                                        quadYs.data(), keptMasks.data());
+        });
+        PrintKernel({{"benchmark", "kernel"},
+                     {"kernel", "compact_quads"},
+                     {"target", name},
+                     {"triangle", smallRows.triangle},
+                     {"quads", smallRows.Quads()},
+                     {"kept_quads", kept.quads},
+                     {"ns_per_quad", nsCompact / double(smallRows.Quads())},
+                     {"checksum", kept.coveredPixels}});
+        std::array<std::vector<int32_t>, 3> pixelEdges;
+        for (std::vector<int32_t>& e : pixelEdges) e.assign(4 * kept.quads, 0);
+        const raster::QuadEdgeEquations equations = raster::QuadEdgeEquationsOf(small);
+        const double nsEdges = BestNsPerPass([&] {
+            raster::QuadPixelEdges(equations, quadXs.data(), quadYs.data(), kept.quads, pixelEdges[0].data(),
+                                   pixelEdges[1].data(), pixelEdges[2].data());
+        });
+        int64_t edgeSum = 0;
+        for (const std::vector<int32_t>& e : pixelEdges)
+            for (const int32_t v : e) edgeSum += v;
+        PrintKernel({{"benchmark", "kernel"},
+                     {"kernel", "quad_pixel_edges"},
+                     {"target", name},
+                     {"triangle", smallRows.triangle},
+                     {"quads", kept.quads},
+                     {"ns_per_quad", nsEdges / double(kept.quads)},
+                     {"checksum", edgeSum}});
 
         const double nsInterpolate = BestNsPerPass([&] {
             raster::InterpolateTexcoords(planes, e32[0].data(), e32[1].data(), e32[2].data(), kPixels, qu.data(),

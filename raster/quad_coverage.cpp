@@ -5,7 +5,8 @@
 // comparison of E + offset against the edge's threshold, so every lane does exactly what the
 // scalar reference does for that quad, whatever the lane count (R9). Only integer Add, compare,
 // mask logic, IfThenElseZero, Or, BitCast, DemoteTo and TruncateTo are used: nothing R21 bans, and all of
-// it exists on HWY_SCALAR (the g++ 12 fallback) and EMU128.
+// it exists on HWY_SCALAR (the g++ 12 fallback) and EMU128. CompactQuads (below) adds Iota,
+// PromoteTo, FirstN, Compress and CountTrue, integer ops as well.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "raster/quad_coverage.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
@@ -110,18 +111,33 @@ CompactedQuads CompactQuadsKernel(const uint8_t* HWY_RESTRICT masks, size_t rows
     for (size_t r = 0; r < rows; ++r) {
         const int y = y0 + 2 * int(r);
         const V rowScissor = hn::Set(d, y + 1 < yLimit ? 0b1111 : 0b0011);
-        const V rowY = hn::Set(d, y);
         const uint8_t* const rowMasks = masks + r * stride;
         for (size_t q = 0; q < quadCount; q += lanes) {
             const V x = hn::Add(laneX, hn::Set(d, int32_t(2 * q)));
             V mask = hn::And(hn::PromoteTo(d, hn::LoadU(d8, rowMasks + q)), rowScissor);
             mask = hn::IfThenElse(hn::Gt(x, lastColumn), hn::And(mask, leftPixels), mask);
             const auto keep = hn::And(hn::FirstN(d, quadCount - q), hn::Ne(mask, zero));
+            const V kept = hn::IfThenElseZero(keep, mask);
+#if HWY_ARCH_X86 && HWY_TARGET > HWY_AVX3 && HWY_TARGET != HWY_SCALAR
+            // AVX2 to SSSE3: Highway 1.0.3's Compress of 32-bit lanes builds its 1 KiB index
+            // table on the stack at every call under GCC (a constexpr local: `rep movsq` took 60%
+            // of this kernel, 5.7 ns a quad on AVX2), so the lanes go one by one, branch-free:
+            // every lane written at the running count, which advances past the kept ones.
+            HWY_ALIGN int32_t laneMasks[kMaxQuadsPerVector];
+            hn::Store(kept, d, laneMasks);
+            for (size_t k = 0; k < lanes; ++k) {
+                outX[count] = x0 + 2 * int32_t(q + k);
+                outY[count] = y;
+                outMasks[count] = uint8_t(laneMasks[k]);
+                count += laneMasks[k] != 0;
+            }
+#else
+            // AVX-512: vpcompressd. (HWY_SCALAR: one lane, nothing to move.)
             hn::StoreU(hn::Compress(x, keep), d, outX + count);
-            hn::StoreU(rowY, d, outY + count);
+            hn::StoreU(hn::Set(d, y), d, outY + count);
             hn::StoreU(hn::DemoteTo(d8, hn::Compress(mask, keep)), d8, outMasks + count);
             count += hn::CountTrue(d, keep);
-            const V kept = hn::IfThenElseZero(keep, mask);
+#endif
             bits = hn::Add(bits, hn::Add(hn::Add(hn::And(kept, one), hn::And(hn::ShiftRight<1>(kept), one)),
                                          hn::Add(hn::And(hn::ShiftRight<2>(kept), one), hn::ShiftRight<3>(kept))));
         }
