@@ -505,21 +505,24 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         const uint8_t* const masks = batch.masks;
         const QuadPixels out = batch.out;
         alignas(16) float helperPixel[4];
-        // Pp's destination: its pixel where covered, else the scratch pixel.
-        const auto destination = [&](unsigned mask, size_t q, int p) __attribute__((always_inline)) {
-            return PixelDestination(out, helperPixel, mask, q, unsigned(p));
+        // Pp's destination: its pixel where covered, else the scratch pixel; p0 is the quad's
+        // QuadP0Address, formed once per quad.
+        const size_t rowFloats = out.rowFloats;
+        const auto destination = [&](uintptr_t p0, unsigned mask, int p) __attribute__((always_inline)) {
+            return PixelDestination(p0, rowFloats, helperPixel, mask, unsigned(p));
         };
         // The common case (every magnified pixel, and bilinear sampling): the same filter as
         // BilinearInto.
         const auto bilinearLoop = [&](const auto& fetch) __attribute__((always_inline)) {
             for (size_t q = q0; q < q1; ++q) {
                 const unsigned mask = masks[q];
+                const uintptr_t p0 = QuadP0Address(out, q);
                 for (int p = 0; p < 4; ++p) {
                     const size_t k = 4 * (q - q0) + size_t(p);
                     const float* c[4];
                     float a, b;
                     fetch(0, l, k, c, &a, &b, (mask >> p) & 1u);
-                    StoreRgba(destination(mask, q, p), BilinearTexelsWeighted(c[0], c[1], c[2], c[3], a, b));
+                    StoreRgba(destination(p0, mask, p), BilinearTexelsWeighted(c[0], c[1], c[2], c[3], a, b));
                 }
             }
         };
@@ -531,6 +534,7 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                 const unsigned mask = masks[q];
                 const int delta = selection[q].delta;
                 const float weight = static_cast<float>(delta) * (1.0f / 256.0f);
+                const uintptr_t p0 = QuadP0Address(out, q);
                 for (int p = 0; p < 4; ++p) {
                     const size_t k = 4 * (q - q0) + size_t(p);
                     const bool covered = (mask >> p) & 1u;
@@ -539,12 +543,12 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
                     fetch(0, l, k, c, &a, &b, covered);
                     const Rgba f = BilinearTexelsWeighted(c[0], c[1], c[2], c[3], a, b);
                     if (delta == 0) {  // per quad: predictable
-                        StoreRgba(destination(mask, q, p), f);
+                        StoreRgba(destination(p0, mask, p), f);
                         continue;
                     }
                     fetch(1, l + 1, k, c, &a, &b, covered);
                     const Rgba g = BilinearTexelsWeighted(c[0], c[1], c[2], c[3], a, b);
-                    StoreRgba(destination(mask, q, p), Lerp(f, g, weight));
+                    StoreRgba(destination(p0, mask, p), Lerp(f, g, weight));
                 }
             }
         };
@@ -619,9 +623,10 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
         }
         for (size_t q = q0; q < q1; ++q) {
             const unsigned mask = masks[q];
+            const uintptr_t p0 = QuadP0Address(out, q);
             for (int p = 0; p < 4; ++p) {
                 if (!(mask & (1u << p))) continue;
-                float* const pixel = destination(mask, q, p);  // covered: the frame's pixel
+                float* const pixel = destination(p0, mask, p);  // covered: the frame's pixel
                 const size_t k = 4 * q + size_t(p);
                 const TexelFootprint fine = fast ? FootprintAt(scratch.level[0], k - k0) : scalarAddress(l, k);
                 if (!blended(q)) {
