@@ -6,7 +6,8 @@
 // divides (IEEE Div) and quantises, so every lane does exactly what the scalar reference does for
 // that pixel, whatever the lane count (R9). Only ConvertTo, Mul, Add, Div, Eq, IfThenElseZero,
 // Min and Max (on NaN-free data only) and NearestInt are used: nothing R21 bans, and all of it
-// exists on HWY_SCALAR (the g++ 12 fallback) and EMU128.
+// exists on HWY_SCALAR (the g++ 12 fallback) and EMU128. QuadPixelEdges (below) has quads for
+// lanes and uses only integer ops: uint32 Mul and Add, BitCast, LoadU and StoreInterleaved4.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "raster/interpolation.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep

@@ -248,6 +248,7 @@ private:
     }
 
     void ProjectPending() {
+        SOFTCAM_CHECK(latticePoints_.size() == mesh_.vertices.size());  // vertex k is lattice point k
         const size_t begin = projected_, end = mesh_.vertices.size();
         tbb::parallel_for(tbb::blocked_range<size_t>(begin, end, 256), [&](const tbb::blocked_range<size_t>& r) {
             ScopedFpEnvironment fp;  // R23 on every worker

@@ -93,8 +93,9 @@ void QuadRowsCoverageKernel(const QuadRowEdges<T>& edges, size_t rows, size_t qu
 }
 
 // CompactQuads: lanes are quads again, quad q + k of a row in lane k. The scissor is two masks
-// (the row's, and the right edge's where a lane's x reaches it), then Compress keeps the lanes
-// with a pixel left, in order; each array gets a whole vector stored at the running count.
+// (the row's, and the right edge's where a lane's x reaches it); then the lanes with a pixel
+// left are kept, in order, at the running count: by Compress and whole-vector stores on AVX-512
+// (and HWY_SCALAR), lane by lane on the x86 targets between (below).
 CompactedQuads CompactQuadsKernel(const uint8_t* HWY_RESTRICT masks, size_t rows, size_t quadCount, size_t stride,
                                   int x0, int y0, int xLimit, int yLimit, int32_t* HWY_RESTRICT outX,
                                   int32_t* HWY_RESTRICT outY, uint8_t* HWY_RESTRICT outMasks) {
@@ -102,6 +103,7 @@ CompactedQuads CompactQuadsKernel(const uint8_t* HWY_RESTRICT masks, size_t rows
     const hn::Rebind<uint8_t, decltype(d)> d8;
     using V = hn::Vec<decltype(d)>;
     const size_t lanes = hn::Lanes(d);
+    static_assert(hn::MaxLanes(decltype(d)()) <= kMaxQuadsPerVector, "the lane buffers below, the callers' padding");
     const V laneX = hn::Add(hn::Set(d, x0), hn::ShiftLeft<1>(hn::Iota(d, 0)));  // x0 + 2k
     // A quad whose P1 lies at or beyond xLimit (x + 1 >= xLimit) keeps only its left pixels.
     const V lastColumn = hn::Set(d, xLimit - 2);

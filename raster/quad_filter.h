@@ -37,23 +37,23 @@ struct QuadFilterRun {
     size_t quads = 0;
 };
 
-/// Where pixel p of quad q goes: its pixel in `out` where the quad's mask covers it, else
-/// `helper`. A select on the addresses, formed as integers (a helper's may lie outside the frame):
-/// GCC compiles the plain conditional to a branch, which mispredicted at every partly covered
-/// quad. Shared by the kernel and FrameSampler's per-pixel loops.
+/// The address of quad q's P0 in `out`, as an integer: formed once per quad, for PixelDestination.
 inline uintptr_t QuadP0Address(const QuadPixels& out, size_t q) {
     return reinterpret_cast<uintptr_t>(out.frame) +
            sizeof(float) * (out.rowFloats * size_t(out.y[q]) + 4 * size_t(out.x[q]));
 }
+/// Where pixel p of the quad whose P0 is at `p0` goes: its pixel (rows rowFloats floats apart)
+/// where the quad's mask covers it, else `helper`. A select on the addresses, formed as integers
+/// (a helper's may lie outside the frame): GCC compiles the plain conditional to a branch, which
+/// mispredicted at every partly covered quad. Shared by the kernel and FrameSampler's per-pixel
+/// loops.
 inline float* PixelDestination(uintptr_t p0, size_t rowFloats, float* helper, unsigned mask, unsigned p) {
     const uintptr_t pixel = p0 + sizeof(float) * (rowFloats * (p >> 1) + 4 * (p & 1));
     const uintptr_t scratch = reinterpret_cast<uintptr_t>(helper);
     const uintptr_t select = uintptr_t{0} - ((mask >> p) & 1u);  // all ones where covered
     return reinterpret_cast<float*>((pixel & select) | (scratch & ~select));
 }
-inline float* PixelDestination(const QuadPixels& out, float* helper, unsigned mask, size_t q, unsigned p) {
-    return PixelDestination(QuadP0Address(out, q), out.rowFloats, helper, mask, p);
-}
+
 /// Whether the target dispatch picks now (the best, or the one tests force) has the kernel: AVX-512.
 /// On narrower targets the caller's per-pixel filter is as fast.
 bool QuadFilterAvailable();

@@ -13,6 +13,7 @@
 
 #include "core/fp_env.h"
 #include "raster/flat_hash.h"
+#include "raster/interpolation.h"
 #include "raster/quad_coverage.h"
 #include "raster/rasterizer.h"
 #include "raster/setup.h"
@@ -56,6 +57,21 @@ public:
     RecordingSink(int width, int height) : width_(width), pixels_(size_t(width) * height) {}
 
     void Shade(const TriangleSetup& t, const QuadList& quads, const PixelRect& tile) override {
+        // The sampling sink's edge values (QuadPixelEdges, for triangles whose |E| over the bounds
+        // widened by the quads stays below 2^30: shift 0) from this very QuadList, its padding
+        // included, against the exact ones below.
+        int64_t maxEdge = 0;
+        for (const EdgeFunction& e : t.edge)
+            for (const int x : {t.bounds.x0 - 2, t.bounds.x1 + 1})
+                for (const int y : {t.bounds.y0 - 2, t.bounds.y1 + 1}) maxEdge = std::max(maxEdge, std::abs(e.AtPixel(x, y)));
+        const bool kernelEdges = EdgeShiftFor(maxEdge) == 0;
+        std::array<std::vector<int32_t>, 3> edges;
+        if (kernelEdges) {
+            for (std::vector<int32_t>& e : edges) e.resize(4 * quads.size());
+            QuadPixelEdges(QuadEdgeEquationsOf(t), quads.x, quads.y, quads.size(), edges[0].data(), edges[1].data(),
+                           edges[2].data());
+            kernelQuads += quads.size();
+        }
         for (size_t k = 0; k < quads.size(); ++k) {
             const QuadFragment quad = quads[k];
             // Row-major order (the interface's promise).
@@ -65,16 +81,16 @@ public:
             if (quad.x % 2 != 0 || quad.y % 2 != 0 || quad.mask == 0 || quad.mask > 15) ++violations;
             for (int p = 0; p < 4; ++p) {
                 const int x = quad.x + (p & 1), y = quad.y + (p >> 1);
-                // Every pixel, helpers included, carries its exact edge values (R8).
+                // Every pixel, helpers included, gets its exact edge values (R8).
                 const std::array<int64_t, 3> exact = t.EdgeValuesAt(x, y);
-                const std::array<int64_t, 3> given = {quad.Edge(t, 0, p), quad.Edge(t, 1, p), quad.Edge(t, 2, p)};
-                if (given != exact || given[0] + given[1] + given[2] != t.doubleArea) ++violations;
+                if (exact[0] + exact[1] + exact[2] != t.doubleArea) ++violations;
+                for (size_t i = 0; kernelEdges && i < 3; ++i) violations += edges[i][4 * k + size_t(p)] != exact[i];
                 const bool inTile = x >= tile.x0 && x < tile.x1 && y >= tile.y0 && y < tile.y1;
                 const bool covered = (quad.mask >> p) & 1;
                 if (covered != (inTile && t.CoversPixel(x, y))) ++violations;
                 if (!covered) continue;
                 PixelRecord& record = pixels_[size_t(y) * width_ + x];
-                record = MakeRecord(t, given, record.count + 1);
+                record = MakeRecord(t, exact, record.count + 1);
             }
         }
     }
@@ -87,6 +103,7 @@ public:
         return m;
     }
     std::atomic<int> violations{0};
+    std::atomic<size_t> kernelQuads{0};  ///< quads whose edge values QuadPixelEdges gave
 
 private:
     int width_;
@@ -108,6 +125,7 @@ struct Rendered {
     RasterStats stats;
     int maxCount = 0;
     int violations = 0;
+    size_t kernelQuads = 0;
 };
 
 Rendered Render(const std::vector<TriangleSetup>& triangles, int width, int height, const RasterOptions& options = {}) {
@@ -117,6 +135,7 @@ Rendered Render(const std::vector<TriangleSetup>& triangles, int width, int heig
     r.pixels = sink.Pixels();
     r.maxCount = sink.MaxCount();
     r.violations = sink.violations.load();
+    r.kernelQuads = sink.kernelQuads.load();
     return r;
 }
 
@@ -777,6 +796,7 @@ TEST_CASE("The rasterizer gives identical output on every compiled SIMD target (
             const Rendered r = Render(triangles, width, height, {32, 2, forceInt64});
             CHECK(r.violations == 0);
             CHECK(r.pixels == reference);
+            CHECK(r.kernelQuads > 10000);  // the hemisphere's small triangles are of shift 0
         }
     });
 }

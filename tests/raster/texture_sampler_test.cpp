@@ -108,15 +108,17 @@ float ReferenceLerp(float a, float b, int k) {
     return a + scaled;
 }
 
-// The pixels a batch of quads writes: a frame two rows high that the quads tile left to right
-// (quad q at (2q, 0)), every pixel first set to `fill`.
+// The pixels a batch of quads writes: a frame six rows high, quad q at (2q, 2 (q % 3)), so that
+// both the column and the row of each address count; every pixel first set to `fill`.
 class QuadFrame {
 public:
     QuadFrame(size_t quads, float fill)
-        : quads_(quads), pixels_(4 * quads, {fill, fill, fill, fill}), x_(quads), y_(quads, 0) {
-        for (size_t q = 0; q < quads; ++q) x_[q] = int32_t(2 * q);
+        : quads_(quads), pixels_(12 * quads, {fill, fill, fill, fill}), x_(quads), y_(quads) {
+        for (size_t q = 0; q < quads; ++q) x_[q] = int32_t(2 * q), y_[q] = int32_t(2 * (q % 3));
     }
-    std::array<float, 4>& At(size_t q, int p) { return pixels_[size_t(p >> 1) * 2 * quads_ + 2 * q + size_t(p & 1)]; }
+    std::array<float, 4>& At(size_t q, int p) {
+        return pixels_[size_t(y_[q] + (p >> 1)) * 2 * quads_ + 2 * q + size_t(p & 1)];
+    }
     QuadPixels Out() { return {pixels_[0].data(), 8 * quads_, x_.data(), y_.data()}; }
 
 private:
