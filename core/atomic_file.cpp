@@ -81,4 +81,9 @@ std::string MakePrivateFolder(const std::string& prefix, const std::string& what
     return pattern;
 }
 
+TemporaryPath::~TemporaryPath() {
+    std::error_code ignored;
+    fs::remove_all(path_, ignored);
+}
+
 }  // namespace softcam

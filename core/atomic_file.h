@@ -4,6 +4,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 
 namespace softcam {
 
@@ -32,5 +33,20 @@ private:
 /// /tmp) when `parent` is empty, and returns its path. Throws IoError naming the parent and
 /// `what` the folder is for.
 std::string MakePrivateFolder(const std::string& prefix, const std::string& what, const std::string& parent = "");
+
+/// A file or folder removed, with everything in it, when its owner goes: D19's temporary pyramid
+/// (shared by the frames that read it), a remote pyramid's folder of fetched tiles (a member, so
+/// that a constructor that throws after making it still removes it).
+class TemporaryPath {
+public:
+    explicit TemporaryPath(std::string path) : path_(std::move(path)) {}
+    ~TemporaryPath();
+    TemporaryPath(const TemporaryPath&) = delete;
+    TemporaryPath& operator=(const TemporaryPath&) = delete;
+    const std::string& Path() const { return path_; }
+
+private:
+    std::string path_;
+};
 
 }  // namespace softcam

@@ -916,7 +916,7 @@ public:
         if (paths_.remote) {
             // Fetched tiles are decoded from files (the decoders' strict checks apply as for a
             // local pyramid), one at a time per thread, in a private folder removed with the source.
-            fetchDir_ = MakePrivateFolder("softcam-http", "fetched tiles");
+            fetchDir_ = std::make_unique<TemporaryPath>(MakePrivateFolder("softcam-http", "fetched tiles"));
             HttpFetcher::Options fetch;
             fetch.maxConnections = remote.connections;
             if (!remote.diskCacheFolder.empty()) {
@@ -997,7 +997,8 @@ public:
             const HttpFetcher::Request request = TileRequest(key);
             url = request.url;
             try {
-                fetched.emplace(fetchDir_ / (std::to_string(dziLevel) + "-" + tileName), fetcher_->Get(request));
+                fetched.emplace(fs::path(fetchDir_->Path()) / (std::to_string(dziLevel) + "-" + tileName),
+                                fetcher_->Get(request));
             } catch (const TransientIoError& e) {
                 throw TransientIoError(std::string(e.what()) + " (" + key.ToString() + " of " + paths_.Where() + ")");
             } catch (const IoError& e) {
@@ -1090,12 +1091,6 @@ public:
         fetcher_->Prefetch(requests);
     }
 
-    ~DziSource() override {
-        if (!fetchDir_.empty()) {
-            std::error_code ec;
-            fs::remove_all(fetchDir_, ec);
-        }
-    }
 
 private:
     /// The request for a remote tile: its URL (the files URL, then validated integers and the
@@ -1147,7 +1142,9 @@ private:
     DziPaths paths_;
     DziHeader header_;
     PyramidInfo info_;
-    fs::path fetchDir_;
+    // Remote only: the fetched tiles' private folder, removed with the source, also when the
+    // constructor throws after making it (a bad --http-cache folder left one behind per run).
+    std::unique_ptr<TemporaryPath> fetchDir_;
     std::string version_;                  // hash of the manifest and sidecar (remote only)
     std::shared_ptr<DiskCache> diskCache_;  // optional (remote only)
     std::unique_ptr<HttpFetcher> fetcher_;  // remote only; destroyed first

@@ -223,11 +223,6 @@ color::Chromaticities ResolveInputPrimaries(const ImageInfo& info, const InputMa
     return color::Rec709();
 }
 
-TemporaryPath::~TemporaryPath() {
-    std::error_code ignored;
-    std::filesystem::remove_all(path_, ignored);
-}
-
 namespace {
 
 /// Bytes of a whole image's float RGBA mip chain: the level-0 image and 1/3 more for the rest.

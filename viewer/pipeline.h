@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/atomic_file.h"
 #include "core/color.h"
 #include "core/dzi.h"
 #include "core/image_io.h"
@@ -69,19 +70,6 @@ struct SceneOptions {
     std::string temporaryDir;
     /// Progress of D19's temporary pyramid build (called on the loading thread).
     BuildProgressCallback buildProgress;
-};
-
-/// A file removed when the last reference goes (D19's temporary pyramid).
-class TemporaryPath {
-public:
-    explicit TemporaryPath(std::string path) : path_(std::move(path)) {}
-    ~TemporaryPath();
-    TemporaryPath(const TemporaryPath&) = delete;
-    TemporaryPath& operator=(const TemporaryPath&) = delete;
-    const std::string& Path() const { return path_; }
-
-private:
-    std::string path_;
 };
 
 /// An input ready to render: its texels, its mapping and colour space. Exactly one of `mips` and

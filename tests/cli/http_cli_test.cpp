@@ -198,10 +198,15 @@ TEST_CASE("HTTP: with --http-cache a second session fetches no tile again and re
     uint64_t bytes = 0;
     for (const auto& e : fs::directory_iterator(cache)) bytes += e.file_size();
     CHECK(bytes <= (1u << 20));
-    // A folder that cannot be a cache is a clear error.
+    // A folder that cannot be a cache is a clear error, and leaves no private folder behind
+    // (the fetched tiles' folder is made before the cache is opened; one was left per run).
     const std::string notFolder = server->Www() + "/p.dzi";
-    const softcam::test::ProcessResult bad = softcam::test::RunSoftcam(
-        {"render", server->Url("p.dzi"), "-o", dir + "/bad.png", "--http-cache", notFolder, "-q"});
+    const std::string temporary = dir + "/tmp";
+    fs::create_directories(temporary);
+    const softcam::test::ProcessResult bad = softcam::test::RunProcess(
+        {SOFTCAM_EXE, "render", server->Url("p.dzi"), "-o", dir + "/bad.png", "--http-cache", notFolder, "-q"}, 120, 0,
+        {"TMPDIR=" + temporary});
     CHECK(bad.exitCode == 1);
     CHECK(bad.output.find("not a folder") != std::string::npos);
+    CHECK(fs::is_empty(temporary));
 }
