@@ -490,11 +490,7 @@ void BenchKernels() {
         // The covered quads of the 120x100 triangle's masks (the last coverage pass's) gathered
         // into arrays, as the rasterizer does per triangle and tile, and their pixels' edge values
         // (its shift is 0): per quad of the bounds, and per covered quad.
-        int64_t maxEdge = 0;  // the renderer's shift test: |E| over the bounds widened by the quads
-        for (const raster::EdgeFunction& e : small.edge)
-            for (const int x : {small.bounds.x0 - 2, small.bounds.x1 + 1})
-                for (const int y : {small.bounds.y0 - 2, small.bounds.y1 + 1}) maxEdge = std::max(maxEdge, std::abs(e.AtPixel(x, y)));
-        if (raster::EdgeShiftFor(maxEdge) != 0) throw std::runtime_error("kernel benchmark: the 120x100 triangle needs a shift");
+        if (raster::TriangleEdgeShift(small) != 0) throw std::runtime_error("kernel benchmark: the 120x100 triangle needs a shift");
         const size_t room = smallRows.Quads() + raster::kMaxQuadsPerVector;
         std::vector<int32_t> quadXs(room), quadYs(room);
         std::vector<uint8_t> keptMasks(room);

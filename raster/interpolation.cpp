@@ -168,6 +168,7 @@ HWY_AFTER_NAMESPACE();
 #include <xmmintrin.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <bit>
 #include <cmath>
 
@@ -210,6 +211,15 @@ void InterpolateTexcoordsScalar(const AttributePlanes& planes, const int32_t* e0
         qu[i] = QuantiseScalar(u);
         qv[i] = QuantiseScalar(v);
     }
+}
+
+int TriangleEdgeShift(const TriangleSetup& t) {
+    int64_t m = 0;
+    const int xs[2] = {t.bounds.x0 - 2, t.bounds.x1 + 1}, ys[2] = {t.bounds.y0 - 2, t.bounds.y1 + 1};
+    for (const EdgeFunction& e : t.edge)
+        for (const int x : xs)
+            for (const int y : ys) m = std::max(m, std::abs(e.AtPixel(x, y)));
+    return EdgeShiftFor(m);
 }
 
 QuadEdgeEquations QuadEdgeEquationsOf(const TriangleSetup& triangle) {

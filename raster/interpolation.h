@@ -75,5 +75,9 @@ void QuadPixelEdgesScalar(const TriangleSetup& triangle, const int32_t* x, const
 /// whose edge values are bounded by maxAbsEdge in magnitude fits int32 with a margin after the
 /// (arithmetic, flooring) shift: E >> s lies in [-2^30, 2^30). 0 for maxAbsEdge <= 0.
 int EdgeShiftFor(int64_t maxAbsEdge);
+/// A triangle's shift: EdgeShiftFor of the largest |E| the shader can meet, at the corners of
+/// its bounds widened by the quad alignment (helper pixels), where a linear function takes its
+/// extremes. 0 is QuadPixelEdges' condition.
+int TriangleEdgeShift(const TriangleSetup& triangle);
 
 }  // namespace softcam::raster

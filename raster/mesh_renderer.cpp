@@ -197,7 +197,7 @@ private:
                 s.planes.pu[i] = float(p.du * toUnits) * r;
                 s.planes.pv[i] = float(p.dv * toUnits) * r;
             }
-            s.shift = EdgeShiftFor(MaxEdgeMagnitude(setup));
+            s.shift = TriangleEdgeShift(setup);
             setups.push_back(setup);
             shading.push_back(s);
             if (keepCorners_) {
@@ -209,17 +209,6 @@ private:
                 }
             }
         }
-    }
-
-    // The largest |E| the shader can meet: at the corners of the bounds widened by the quad
-    // alignment (helper pixels), where a linear function takes its extremes.
-    static int64_t MaxEdgeMagnitude(const TriangleSetup& t) {
-        int64_t m = 0;
-        const int xs[2] = {t.bounds.x0 - 2, t.bounds.x1 + 1}, ys[2] = {t.bounds.y0 - 2, t.bounds.y1 + 1};
-        for (const EdgeFunction& e : t.edge)
-            for (int x : xs)
-                for (int y : ys) m = std::max(m, std::abs(e.AtPixel(x, y)));
-        return m;
     }
 
     const ProxyMesh& mesh_;

@@ -184,6 +184,13 @@ private:
         int64_t unit = 0;  ///< columns[k] holds lattice column k * unit; 0: none
         std::vector<InputMapping::AxisTerms> columns, rows;
     };
+    // A cell's two triangle centroids along one axis, from its edges' coordinates c0 and c1: a
+    // the one nearer c1, b the one nearer c0. EvaluateCell's test points and PrepareTerms' tables
+    // take them from here, so that both have the same bits.
+    struct Centroids {
+        double a, b;
+    };
+    static Centroids CentroidsOf(double c0, double c1) { return {(c0 + 2 * c1) / 3, (2 * c0 + c1) / 3}; }
     struct CentroidTerms {
         int depth = -1;  ///< the cells' depth; -1: none
         /// Per cell column i (row j) at that depth: the terms of the two centroids' u (v).
@@ -209,19 +216,18 @@ private:
                 if (k < columns) {
                     latticeTerms_.columns[k] = mapping_.ColumnTerms(LatticeU(int64_t(k) * unit));
                     if (k < cellColumns) {
-                        // EvaluateCell's centroid coordinates, exactly as it forms them.
-                        const double u0 = LatticeU(int64_t(k) * s), u1 = LatticeU(int64_t(k + 1) * s);
-                        centroidTerms_.columnA[k] = mapping_.ColumnTerms((u0 + 2 * u1) / 3);
-                        centroidTerms_.columnB[k] = mapping_.ColumnTerms((2 * u0 + u1) / 3);
+                        const Centroids u = CentroidsOf(LatticeU(int64_t(k) * s), LatticeU(int64_t(k + 1) * s));
+                        centroidTerms_.columnA[k] = mapping_.ColumnTerms(u.a);
+                        centroidTerms_.columnB[k] = mapping_.ColumnTerms(u.b);
                     }
                     continue;
                 }
                 const size_t j = k - columns;
                 latticeTerms_.rows[j] = mapping_.RowTerms(LatticeV(int64_t(j) * unit));
                 if (j < cellRows) {
-                    const double w0 = LatticeV(int64_t(j) * s), w1 = LatticeV(int64_t(j + 1) * s);
-                    centroidTerms_.rowA[j] = mapping_.RowTerms((2 * w0 + w1) / 3);
-                    centroidTerms_.rowB[j] = mapping_.RowTerms((w0 + 2 * w1) / 3);
+                    const Centroids v = CentroidsOf(LatticeV(int64_t(j) * s), LatticeV(int64_t(j + 1) * s));
+                    centroidTerms_.rowA[j] = mapping_.RowTerms(v.b);
+                    centroidTerms_.rowB[j] = mapping_.RowTerms(v.a);
                 }
             }
         });
@@ -399,6 +405,7 @@ private:
         const MeshVertex& v00 = mesh_.vertices[c00];
         const double uM = LatticeU(Im), vM = LatticeV(Jm);
         const double u0 = LatticeU(I0), u1 = LatticeU(I1), w0 = LatticeV(J0), w1 = LatticeV(J1);
+        const Centroids cu = CentroidsOf(u0, u1), cv = CentroidsOf(w0, w1);
         // The edge midpoints and the centre are lattice points, already projected (`truth`);
         // the two centroids are not.
         constexpr uint32_t kNone = ~0u;
@@ -413,8 +420,8 @@ private:
             {{c00, c01}, lattice[6], u0, vM},
             {{c10, c11}, lattice[7], u1, vM},
             {{c00, c11}, lattice[8], uM, vM},
-            {{c00, c10, c11}, kNone, (u0 + 2 * u1) / 3, (2 * w0 + w1) / 3},
-            {{c00, c11, c01}, kNone, (2 * u0 + u1) / 3, (w0 + 2 * w1) / 3},
+            {{c00, c10, c11}, kNone, cu.a, cv.b},
+            {{c00, c11, c01}, kNone, cu.b, cv.a},
         };
         double minX = kInfinity, maxX = -kInfinity, minY = kInfinity, maxY = -kInfinity;
         for (const Test& t : tests) {

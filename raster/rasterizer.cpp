@@ -79,7 +79,6 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
         QuadRowsCoverage(first, rows, quadCount, stride, rowMasks);
     }
     const size_t capacity = rows * quadCount + kMaxQuadsPerVector;
-    QuadList quads;
     int32_t* const x = ScratchOf(worker.quadX, capacity);
     int32_t* const y = ScratchOf(worker.quadY, capacity);
     uint8_t* const masks = ScratchOf(worker.quadMasks, capacity);
@@ -87,11 +86,7 @@ void RasterizeTriangleInTile(const TriangleSetup& t, const PixelRect& tile, bool
     if (kept.quads == 0) return;
     worker.stats.quads += kept.quads;
     worker.stats.coveredPixels += kept.coveredPixels;
-    quads.x = x;
-    quads.y = y;
-    quads.mask = masks;
-    quads.count = kept.quads;
-    sink.Shade(t, quads, tile);
+    sink.Shade(t, QuadList{x, y, masks, kept.quads}, tile);
 }
 
 }  // namespace

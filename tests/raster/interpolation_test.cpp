@@ -347,13 +347,9 @@ TEST_CASE("interpolation: QuadPixelEdges gives every quad pixel's exact edge val
         if (SetupTriangle(corners, kFrame, kFrame, 0, &c.triangle) != SetupResult::Accepted) continue;
         const TriangleSetup& t = c.triangle;
         // The renderer's condition for the kernel: shift 0 over the widened bounds.
-        int64_t maxAbs = 0, atOrigin = 0;
-        for (const EdgeFunction& e : t.edge) {
-            for (const int x : {t.bounds.x0 - 2, t.bounds.x1 + 1})
-                for (const int y : {t.bounds.y0 - 2, t.bounds.y1 + 1}) maxAbs = std::max(maxAbs, std::abs(e.AtPixel(x, y)));
-            atOrigin = std::max(atOrigin, std::abs(e.AtPixel(0, 0)));
-        }
-        if (EdgeShiftFor(maxAbs) != 0) {
+        int64_t atOrigin = 0;
+        for (const EdgeFunction& e : t.edge) atOrigin = std::max(atOrigin, std::abs(e.AtPixel(0, 0)));
+        if (TriangleEdgeShift(t) != 0) {
             ++skippedShifted;
             continue;
         }

@@ -60,11 +60,7 @@ public:
         // The sampling sink's edge values (QuadPixelEdges, for triangles whose |E| over the bounds
         // widened by the quads stays below 2^30: shift 0) from this very QuadList, its padding
         // included, against the exact ones below.
-        int64_t maxEdge = 0;
-        for (const EdgeFunction& e : t.edge)
-            for (const int x : {t.bounds.x0 - 2, t.bounds.x1 + 1})
-                for (const int y : {t.bounds.y0 - 2, t.bounds.y1 + 1}) maxEdge = std::max(maxEdge, std::abs(e.AtPixel(x, y)));
-        const bool kernelEdges = EdgeShiftFor(maxEdge) == 0;
+        const bool kernelEdges = TriangleEdgeShift(t) == 0;
         std::array<std::vector<int32_t>, 3> edges;
         if (kernelEdges) {
             for (std::vector<int32_t>& e : edges) e.resize(4 * quads.size());
