@@ -59,6 +59,7 @@ public:
         mesh_.seamPeriodPixels = mesh_.outputSeam ? dmath::kTwoPi * view.focal : 0.0;
         mesh_.fisheyeRim = alpha == 1.0 && view.lens.curved == LensType::Fisheye;
         cullZ_ = CullThreshold(view);
+        maxError_ = mesh_.perspective ? options.maxErrorPixelsPerspective : options.maxErrorPixelsScreenLinear;
         period_ = mesh_.seamPeriodPixels;
         cosBoundary_ = dmath::Cos(options.boundaryCellDegrees * kDegrees);
         cosRootCell_ = dmath::Cos(16.0 * kDegrees);
@@ -471,7 +472,7 @@ private:
                 return e;
             }
         }
-        e.split = canSplit && (e.error > options_.maxErrorPixels || OffsetsTooLarge(c00, c10, c01, c11));
+        e.split = canSplit && (e.error > maxError_ || OffsetsTooLarge(c00, c10, c01, c11));
         return e;
     }
 
@@ -663,7 +664,7 @@ private:
             SOFTCAM_CHECK(e != nullptr);  // every leaf was evaluated
             if (std::isinf(e->error)) {
                 ++stats.boundaryCells;
-            } else if (e->error > options_.maxErrorPixels) {
+            } else if (e->error > maxError_) {
                 ++stats.cellsOverBound;
             }
             if (!any) {
@@ -708,6 +709,7 @@ private:
     ProxyMesh& mesh_;
     Mat3 worldToCamera_;
     double cullZ_ = -2;
+    double maxError_ = 0;  ///< MeshOptions::maxErrorPixelsPerspective or ...ScreenLinear, by the lens
     double period_ = 0;
     double cosBoundary_ = 1;
     double cosRootCell_ = 1;

@@ -30,12 +30,18 @@
 namespace softcam::raster {
 
 struct MeshOptions {
-    /// The screen-space interpolation error bound, pixels. D13 requires at most 0.125; the
-    /// default is tighter because with screen-linear interpolation the LOD is constant per
+    /// The screen-space interpolation error bound of the pure perspective lens, pixels: D13's
+    /// 0.125. Its texture coordinates are interpolated perspective-correctly and its LOD comes
+    /// from each quad's derivatives, so the LOD follows the triangle across it; the sweep of
+    /// perspective views measured 48 dB and up against the exact renderer at this bound
+    /// (docs/rasterizer.md), and it needs 55% of the triangles of 0.05 px.
+    double maxErrorPixelsPerspective = 0.125;
+    /// The bound of the curved and blended lenses (screen-linear interpolation), pixels. Tighter
+    /// than D13's 0.125 because with screen-linear interpolation the LOD is constant per
     /// triangle and its error is first order in the cell size: at 0.125 px, views of an input
     /// pole through the fisheye and spherical lenses measured 40.5-43 dB against the exact
     /// renderer, at 0.05 px 45.6 dB and up (docs/rasterizer.md).
-    double maxErrorPixels = 0.05;
+    double maxErrorPixelsScreenLinear = 0.05;
     /// The most leaf cells the refinement may create (a leaf draws 2 to 8 triangles; the 2:1
     /// balance may add a few leaves beyond it).
     size_t maxCells = size_t(1) << 17;

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
 
 #include "core/image_compare.h"
@@ -104,13 +105,29 @@ TEST_CASE("GL path: the shader's LOD is the CPU's within 8/256, the device's own
         const ImageRGBA shader = renderer.Draw(mesh, view.width, view.height, draw);
         draw.lod = gl::GlLod::Device;
         const ImageRGBA device = renderer.Draw(mesh, view.width, view.height, draw);
+        // A pixel is held to the LOD nearest its own among the CPU's LODs of its 2x2 quad: where
+        // an edge crosses a quad, llvmpipe's own snapping of the vertex positions may hand the
+        // pixel to the neighbouring triangle, whose quad LOD differs by the mesh's derivative
+        // discontinuity (16/256 at one pixel of the 150-degree view at the 0.125 px perspective
+        // bound), which says nothing about the shader's LOD formula.
+        const double maxLevel = double(chain.LevelCount() - 1);
+        const auto difference = [&](const ImageRGBA& gpu, int x, int y) {
+            const double value = gpu.Pixel(x, y)[0];
+            double nearest = std::numeric_limits<double>::infinity();
+            for (int k = 0; k < 4; ++k) {
+                const int px = (x & ~1) + (k & 1), py = (y & ~1) + (k >> 1);
+                if (px >= view.width || py >= view.height || cpu.Pixel(px, py)[3] == 0) continue;
+                const double lambda = std::clamp(double(debug.lod.Pixel(px, py)[0]), 0.0, maxLevel);
+                nearest = std::min(nearest, std::fabs(value - lambda));
+            }
+            return nearest;
+        };
         double worstShader = 0, worstDevice = 0;
         for (int y = 0; y < view.height; ++y) {
             for (int x = 0; x < view.width; ++x) {
                 if (cpu.Pixel(x, y)[3] == 0) continue;
-                const double lambda = std::clamp(double(debug.lod.Pixel(x, y)[0]), 0.0, double(chain.LevelCount() - 1));
-                worstShader = std::max(worstShader, std::fabs(shader.Pixel(x, y)[0] - lambda));
-                worstDevice = std::max(worstDevice, std::fabs(device.Pixel(x, y)[0] - lambda));
+                worstShader = std::max(worstShader, difference(shader, x, y));
+                worstDevice = std::max(worstDevice, difference(device, x, y));
             }
         }
         MESSAGE(where << ": largest LOD difference, shader " << worstShader << ", device " << worstDevice);

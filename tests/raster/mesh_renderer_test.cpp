@@ -61,6 +61,17 @@ const char* const kViews[] = {
     "lens=fisheye,fov=360,yaw=0,pitch=0",
 };
 
+// More perspective views for the accuracy sweep: its mesh has its own error bound
+// (MeshOptions::maxErrorPixelsPerspective). Zooms from 10 to 100 degrees, the input seam, high
+// and low pitches. (Not the input's pole itself: 41 dB on forest.exr at fov 40, pitch 80, with
+// either bound, so not the mesh's doing; docs/rasterizer.md.)
+const char* const kPerspectiveViews[] = {
+    "lens=perspective,fov=100,yaw=178,pitch=-20",
+    "lens=perspective,fov=10,yaw=30,pitch=5",
+    "lens=perspective,fov=25,yaw=-120,pitch=-60",
+    "lens=perspective,fov=59,yaw=90,pitch=40",
+};
+
 }  // namespace
 
 TEST_CASE("proxy mesh: the interpolation error stays within 0.125 px (D13) away from lens singularities") {
@@ -216,7 +227,9 @@ TEST_CASE("mesh renderer: accurate against the exact renderer (gpu footprint, D1
         const int w = loaded.pixels.Width(), h = loaded.pixels.Height();
         const InputMapping mapping = InputMapping::Spherical(w, h);
         const MipChain chain(std::move(loaded.pixels));
-        for (const char* text : kViews) {
+        std::vector<const char*> views(std::begin(kViews), std::end(kViews));
+        views.insert(views.end(), std::begin(kPerspectiveViews), std::end(kPerspectiveViews));
+        for (const char* text : views) {
             INFO(std::string(text));
             const View view = MakeView(text, 320, 200);
             RasterDebug debug;
@@ -273,12 +286,12 @@ TEST_CASE("mesh renderer: golden hashes of a set of scenes (R9, D3: equal under 
         uint64_t hash;
     };
     const Golden goldens[] = {
-        {"lens=perspective,fov=75,yaw=40,pitch=-20,roll=5", false, 0xa6cb36e3df9790b1ull},
+        {"lens=perspective,fov=75,yaw=40,pitch=-20,roll=5", false, 0x6811d0d962762e8cull},
         {"lens=auto,fov=140,yaw=-100,pitch=30", false, 0xa0da40130ec7a338ull},
         {"lens=spherical,fov=360,yaw=180,pitch=0", false, 0x6b86885b23954ba7ull},
         {"lens=cylindrical,fov=200,yaw=10,pitch=10", false, 0xde668d5f02c0920aull},
         {"lens=fisheye,fov=300,yaw=60,pitch=70", false, 0xb5cd58bb87318285ull},
-        {"lens=perspective,fov=60,yaw=10,pitch=5", true, 0x9d485c2da54789b1ull},
+        {"lens=perspective,fov=60,yaw=10,pitch=5", true, 0x69840094c576b8beull},
     };
     for (const Golden& g : goldens) {
         INFO(std::string(g.view));
