@@ -32,7 +32,8 @@ uint64_t CellKey(int depth, int64_t i, int64_t j) {
 }
 
 // IEEE sqrt is correctly rounded on every target; hypot is a libm function (D2).
-double Distance(double dx, double dy) { return std::sqrt(dx * dx + dy * dy); }
+double Squared(double dx, double dy) { return dx * dx + dy * dy; }
+double Distance(double dx, double dy) { return std::sqrt(Squared(dx, dy)); }
 
 struct Cell {
     int depth = 0;
@@ -103,8 +104,12 @@ public:
             // The vertices the frontier needs (serial: the lattice index), their projections and
             // the cells' evaluations (parallel: pure functions), then the decisions (serial).
             std::vector<CellLattice> lattices(frontier.size());
+            // The roots wholly behind the cull threshold (most of a sphere's, in a narrow view) are
+            // decided from their nine directions alone, before any of their vertices is made.
+            const std::vector<char> behind = inherited.empty() ? RootsBehind(frontier) : std::vector<char>();
             deferring_ = true;
             for (size_t k = 0; k < frontier.size(); ++k) {
+                if (!behind.empty() && behind[k]) continue;
                 lattices[k] = inherited.empty() ? Lattice(frontier[k]) : Lattice(frontier[k], inherited[k]);
             }
             deferring_ = false;
@@ -113,7 +118,13 @@ public:
             std::vector<Evaluation> evaluations(frontier.size());
             tbb::parallel_for(tbb::blocked_range<size_t>(0, frontier.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
                 ScopedFpEnvironment fp;
-                for (size_t k = r.begin(); k < r.end(); ++k) evaluations[k] = EvaluateCell(frontier[k], lattices[k]);
+                for (size_t k = r.begin(); k < r.end(); ++k) {
+                    if (!behind.empty() && behind[k]) {
+                        evaluations[k].culled = true;  // as EvaluateCell culls it: no visible point
+                        continue;
+                    }
+                    evaluations[k] = EvaluateCell(frontier[k], lattices[k]);
+                }
             });
             std::vector<size_t> splitting;  // indices into frontier
             for (size_t k = 0; k < frontier.size(); ++k) {
@@ -198,6 +209,7 @@ private:
         std::vector<InputMapping::AxisTerms> columnA, columnB, rowA, rowB;
     };
     void PrepareTerms(int depth, size_t points) {
+        if (centroidTerms_.depth == depth) return;  // the roots' terms, prepared by RootsBehind
         const int64_t unit = Step(Cell{depth, 0, 0}) / 2;
         const size_t columns = size_t(spanI_ / unit) + 1, rows = size_t(spanJ_ / unit) + 1;
         latticeTerms_.unit = 0;
@@ -234,6 +246,40 @@ private:
         });
         latticeTerms_.unit = unit;
         centroidTerms_.depth = depth;
+    }
+
+    // Per root cell: 1 where EvaluateCell would cull it for having no visible point while small
+    // enough to be judged by its nine (alpha < 1: every point's camera Z at or below the cull
+    // threshold, or not finite), worked out from the same directions with the same operations
+    // (ProjectLattice, ProjectDirection, AngularSize), so the decision is the same; none of
+    // its vertices is made. Its vertices are never needed: a culled leaf is neither balanced
+    // nor emitted, and neighbours make their own. Empty where nothing is culled (alpha = 1).
+    std::vector<char> RootsBehind(const std::vector<Cell>& roots) {
+        if (!(view_.lens.EffectiveAlpha() < 1.0)) return {};
+        PrepareTerms(0, 9 * roots.size());
+        std::vector<char> behind(roots.size(), 0);
+        for (size_t k = 0; k < roots.size(); ++k) {
+            const Cell& c = roots[k];
+            const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s;
+            Vec3 corner[4];
+            bool anyVisible = false;
+            for (int p = 0; p < 9 && !anyVisible; ++p) {
+                const Vec3 d = worldToCamera_ * LatticeDirection(I0 + (p % 3) * (s / 2), J0 + (p / 3) * (s / 2));
+                const bool finite = std::isfinite(d.x) && std::isfinite(d.y) && std::isfinite(d.z);
+                anyVisible = finite && d.z > cullZ_;
+                if (p == 0) corner[0] = d;
+                if (p == 2) corner[1] = d;
+                if (p == 6) corner[2] = d;
+                if (p == 8) corner[3] = d;
+            }
+            if (anyVisible) continue;
+            const auto dot = [](const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; };
+            // AngularSize(c00, c10, c01, c11).
+            const double size = std::min({dot(corner[0], corner[3]), dot(corner[1], corner[2]), dot(corner[0], corner[1]),
+                                          dot(corner[0], corner[2])});
+            behind[k] = size >= cosRootCell_;
+        }
+        return behind;
     }
 
     // The vertex of lattice point (I, J), created on first use. While `deferring_`, new vertices
@@ -425,6 +471,7 @@ private:
             {{c00, c11, c01}, kNone, cu.b, cv.a},
         };
         double minX = kInfinity, maxX = -kInfinity, minY = kInfinity, maxY = -kInfinity;
+        double error2 = 0;  // the largest squared distance
         for (const Test& t : tests) {
             double dx, dy, tx, ty;
             bool known = Drawn(t.ids, &dx, &dy);
@@ -444,13 +491,17 @@ private:
                 }
             }
             if (!known) {
-                e.error = kInfinity;
+                error2 = kInfinity;
                 continue;
             }
-            e.error = std::max(e.error, Distance(tx - dx, ty - dy));
+            error2 = std::max(error2, Squared(tx - dx, ty - dy));
             minX = std::min({minX, dx, tx}), maxX = std::max({maxX, dx, tx});
             minY = std::min({minY, dy, ty}), maxY = std::max({maxY, dy, ty});
         }
+        // The largest distance, one square root: sqrt is monotonic and correctly rounded, so
+        // this is the largest Distance bit for bit (seven dependent square roots were a third of
+        // a cell's evaluation).
+        e.error = std::sqrt(error2);
         for (uint32_t id : lattice) {
             const MeshVertex& v = mesh_.vertices[id];
             const double x = Unwrap(v.x / v.w, v00.x / v00.w, period_), y = v.y / v.w;
