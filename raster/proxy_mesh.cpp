@@ -60,7 +60,8 @@ public:
         mesh_.seamPeriodPixels = mesh_.outputSeam ? dmath::kTwoPi * view.focal : 0.0;
         mesh_.fisheyeRim = alpha == 1.0 && view.lens.curved == LensType::Fisheye;
         cullZ_ = CullThreshold(view);
-        maxError_ = mesh_.perspective ? options.maxErrorPixelsPerspective : options.maxErrorPixelsScreenLinear;
+        maxError_ = options.maxErrorPixels;
+        minifiedError_ = options.maxErrorPixelsMinified;
         period_ = mesh_.seamPeriodPixels;
         cosBoundary_ = dmath::Cos(options.boundaryCellDegrees * kDegrees);
         cosRootCell_ = dmath::Cos(16.0 * kDegrees);
@@ -523,8 +524,67 @@ private:
                 return e;
             }
         }
-        e.split = canSplit && (e.error > maxError_ || OffsetsTooLarge(c00, c10, c01, c11));
+        // Screen-linear lenses: within maxErrorPixelsMinified of the sampled level's texels, in
+        // pixels min(maxErrorPixels, maxErrorPixelsMinified / min(1, rho)) (MeshOptions).
+        const bool overBound =
+            e.error > maxError_ ||
+            (!mesh_.perspective && e.error > minifiedError_ &&
+             !(e.error * e.error * LodScale2(c, lattice) <= minifiedError_ * minifiedError_));
+        e.split = canSplit && (overBound || OffsetsTooLarge(c00, c10, c01, c11));
         return e;
+    }
+
+    // The largest squared LOD scale rho^2 (texels per pixel along the longer screen axis, as the
+    // rasterizer's LOD takes it from a triangle's constant derivatives) of a screen-linear cell:
+    // the largest of its two triangles' and its quadrants' eight, times the largest ratio
+    // between a quadrant's triangle and the cell triangle it lies in squared (extrapolating the
+    // variation from the quadrants' centroids out to the cell's corners). NaN for a degenerate
+    // cell. Exact double operations only (D2).
+    double LodScale2(const Cell& c, const CellLattice& lattice) const {
+        struct P {
+            double x, y;
+        };
+        P g[3][3];
+        const MeshVertex& ref = mesh_.vertices[lattice[0]];
+        const double refX = ref.x / ref.w;
+        const uint32_t ids[3][3] = {{lattice[0], lattice[4], lattice[1]},
+                                    {lattice[6], lattice[8], lattice[7]},
+                                    {lattice[2], lattice[5], lattice[3]}};
+        for (int r = 0; r < 3; ++r) {
+            for (int k = 0; k < 3; ++k) {
+                const MeshVertex& v = mesh_.vertices[ids[r][k]];
+                g[r][k] = {Unwrap(v.x / v.w, refX, period_), v.y / v.w};
+            }
+        }
+        const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s;
+        const double du = LatticeU(I0 + s / 2) - LatticeU(I0), dv = LatticeV(J0 + s / 2) - LatticeV(J0);
+        // rho^2 of the triangle whose screen derivatives along u and v are su and sv (pixels
+        // per texel): the inverse Jacobian's longer column, squared.
+        const auto rho2 = [](P su, P sv) {
+            const double det = su.x * sv.y - sv.x * su.y;
+            return std::max(sv.y * sv.y + su.y * su.y, sv.x * sv.x + su.x * su.x) / (det * det);
+        };
+        const auto diff = [](P a, P b, double d) { return P{(a.x - b.x) / d, (a.y - b.y) / d}; };
+        // Triangle (a, b, d) of a square a b / c d: su = b - a, sv = d - b; (a, d, c): su = d - c,
+        // sv = c - a (the emitted triangulation, c00 c10 c11 and c00 c11 c01).
+        const double parentA = rho2(diff(g[0][2], g[0][0], 2 * du), diff(g[2][2], g[0][2], 2 * dv));
+        const double parentB = rho2(diff(g[2][2], g[2][0], 2 * du), diff(g[2][0], g[0][0], 2 * dv));
+        double largest = std::max(parentA, parentB), ratio = 1;
+        const auto against = [&](double child, double parent) {
+            largest = std::max(largest, child);
+            ratio = std::max({ratio, child / parent, parent / child});
+        };
+        for (int qr = 0; qr < 2; ++qr) {
+            for (int qc = 0; qc < 2; ++qc) {
+                const P a = g[qr][qc], b = g[qr][qc + 1], cc = g[qr + 1][qc], d = g[qr + 1][qc + 1];
+                const double childA = rho2(diff(b, a, du), diff(d, b, dv));
+                const double childB = rho2(diff(d, cc, du), diff(cc, a, dv));
+                // Top right quadrant: both in triangle A; bottom left: both in B.
+                against(childA, qr == 1 && qc == 0 ? parentB : parentA);
+                against(childB, qr == 0 && qc == 1 ? parentA : parentB);
+            }
+        }
+        return largest * ratio * ratio;
     }
 
     bool ValidPointsOffScreen(const CellLattice& lattice) const {
@@ -760,7 +820,8 @@ private:
     ProxyMesh& mesh_;
     Mat3 worldToCamera_;
     double cullZ_ = -2;
-    double maxError_ = 0;  ///< MeshOptions::maxErrorPixelsPerspective or ...ScreenLinear, by the lens
+    double maxError_ = 0;       ///< MeshOptions::maxErrorPixels
+    double minifiedError_ = 0;  ///< MeshOptions::maxErrorPixelsMinified
     double period_ = 0;
     double cosBoundary_ = 1;
     double cosRootCell_ = 1;

@@ -30,18 +30,19 @@
 namespace softcam::raster {
 
 struct MeshOptions {
-    /// The screen-space interpolation error bound of the pure perspective lens, pixels: D13's
-    /// 0.125. Its texture coordinates are interpolated perspective-correctly and its LOD comes
-    /// from each quad's derivatives, so the LOD follows the triangle across it; the sweep of
-    /// perspective views measured 48 dB and up against the exact renderer at this bound
-    /// (docs/rasterizer.md), and it needs 55% of the triangles of 0.05 px.
-    double maxErrorPixelsPerspective = 0.125;
-    /// The bound of the curved and blended lenses (screen-linear interpolation), pixels. Tighter
-    /// than D13's 0.125 because with screen-linear interpolation the LOD is constant per
-    /// triangle and its error is first order in the cell size: at 0.125 px, views of an input
-    /// pole through the fisheye and spherical lenses measured 40.5-43 dB against the exact
-    /// renderer, at 0.05 px 45.6 dB and up (docs/rasterizer.md).
-    double maxErrorPixelsScreenLinear = 0.05;
+    /// The screen-space interpolation error bound, pixels: D13's 0.125. The pure perspective lens
+    /// is held to it (its texture coordinates are perspective-correct and each quad takes its
+    /// LOD from its own derivatives).
+    double maxErrorPixels = 0.125;
+    /// The curved and blended lenses (screen-linear interpolation) are held to this much of a
+    /// texel of the level they sample: maxErrorPixelsMinified / min(1, rho) pixels where a cell
+    /// is magnified by 1 / rho (rho texels per pixel), and no more than maxErrorPixels. With
+    /// screen-linear interpolation the LOD is constant per triangle, and its error is first order
+    /// in the cell size (position error is second order): at 0.125 px everywhere, views of an
+    /// input pole through the fisheye and spherical lenses measured 40.5-43 dB against the exact
+    /// renderer, at 0.05 px everywhere 45.6 dB and up. Magnified, the sampler clamps the LOD to
+    /// level 0 and a pixel's error is rho times as many texels (docs/rasterizer.md).
+    double maxErrorPixelsMinified = 0.05;
     /// The most leaf cells the refinement may create (a leaf draws 2 to 8 triangles; the 2:1
     /// balance may add a few leaves beyond it).
     size_t maxCells = size_t(1) << 17;

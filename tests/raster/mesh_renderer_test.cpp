@@ -61,15 +61,20 @@ const char* const kViews[] = {
     "lens=fisheye,fov=360,yaw=0,pitch=0",
 };
 
-// More perspective views for the accuracy sweep: its mesh has its own error bound
-// (MeshOptions::maxErrorPixelsPerspective). Zooms from 10 to 100 degrees, the input seam, high
-// and low pitches. (Not the input's pole itself: 41 dB on forest.exr at fov 40, pitch 80, with
-// either bound, so not the mesh's doing; docs/rasterizer.md.)
-const char* const kPerspectiveViews[] = {
+// More views for the accuracy sweep, where the mesh's error bound depends on the lens and the
+// zoom (MeshOptions::maxErrorPixels, maxErrorPixelsMinified): perspective from 10 to 100
+// degrees, the input seam, high and low pitches (not the input's pole itself: 41 dB on
+// forest.exr at fov 40, pitch 80, with either bound, so not the mesh's doing;
+// docs/rasterizer.md); curved lenses zoomed in until they magnify, near the input's poles too.
+const char* const kZoomViews[] = {
     "lens=perspective,fov=100,yaw=178,pitch=-20",
     "lens=perspective,fov=10,yaw=30,pitch=5",
     "lens=perspective,fov=25,yaw=-120,pitch=-60",
     "lens=perspective,fov=59,yaw=90,pitch=40",
+    "lens=fisheye,fov=40,yaw=60,pitch=75",
+    "lens=fisheye,fov=120,yaw=0,pitch=-20",
+    "lens=cylindrical,fov=60,yaw=-150,pitch=10",
+    "lens=spherical,fov=100,yaw=120,pitch=-70",
 };
 
 }  // namespace
@@ -144,6 +149,34 @@ TEST_CASE("proxy mesh: refines with zoom and stays bounded for a terapixel input
         CHECK(mesh.triangles.size() > 0);
         CHECK(mesh.triangles.size() < 300000);
     }
+}
+
+TEST_CASE("proxy mesh: the error bound by lens and zoom: perspective and magnified curved cells at 0.125 px, minified ones at 0.05") {
+    // The same views with every bound at 0.05 px: a pure perspective view and a magnified
+    // fisheye view need fewer triangles at the defaults, a minified fisheye view the same mesh
+    // (MeshOptions::maxErrorPixels, maxErrorPixelsMinified).
+    MeshOptions tight;
+    tight.maxErrorPixels = 0.05;
+    const auto triangles = [](const InputMapping& mapping, const View& view, const MeshOptions& options) {
+        return BuildProxyMesh(mapping, view, options).triangles.size();
+    };
+    const InputMapping small = InputMapping::Spherical(1024, 512);  // 163 texels a radian
+    const InputMapping large = InputMapping::Spherical(16384, 8192);
+    // 1920 px over 150 degrees: 733 px a radian, rho 0.22.
+    const View magnified = MakeView("lens=fisheye,fov=150,yaw=20,pitch=10", 1920, 1080);
+    // 640 px over 220 degrees: 167 px a radian, rho 16.
+    const View minified = MakeView("lens=fisheye,fov=220,yaw=-30,pitch=60", 640, 400);
+    const View perspective = MakeView("lens=perspective,fov=90,yaw=20,pitch=10", 1920, 1080);
+    const size_t magnifiedDefault = triangles(small, magnified, {}), magnifiedTight = triangles(small, magnified, tight);
+    const size_t minifiedDefault = triangles(large, minified, {}), minifiedTight = triangles(large, minified, tight);
+    const size_t perspectiveDefault = triangles(large, perspective, {});
+    const size_t perspectiveTight = triangles(large, perspective, tight);
+    MESSAGE("magnified fisheye " << magnifiedDefault << " / " << magnifiedTight << ", minified fisheye " << minifiedDefault
+                                 << " / " << minifiedTight << ", perspective " << perspectiveDefault << " / "
+                                 << perspectiveTight << " triangles (defaults / 0.05 px)");
+    CHECK(2 * magnifiedDefault < magnifiedTight);
+    CHECK(minifiedDefault == minifiedTight);
+    CHECK(2 * perspectiveDefault < perspectiveTight);
 }
 
 TEST_CASE("mesh renderer: watertight for every lens: no pixel covered twice, no hole inside the silhouette") {
@@ -228,7 +261,7 @@ TEST_CASE("mesh renderer: accurate against the exact renderer (gpu footprint, D1
         const InputMapping mapping = InputMapping::Spherical(w, h);
         const MipChain chain(std::move(loaded.pixels));
         std::vector<const char*> views(std::begin(kViews), std::end(kViews));
-        views.insert(views.end(), std::begin(kPerspectiveViews), std::end(kPerspectiveViews));
+        views.insert(views.end(), std::begin(kZoomViews), std::end(kZoomViews));
         for (const char* text : views) {
             INFO(std::string(text));
             const View view = MakeView(text, 320, 200);
