@@ -902,10 +902,16 @@ void ProjectDirection(const View& view, double cullZ, const Vec3& cameraDir, con
         // into chords of the rim circle that cut deep inside it (near the antipode of an
         // equidistant fisheye their azimuths span the whole circle). Vertices there are outside
         // the domain, so their triangles are culled and a band about two pixels wide stays empty.
-        const double theta = dmath::Atan2(std::sqrt(d.x * d.x + d.y * d.y), d.z);
-        if (theta > FisheyeMaxTheta(view.lens.fisheye) - 2.0 / view.focal) {
-            out->status = VertexStatus::Invalid;
-            return;
+        // A direction in the front hemisphere is at most 90 degrees off the axis: where the band
+        // starts well beyond that, the test cannot fail and its arctangent is not needed (the
+        // lens's own Forward takes another).
+        const double band = FisheyeMaxTheta(view.lens.fisheye) - 2.0 / view.focal;
+        if (!(d.z >= 0 && band > dmath::kPi / 2 + 1e-6)) {
+            const double theta = dmath::Atan2(std::sqrt(d.x * d.x + d.y * d.y), d.z);
+            if (theta > band) {
+                out->status = VertexStatus::Invalid;
+                return;
+            }
         }
     }
     Vec2 ab;
