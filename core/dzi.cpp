@@ -1091,7 +1091,6 @@ public:
         fetcher_->Prefetch(requests);
     }
 
-
 private:
     /// The request for a remote tile: its URL (the files URL, then validated integers and the
     /// Format constant only), its size bound and its disk-cache key.

@@ -168,9 +168,9 @@ HWY_AFTER_NAMESPACE();
 #include <xmmintrin.h>
 
 #include <algorithm>
-#include <cstdlib>
 #include <bit>
 #include <cmath>
+#include <cstdlib>
 
 #include "core/fp_env.h"
 

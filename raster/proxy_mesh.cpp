@@ -108,9 +108,10 @@ public:
             // The roots wholly behind the cull threshold (most of a sphere's, in a narrow view) are
             // decided from their nine directions alone, before any of their vertices is made.
             const std::vector<char> behind = inherited.empty() ? RootsBehind(frontier) : std::vector<char>();
+            const auto isBehind = [&](size_t k) { return !behind.empty() && behind[k] != 0; };
             deferring_ = true;
             for (size_t k = 0; k < frontier.size(); ++k) {
-                if (!behind.empty() && behind[k]) continue;
+                if (isBehind(k)) continue;
                 lattices[k] = inherited.empty() ? Lattice(frontier[k]) : Lattice(frontier[k], inherited[k]);
             }
             deferring_ = false;
@@ -120,7 +121,7 @@ public:
             tbb::parallel_for(tbb::blocked_range<size_t>(0, frontier.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
                 ScopedFpEnvironment fp;
                 for (size_t k = r.begin(); k < r.end(); ++k) {
-                    if (!behind.empty() && behind[k]) {
+                    if (isBehind(k)) {
                         evaluations[k].culled = true;  // as EvaluateCell culls it: no visible point
                         continue;
                     }
@@ -274,11 +275,7 @@ private:
                 if (p == 8) corner[3] = d;
             }
             if (anyVisible) continue;
-            const auto dot = [](const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; };
-            // AngularSize(c00, c10, c01, c11).
-            const double size = std::min({dot(corner[0], corner[3]), dot(corner[1], corner[2]), dot(corner[0], corner[1]),
-                                          dot(corner[0], corner[2])});
-            behind[k] = size >= cosRootCell_;
+            behind[k] = AngularSizeOf(corner[0], corner[1], corner[2], corner[3]) >= cosRootCell_;
         }
         return behind;
     }
@@ -618,11 +615,15 @@ private:
 
     // The cosine of the largest angle between opposite corners (smaller = larger cell).
     double AngularSize(uint32_t a, uint32_t b, uint32_t c, uint32_t d) const {
-        const auto dot = [&](uint32_t p, uint32_t q) {
-            const MeshVertex& x = mesh_.vertices[p];
-            const MeshVertex& y = mesh_.vertices[q];
-            return x.cx * y.cx + x.cy * y.cy + x.cz * y.cz;
+        const auto direction = [&](uint32_t p) {
+            const MeshVertex& v = mesh_.vertices[p];
+            return Vec3(v.cx, v.cy, v.cz);
         };
+        return AngularSizeOf(direction(a), direction(b), direction(c), direction(d));
+    }
+    // The same of four camera directions c00 c10 c01 c11 (RootsBehind has no vertices).
+    static double AngularSizeOf(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+        const auto dot = [](const Vec3& x, const Vec3& y) { return x.x * y.x + x.y * y.y + x.z * y.z; };
         return std::min({dot(a, d), dot(b, c), dot(a, b), dot(a, c)});
     }
 

@@ -11,7 +11,8 @@
 // pole direction while keeping its own column's texel coordinate (a quad strip, not a fan).
 //
 // Refinement (D13): a cell is split while the screen-space error of drawing it as triangles with
-// interpolated texture coordinates exceeds the bound (0.125 px), measured at seven test points
+// interpolated texture coordinates exceeds the bound (D13's 0.125 px; for the screen-linear
+// lenses 0.05 of a texel of the level sampled, MeshOptions), measured at seven test points
 // (see docs/rasterizer.md for the model and why it bounds the error), while its texel extent is
 // too large for the D4 offsets, or while it straddles the behind-camera cull threshold. Splitting
 // proceeds breadth first with a global cell budget, then the quadtree is 2:1 balanced and each
