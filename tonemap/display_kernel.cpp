@@ -20,6 +20,9 @@ inline constexpr uint32_t kChannelSeed = 0x9e3779b9U;
 inline constexpr size_t kMaxLanes = 16;
 /// Hash(y ^ Hash(channel + seed)): the per-row part of the noise's seed.
 inline uint32_t RowSeed(uint32_t y, uint32_t channel) { return DitherHash(y ^ DitherHash(channel + kChannelSeed)); }
+/// The dither tile's row y mod kDitherPeriod of a channel: DitherNoiseFloat(x, y, channel) at x =
+/// 0 .. kDitherPeriod + kMaxLanes - 1 (built once, thread-safe).
+const float* DitherTileRow(uint32_t y, uint32_t channel);
 }  // namespace softcam::tonemap::detail
 #endif
 
@@ -30,32 +33,13 @@ namespace hn = hwy::HWY_NAMESPACE;
 
 using DF = hn::ScalableTag<float>;
 using DI = hn::RebindToSigned<DF>;
-using DU = hn::RebindToUnsigned<DF>;
 using VF = hn::Vec<DF>;
 using VI = hn::Vec<DI>;
-using VU = hn::Vec<DU>;
 
-HWY_INLINE VU Hash(DU du, VU v) {
-    v = hn::Xor(v, hn::ShiftRight<16>(v));
-    v = hn::Mul(v, hn::Set(du, 0x7feb352dU));
-    v = hn::Xor(v, hn::ShiftRight<15>(v));
-    v = hn::Mul(v, hn::Set(du, 0x846ca68bU));
-    v = hn::Xor(v, hn::ShiftRight<16>(v));
-    return v;
-}
-
-// TPDF noise (r1 + r2 - 1) for lanes x from one hash s per channel: r1 and r2 are its high and
-// low 16 bits plus 1/2, / 2^16 (the midpoints: n is symmetric about 0 in (-1, 1)), summed as
-// (s >> 16) + (s & 0xFFFF) + 1 - 2^16 in integers, then scaled by 2^-16: exact. (Two hashes, 24
-// bits each, until 2026-12-22: a sixth of the kernel's operations for resolution far below the
-// 1/256 of a code that matters.)
-HWY_INLINE VF Noise(DF df, VU x, uint32_t rowSeed) {
-    const DU du;
-    const DI di;
-    const VU s = Hash(du, hn::Xor(x, hn::Set(du, rowSeed)));
-    const VI sum = hn::Sub(hn::BitCast(di, hn::Add(hn::ShiftRight<16>(s), hn::And(s, hn::Set(du, 0xFFFFu)))),
-                           hn::Set(di, (int32_t{1} << 16) - 1));
-    return hn::Mul(hn::ConvertTo(df, sum), hn::Set(df, 0x1p-16f));
+// The noise of the lanes from pixel x on: DitherNoiseFloat's tile row, loaded (the tile's rows
+// run kMaxLanes values past kDitherPeriod, repeating its start, so any vector is one load).
+HWY_INLINE VF Noise(DF df, const float* HWY_RESTRICT tileRow, uint32_t x) {
+    return hn::LoadU(df, tileRow + (x & (kDitherPeriod - 1)));
 }
 
 // The kernel's constants, broadcast once per row, as locals the compiler need not reload after
@@ -191,20 +175,18 @@ struct Codes {
 };
 
 HWY_INLINE Codes CodesOf(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba, uint32_t x,
-                         const uint32_t rowSeeds[3]) {
+                         const float* const noiseRows[3]) {
     const DI di;
-    const DU du;
     const Encoded e = EncodeVector(df, kv, rgba);
     const VF half = hn::Set(df, 0.5f), zero = hn::Zero(df), one = hn::Set(df, 1.0f);
     const VI maxCodeI = kv.maxCodeI, zeroI = hn::Zero(di);
     const auto visible = hn::Gt(e.alpha, zero);
-    const VU xs = hn::Iota(du, x);
     Codes codes;
     for (int c = 0; c < 3; ++c) {
         VF q = hn::Add(hn::Mul(e.encoded[c], kv.maxCode), half);
         if (kv.dither) {
             const auto noisy = hn::And(visible, hn::And(hn::Ne(e.clipped[c], zero), hn::Ne(e.clipped[c], one)));
-            q = hn::Add(q, hn::IfThenElseZero(noisy, Noise(df, xs, rowSeeds[c])));
+            q = hn::Add(q, hn::IfThenElseZero(noisy, Noise(df, noiseRows[c], x)));
         }
         codes.colour[c] = hn::Min(hn::Max(hn::ConvertTo(di, hn::Floor(q)), zeroI), maxCodeI);
     }
@@ -214,9 +196,9 @@ HWY_INLINE Codes CodesOf(DF df, const KernelVectors& kv, const float* HWY_RESTRI
 }
 
 HWY_INLINE void CodesVector(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba, uint32_t x,
-                            const uint32_t rowSeeds[3], uint16_t* HWY_RESTRICT out) {
+                            const float* const noiseRows[3], uint16_t* HWY_RESTRICT out) {
     const hn::Rebind<uint16_t, DI> d16;
-    const Codes c = CodesOf(df, kv, rgba, x, rowSeeds);
+    const Codes c = CodesOf(df, kv, rgba, x, noiseRows);
     hn::StoreInterleaved4(hn::DemoteTo(d16, c.colour[0]), hn::DemoteTo(d16, c.colour[1]), hn::DemoteTo(d16, c.colour[2]),
                           hn::DemoteTo(d16, c.alpha), d16, out);
 }
@@ -224,9 +206,9 @@ HWY_INLINE void CodesVector(DF df, const KernelVectors& kv, const float* HWY_RES
 // The window's pixels: the colour codes' top 8 bits (codes >> shift), alpha 255; red first, or
 // blue first (bgra).
 HWY_INLINE void Rgba8Vector(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba, uint32_t x,
-                            const uint32_t rowSeeds[3], int shift, bool bgra, uint8_t* HWY_RESTRICT out) {
+                            const float* const noiseRows[3], int shift, bool bgra, uint8_t* HWY_RESTRICT out) {
     const hn::Rebind<uint8_t, DI> d8;
-    const Codes c = CodesOf(df, kv, rgba, x, rowSeeds);
+    const Codes c = CodesOf(df, kv, rgba, x, noiseRows);
     const auto narrow = [&](VI v) { return hn::DemoteTo(d8, hn::ShiftRightSame(v, shift)); };
     const auto first = narrow(c.colour[bgra ? 2 : 0]), third = narrow(c.colour[bgra ? 0 : 2]);
     hn::StoreInterleaved4(first, narrow(c.colour[1]), third, hn::Set(d8, uint8_t{255}), d8, out);
@@ -259,9 +241,10 @@ void EncodeRowCodesKernel(const DisplayKernel& k, const float* rgba, size_t n, u
                           uint16_t* out) {
     const DF df;
     const KernelVectors kv = MakeKernelVectors(df, k);
-    const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
+    const float* const noiseRows[3] = {detail::DitherTileRow(y, 0), detail::DitherTileRow(y, 1),
+                                       detail::DitherTileRow(y, 2)};
     ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint16_t* codes) {
-        CodesVector(df, kv, in, x, rowSeeds, codes);
+        CodesVector(df, kv, in, x, noiseRows, codes);
     });
 }
 
@@ -269,9 +252,10 @@ void EncodeRowRgba8Kernel(const DisplayKernel& k, const float* rgba, size_t n, u
                           bool bgra, uint8_t* out) {
     const DF df;
     const KernelVectors kv = MakeKernelVectors(df, k);
-    const uint32_t rowSeeds[3] = {detail::RowSeed(y, 0), detail::RowSeed(y, 1), detail::RowSeed(y, 2)};
+    const float* const noiseRows[3] = {detail::DitherTileRow(y, 0), detail::DitherTileRow(y, 1),
+                                       detail::DitherTileRow(y, 2)};
     ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint8_t* pixels) {
-        Rgba8Vector(df, kv, in, x, rowSeeds, shift, bgra, pixels);
+        Rgba8Vector(df, kv, in, x, noiseRows, shift, bgra, pixels);
     });
 }
 
@@ -289,6 +273,8 @@ HWY_AFTER_NAMESPACE();
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <vector>
+
 #include <tbb/parallel_for.h>
 
 #include "core/fp_env.h"
@@ -429,10 +415,26 @@ double ExactCurve(EncodingCurve curve, double v) {
 }
 
 float DitherNoiseFloat(uint32_t x, uint32_t y, uint32_t channel) {
-    const uint32_t s = DitherHash(x ^ detail::RowSeed(y, channel));
+    constexpr uint32_t kMask = kDitherPeriod - 1;
+    const uint32_t s = DitherHash((x & kMask) ^ detail::RowSeed(y & kMask, channel));
     const int32_t sum = int32_t((s >> 16) + (s & 0xFFFFu)) - ((int32_t{1} << 16) - 1);
     return float(sum) * 0x1p-16f;
 }
+
+namespace detail {
+const float* DitherTileRow(uint32_t y, uint32_t channel) {
+    constexpr size_t kRow = kDitherPeriod + kMaxLanes;
+    static const std::vector<float> tile = [] {
+        std::vector<float> t(3 * kDitherPeriod * kRow);
+        for (uint32_t c = 0; c < 3; ++c)
+            for (uint32_t row = 0; row < kDitherPeriod; ++row)
+                for (uint32_t x = 0; x < kRow; ++x)
+                    t[(c * kDitherPeriod + row) * kRow + x] = DitherNoiseFloat(x, row, c);
+        return t;
+    }();
+    return tile.data() + (size_t(channel) * kDitherPeriod + (y & (kDitherPeriod - 1))) * kRow;
+}
+}  // namespace detail
 
 uint16_t QuantiseEncoded(float v, int maxCode, bool dither, uint32_t x, uint32_t y, uint32_t channel) {
     const float clipped = ClampScalar(std::isnan(v) ? 0.0f : v, 0.0f, 1.0f) + 0.0f;

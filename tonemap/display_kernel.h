@@ -102,9 +102,9 @@ void EncodeRowCodesScalar(const DisplayKernel& k, const float* rgba, size_t n, u
                           uint16_t* out);
 void EncodeRowFloatScalar(const DisplayKernel& k, const float* rgba, size_t n, float* out);
 
-/// The dither noise as the kernel computes it, which DitherNoise (display.h) returns: the hash's
-/// two 16-bit halves, each at the middle of its 2^-16 step, summed minus 1, a multiple of 2^-16
-/// in (-1, 1), exact in float.
+/// The dither noise as the kernel applies it, which DitherNoise (display.h) returns: of the hash
+/// of (x mod kDitherPeriod, y mod kDitherPeriod, channel), the two 16-bit halves, each at the
+/// middle of its 2^-16 step, summed minus 1: a multiple of 2^-16 in (-1, 1), exact in float.
 float DitherNoiseFloat(uint32_t x, uint32_t y, uint32_t channel);
 
 /// Quantises one display-encoded value (the OCIO and ICC paths, after their own transforms):

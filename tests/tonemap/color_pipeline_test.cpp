@@ -317,31 +317,37 @@ TEST_CASE("The display kernel equals its scalar reference on every target, for e
                     CAPTURE(n);
                     CAPTURE(v.maxCode);
                     CAPTURE(input == &opaque);
-                    std::vector<uint16_t> simd(4 * n + 4, 7), scalar(4 * n + 4, 7);
-                    EncodeRowCodes(k, pixels.data(), n, 5, 11, simd.data());
-                    EncodeRowCodesScalar(k, pixels.data(), n, 5, 11, scalar.data());
-                    CHECK(simd == scalar);  // the sentinel after the row is untouched too
-                    // The window's 8-bit pixels: the same codes' top 8 bits, alpha 255.
-                    const int shift = std::bit_width(unsigned(v.maxCode)) - 8;
-                    std::vector<uint8_t> window(4 * n + 4, 7);
-                    EncodeRowRgba8(k, pixels.data(), n, 5, 11, shift, window.data());
-                    size_t differ = 0;
-                    for (size_t i = 0; i < 4 * n; ++i) differ += window[i] != (i % 4 == 3 ? 255 : uint8_t(scalar[i] >> shift));
-                    for (size_t i = 4 * n; i < window.size(); ++i) differ += window[i] != 7;
-                    CHECK(differ == 0);
-                    // Blue first (an XRGB8888 framebuffer): the same bytes with red and blue swapped.
-                    std::vector<uint8_t> bgra(4 * n + 4, 7);
-                    EncodeRowRgba8(k, pixels.data(), n, 5, 11, shift, bgra.data(), WindowByteOrder::Bgra);
-                    size_t swapped = 0;
-                    for (size_t i = 0; i < 4 * n; ++i) swapped += bgra[i] != window[i % 4 == 3 || i % 4 == 1 ? i : i ^ 2];
-                    for (size_t i = 4 * n; i < bgra.size(); ++i) swapped += bgra[i] != 7;
-                    CHECK(swapped == 0);
+                    // Rows 11 and 779 (= 11 + 3 * 256): the dither tile's row wraps as its columns do.
+                    for (const uint32_t y : {11u, 779u}) {
+                        CAPTURE(y);
+                        std::vector<uint16_t> simd(4 * n + 4, 7), scalar(4 * n + 4, 7);
+                        EncodeRowCodes(k, pixels.data(), n, 5, y, simd.data());
+                        EncodeRowCodesScalar(k, pixels.data(), n, 5, y, scalar.data());
+                        CHECK(simd == scalar);  // the sentinel after the row is untouched too
+                        // The window's 8-bit pixels: the same codes' top 8 bits, alpha 255.
+                        const int shift = std::bit_width(unsigned(v.maxCode)) - 8;
+                        std::vector<uint8_t> window(4 * n + 4, 7);
+                        EncodeRowRgba8(k, pixels.data(), n, 5, y, shift, window.data());
+                        size_t differ = 0;
+                        for (size_t i = 0; i < 4 * n; ++i)
+                            differ += window[i] != (i % 4 == 3 ? 255 : uint8_t(scalar[i] >> shift));
+                        for (size_t i = 4 * n; i < window.size(); ++i) differ += window[i] != 7;
+                        CHECK(differ == 0);
+                        // Blue first (an XRGB8888 framebuffer): the same bytes with red and blue swapped.
+                        std::vector<uint8_t> bgra(4 * n + 4, 7);
+                        EncodeRowRgba8(k, pixels.data(), n, 5, y, shift, bgra.data(), WindowByteOrder::Bgra);
+                        size_t swapped = 0;
+                        for (size_t i = 0; i < 4 * n; ++i)
+                            swapped += bgra[i] != window[i % 4 == 3 || i % 4 == 1 ? i : i ^ 2];
+                        for (size_t i = 4 * n; i < bgra.size(); ++i) swapped += bgra[i] != 7;
+                        CHECK(swapped == 0);
+                        for (size_t i = 0; i < 4 * n; ++i) CHECK(simd[i] <= v.maxCode);
+                    }
                     std::vector<float> fs(4 * n + 4, 7), fr(4 * n + 4, 7);
                     EncodeRowFloat(k, pixels.data(), n, fs.data());
                     EncodeRowFloatScalar(k, pixels.data(), n, fr.data());
                     CHECK(std::memcmp(fs.data(), fr.data(), fs.size() * sizeof(float)) == 0);
                     for (size_t i = 0; i < 4 * n; ++i) {
-                        CHECK(simd[i] <= v.maxCode);
                         CHECK_FALSE(std::isnan(fs[i]));
                         CHECK(fs[i] >= 0.0f);
                         CHECK(fs[i] <= 1.0f);

@@ -36,23 +36,42 @@ TEST_CASE("DitherNoise is deterministic triangular noise in (-1, 1) with zero me
 
 TEST_CASE("DitherNoise is triangular, and independent across channels and neighbouring pixels") {
     // TPDF: |n| < 1/2 with probability 3/4 (a uniform +-1 would give 1/2); one hash's two halves
-    // must act as two independent uniforms, and channels and neighbours must not correlate.
-    const int n = 200000;
+    // must act as two independent uniforms, and channels and neighbours must not correlate. Over
+    // one period of the tile (kDitherPeriod squared pixels), each value once.
+    const uint32_t period = kDitherPeriod;
+    const int n = int(period * period);
     int inner = 0;
     double channels = 0, neighbours = 0, rows = 0;
-    for (int i = 0; i < n; ++i) {
-        const uint32_t x = uint32_t(i % 1000), y = uint32_t(i / 1000);
-        const double v = DitherNoise(x, y, 0);
-        inner += std::fabs(v) < 0.5;
-        channels += v * DitherNoise(x, y, 1);
-        neighbours += v * DitherNoise(x + 1, y, 0);
-        rows += v * DitherNoise(x, y + 1, 0);
-    }
+    for (uint32_t y = 0; y < period; ++y)
+        for (uint32_t x = 0; x < period; ++x) {
+            const double v = DitherNoise(x, y, 0);
+            inner += std::fabs(v) < 0.5;
+            channels += v * DitherNoise(x, y, 1);
+            neighbours += v * DitherNoise(x + 1, y, 0);
+            rows += v * DitherNoise(x, y + 1, 0);
+        }
     CHECK(double(inner) / n == doctest::Approx(0.75).epsilon(0.01));
     const double variance = 1.0 / 6.0;  // correlations below 0.01
     CHECK(std::fabs(channels / n) < 0.01 * variance);
     CHECK(std::fabs(neighbours / n) < 0.01 * variance);
     CHECK(std::fabs(rows / n) < 0.01 * variance);
+}
+
+TEST_CASE("DitherNoise repeats every kDitherPeriod pixels across and down, and nowhere sooner") {
+    const uint32_t period = kDitherPeriod;
+    size_t differ = 0, shorter = 0;
+    for (uint32_t c = 0; c < 3; ++c)
+        for (uint32_t y = 0; y < period; y += 7)
+            for (uint32_t x = 0; x < period; x += 3) {
+                const double v = DitherNoise(x, y, c);
+                differ += v != DitherNoise(x + period, y, c);
+                differ += v != DitherNoise(x, y + 5 * period, c);
+                differ += v != DitherNoise(x + 3 * period, y + period, c);
+                shorter += v == DitherNoise(x + period / 2, y, c);
+            }
+    CHECK(differ == 0);
+    // A multiple of 2^-16 equal by chance now and then, not a half period.
+    CHECK(shorter < 100);
 }
 
 TEST_CASE("EncodeForDisplay maps 0.18 grey to 118 on average, and constant 0 and 1 stay constant (D15)") {
