@@ -56,11 +56,14 @@ struct KernelVectors {
     bool scaleWindow, linearToe, dither;
 };
 
+// kDegree: G's degree, kPowerDegree, or kPowerDegree8 where codes have at most 8 bits.
+template <int kDegree>
 HWY_INLINE KernelVectors MakeKernelVectors(DF df, const DisplayKernel& k) {
     const CurveTables& t = *k.tables;
     KernelVectors v;
     for (size_t i = 0; i < 9; ++i) v.matrix[i] = hn::Set(df, k.matrix[i]);
-    for (size_t i = 0; i <= size_t(kPowerDegree); ++i) v.power[i] = hn::Set(df, t.power[i]);
+    const float* const power = kDegree == kPowerDegree8 ? t.power8.data() : t.power.data();
+    for (size_t i = 0; i <= size_t(kDegree); ++i) v.power[i] = hn::Set(df, power[i]);
     constexpr size_t kLanes = hn::MaxLanes(DF());
     v.scaleWindow = (kLanes == 16 || kLanes == 8) && t.scaleWindow;
     v.window[0] = v.window[1] = hn::Zero(df);
@@ -106,6 +109,7 @@ HWY_INLINE VF Scale(DF df, const KernelVectors& kv, VI e) {
 
 // The curve of the three channels' v in [0, 1], +0 not -0 (the caller adds +0). The channels'
 // Horner steps interleave: three independent chains of dependent Mul and Add.
+template <int kDegree>
 HWY_INLINE void Curve3(DF df, const KernelVectors& kv, const VF v[3], VF out[3]) {
     const DI di;
     VI e[3];
@@ -115,10 +119,10 @@ HWY_INLINE void Curve3(DF df, const KernelVectors& kv, const VF v[3], VF out[3])
         e[c] = hn::Min(hn::ShiftRight<23>(bits), hn::Set(di, 127));
         const VF f = hn::Mul(hn::ConvertTo(df, hn::And(bits, hn::Set(di, 0x7FFFFF))), hn::Set(df, 0x1p-23f));
         x[c] = hn::Sub(f, hn::Set(df, 0.5f));
-        g[c] = kv.power[kPowerDegree];
+        g[c] = kv.power[kDegree];
     }
 #pragma GCC unroll 8
-    for (int k = kPowerDegree - 1; k >= 0; --k) {
+    for (int k = kDegree - 1; k >= 0; --k) {
         for (int c = 0; c < 3; ++c) g[c] = hn::Add(kv.power[k], hn::Mul(x[c], g[c]));
     }
     const VF one = hn::Set(df, 1.0f);
@@ -139,6 +143,7 @@ struct Encoded {
     VF alpha;
 };
 
+template <int kDegree>
 HWY_INLINE Encoded EncodeVector(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba) {
     VF r, g, b, a;
     hn::LoadInterleaved4(df, rgba, r, g, b, a);
@@ -164,7 +169,7 @@ HWY_INLINE Encoded EncodeVector(DF df, const KernelVectors& kv, const float* HWY
                                hn::Mul(kv.matrix[3 * row + 2], in[2]));
         out.clipped[row] = hn::Add(hn::Min(hn::Max(lin, zero), one), zero);
     }
-    Curve3(df, kv, out.clipped, out.encoded);
+    Curve3<kDegree>(df, kv, out.clipped, out.encoded);
     return out;
 }
 
@@ -174,10 +179,11 @@ struct Codes {
     VI alpha;
 };
 
+template <int kDegree>
 HWY_INLINE Codes CodesOf(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba, uint32_t x,
                          const float* const noiseRows[3]) {
     const DI di;
-    const Encoded e = EncodeVector(df, kv, rgba);
+    const Encoded e = EncodeVector<kDegree>(df, kv, rgba);
     const VF half = hn::Set(df, 0.5f), zero = hn::Zero(df), one = hn::Set(df, 1.0f);
     const VI maxCodeI = kv.maxCodeI, zeroI = hn::Zero(di);
     const auto visible = hn::Gt(e.alpha, zero);
@@ -195,27 +201,29 @@ HWY_INLINE Codes CodesOf(DF df, const KernelVectors& kv, const float* HWY_RESTRI
     return codes;
 }
 
+template <int kDegree>
 HWY_INLINE void CodesVector(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba, uint32_t x,
                             const float* const noiseRows[3], uint16_t* HWY_RESTRICT out) {
     const hn::Rebind<uint16_t, DI> d16;
-    const Codes c = CodesOf(df, kv, rgba, x, noiseRows);
+    const Codes c = CodesOf<kDegree>(df, kv, rgba, x, noiseRows);
     hn::StoreInterleaved4(hn::DemoteTo(d16, c.colour[0]), hn::DemoteTo(d16, c.colour[1]), hn::DemoteTo(d16, c.colour[2]),
                           hn::DemoteTo(d16, c.alpha), d16, out);
 }
 
 // The window's pixels: the colour codes' top 8 bits (codes >> shift), alpha 255; red first, or
 // blue first (bgra).
+template <int kDegree>
 HWY_INLINE void Rgba8Vector(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba, uint32_t x,
                             const float* const noiseRows[3], int shift, bool bgra, uint8_t* HWY_RESTRICT out) {
     const hn::Rebind<uint8_t, DI> d8;
-    const Codes c = CodesOf(df, kv, rgba, x, noiseRows);
+    const Codes c = CodesOf<kDegree>(df, kv, rgba, x, noiseRows);
     const auto narrow = [&](VI v) { return hn::DemoteTo(d8, hn::ShiftRightSame(v, shift)); };
     const auto first = narrow(c.colour[bgra ? 2 : 0]), third = narrow(c.colour[bgra ? 0 : 2]);
     hn::StoreInterleaved4(first, narrow(c.colour[1]), third, hn::Set(d8, uint8_t{255}), d8, out);
 }
 
 HWY_INLINE void FloatVector(DF df, const KernelVectors& kv, const float* HWY_RESTRICT rgba, float* HWY_RESTRICT out) {
-    const Encoded e = EncodeVector(df, kv, rgba);
+    const Encoded e = EncodeVector<kPowerDegree>(df, kv, rgba);
     hn::StoreInterleaved4(e.encoded[0], e.encoded[1], e.encoded[2], e.alpha, df, out);
 }
 
@@ -237,31 +245,44 @@ HWY_INLINE void ForEachVector(const float* rgba, size_t n, uint32_t x0, Out* out
     }
 }
 
-void EncodeRowCodesKernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y,
-                          uint16_t* out) {
+template <int kDegree>
+void EncodeRowCodesWith(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, uint16_t* out) {
     const DF df;
-    const KernelVectors kv = MakeKernelVectors(df, k);
+    const KernelVectors kv = MakeKernelVectors<kDegree>(df, k);
     const float* const noiseRows[3] = {detail::DitherTileRow(y, 0), detail::DitherTileRow(y, 1),
                                        detail::DitherTileRow(y, 2)};
     ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint16_t* codes) {
-        CodesVector(df, kv, in, x, noiseRows, codes);
+        CodesVector<kDegree>(df, kv, in, x, noiseRows, codes);
+    });
+}
+
+void EncodeRowCodesKernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y,
+                          uint16_t* out) {
+    if (k.maxCode <= 255) return EncodeRowCodesWith<kPowerDegree8>(k, rgba, n, x0, y, out);
+    EncodeRowCodesWith<kPowerDegree>(k, rgba, n, x0, y, out);
+}
+
+template <int kDegree>
+void EncodeRowRgba8With(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
+                        bool bgra, uint8_t* out) {
+    const DF df;
+    const KernelVectors kv = MakeKernelVectors<kDegree>(df, k);
+    const float* const noiseRows[3] = {detail::DitherTileRow(y, 0), detail::DitherTileRow(y, 1),
+                                       detail::DitherTileRow(y, 2)};
+    ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint8_t* pixels) {
+        Rgba8Vector<kDegree>(df, kv, in, x, noiseRows, shift, bgra, pixels);
     });
 }
 
 void EncodeRowRgba8Kernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
                           bool bgra, uint8_t* out) {
-    const DF df;
-    const KernelVectors kv = MakeKernelVectors(df, k);
-    const float* const noiseRows[3] = {detail::DitherTileRow(y, 0), detail::DitherTileRow(y, 1),
-                                       detail::DitherTileRow(y, 2)};
-    ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint8_t* pixels) {
-        Rgba8Vector(df, kv, in, x, noiseRows, shift, bgra, pixels);
-    });
+    if (k.maxCode <= 255) return EncodeRowRgba8With<kPowerDegree8>(k, rgba, n, x0, y, shift, bgra, out);
+    EncodeRowRgba8With<kPowerDegree>(k, rgba, n, x0, y, shift, bgra, out);
 }
 
 void EncodeRowFloatKernel(const DisplayKernel& k, const float* rgba, size_t n, float* out) {
     const DF df;
-    const KernelVectors kv = MakeKernelVectors(df, k);
+    const KernelVectors kv = MakeKernelVectors<kPowerDegree>(df, k);
     ForEachVector(rgba, n, 0, out, [&](const float* in, uint32_t, float* encoded) { FloatVector(df, kv, in, encoded); });
 }
 
@@ -302,9 +323,10 @@ double MoncurveBreakLinear() {
 }
 
 // G (display_kernel.h): the Chebyshev interpolant of (1.5 + t)^(1/gamma) on t in [-1/2, 1/2] at
-// the kPowerDegree + 1 Chebyshev nodes, in double, as monomial coefficients rounded to float.
-std::array<float, kPowerDegree + 1> PowerPolynomial() {
-    constexpr int n = kPowerDegree + 1;
+// the kDegree + 1 Chebyshev nodes, in double, as monomial coefficients rounded to float.
+template <int kDegree>
+std::array<float, kDegree + 1> PowerPolynomial() {
+    constexpr int n = kDegree + 1;
     const auto g = [](double t) { return dmath::Exp2(dmath::Log2(1.5 + t) / kGamma); };
     // Chebyshev coefficients a_j of g(x / 2), x in [-1, 1].
     std::array<double, n> a{};
@@ -337,7 +359,8 @@ CurveTables MakeTables(EncodingCurve curve) {
     const double gain = srgb ? 1.0 + kOffset : 1.0;
     t.scale[0] = 0.0f;
     for (int e = 1; e < 128; ++e) t.scale[e] = float(gain * dmath::Exp2(double(e - 127) / kGamma));
-    t.power = PowerPolynomial();
+    t.power = PowerPolynomial<kPowerDegree>();
+    t.power8 = PowerPolynomial<kPowerDegree8>();
     t.linearToe = srgb;
     if (srgb) {
         const double breakLinear = MoncurveBreakLinear();
@@ -350,13 +373,16 @@ CurveTables MakeTables(EncodingCurve curve) {
     return t;
 }
 
-float CurveScalar(const CurveTables& t, float v) {
+// eightBit: G of kPowerDegree8 (codes of at most 8 bits), else of kPowerDegree.
+float CurveScalar(const CurveTables& t, float v, bool eightBit) {
     uint32_t bits;
     std::memcpy(&bits, &v, sizeof bits);
     const int e = std::min(int(bits >> 23), 127);
     const float x = float(int(bits & 0x7FFFFF)) * 0x1p-23f - 0.5f;
-    float g = t.power[kPowerDegree];
-    for (int k = kPowerDegree - 1; k >= 0; --k) g = t.power[size_t(k)] + x * g;
+    const float* const power = eightBit ? t.power8.data() : t.power.data();
+    const int degree = eightBit ? kPowerDegree8 : kPowerDegree;
+    float g = power[degree];
+    for (int k = degree - 1; k >= 0; --k) g = power[k] + x * g;
     float p = t.scale[size_t(e)] * g;
     if (t.linearToe) {
         p = p - t.offset;
@@ -371,7 +397,7 @@ struct ScalarEncoded {
     float clipped[3], encoded[3], alpha;
 };
 
-ScalarEncoded EncodePixelScalar(const DisplayKernel& k, const float* p) {
+ScalarEncoded EncodePixelScalar(const DisplayKernel& k, const float* p, bool eightBit) {
     ScalarEncoded out;
     float a = std::isnan(p[3]) ? 0.0f : p[3];
     a = ClampScalar(a, 0.0f, 1.0f) + 0.0f;
@@ -386,7 +412,7 @@ ScalarEncoded EncodePixelScalar(const DisplayKernel& k, const float* p) {
     for (int row = 0; row < 3; ++row) {
         const float lin = k.matrix[3 * row] * in[0] + k.matrix[3 * row + 1] * in[1] + k.matrix[3 * row + 2] * in[2];
         out.clipped[row] = ClampScalar(lin, 0.0f, 1.0f) + 0.0f;
-        out.encoded[row] = CurveScalar(*k.tables, out.clipped[row]);
+        out.encoded[row] = CurveScalar(*k.tables, out.clipped[row], eightBit);
     }
     return out;
 }
@@ -479,7 +505,7 @@ void EncodeRowCodesScalar(const DisplayKernel& k, const float* rgba, size_t n, u
                           uint16_t* out) {
     const float maxCode = float(k.maxCode);
     for (size_t i = 0; i < n; ++i) {
-        const ScalarEncoded e = EncodePixelScalar(k, rgba + 4 * i);
+        const ScalarEncoded e = EncodePixelScalar(k, rgba + 4 * i, k.maxCode <= 255);
         const uint32_t x = uint32_t(x0 + i);
         for (int c = 0; c < 3; ++c) {
             float q = e.encoded[c] * maxCode + 0.5f;
@@ -495,7 +521,7 @@ void EncodeRowCodesScalar(const DisplayKernel& k, const float* rgba, size_t n, u
 
 void EncodeRowFloatScalar(const DisplayKernel& k, const float* rgba, size_t n, float* out) {
     for (size_t i = 0; i < n; ++i) {
-        const ScalarEncoded e = EncodePixelScalar(k, rgba + 4 * i);
+        const ScalarEncoded e = EncodePixelScalar(k, rgba + 4 * i, false);
         for (int c = 0; c < 3; ++c) out[4 * i + size_t(c)] = e.encoded[c];
         out[4 * i + 3] = e.alpha;
     }

@@ -10,7 +10,8 @@
 //   S[e] = 2^((e-127)/g) (times 1 + offset for the sRGB curve), S[0] = 0 (zero and subnormals);
 //   G(t) = c0 + t (c1 + t (c2 + ... t c7)), Horner in float with separate Mul and Add: the
 //   degree-7 Chebyshev interpolant of (1.5 + t)^(1/g) on [-1/2, 1/2] (within 4e-8 of it; 1.5e-7
-//   evaluated in float). S and c are computed in double with dmath (D2) and rounded to float.
+//   evaluated in float); for codes of at most 8 bits the degree-4 one (kPowerDegree8, 1.4e-5).
+//   S and c are computed in double with dmath (D2) and rounded to float.
 //   A polynomial and not a table: the table's two gathers per channel were 45% of the kernel's
 //   time on AVX-512 (docs/benchmarks.md, 2026-12-22).
 //   sRGB curve (OCIO's ExponentWithLinearTransform, gamma 2.4, offset 0.055, inverse: the
@@ -47,6 +48,11 @@ inline constexpr int kScaleWindowBase = 112;
 
 /// The degree of G, the polynomial for the power segment's mantissa part (above).
 inline constexpr int kPowerDegree = 7;
+/// G's degree for codes of at most 8 bits (maxCode <= 255; the float values and deeper codes
+/// keep kPowerDegree): within 1.4e-5 of the curve, 0.004 of a code, where the dither's steps
+/// are 2^-16 of one and its noise +-1. Three Mul and three Add fewer per channel: 12% of
+/// display_encode_rgba8's time on AVX3_DL (docs/benchmarks.md, 2026-12-22).
+inline constexpr int kPowerDegree8 = 4;
 
 struct CurveTables {
     std::array<float, 128> scale{};    ///< S[e], e = biased float exponent 0..127
@@ -55,6 +61,8 @@ struct CurveTables {
     bool scaleWindow = false;
     /// G's coefficients c0..c7 (above), lowest power first.
     std::array<float, kPowerDegree + 1> power{};
+    /// The same of degree kPowerDegree8, for codes of at most 8 bits.
+    std::array<float, kPowerDegree8 + 1> power8{};
     bool linearToe = false;            ///< the sRGB moncurve's linear segment applies
     float breakLinear = 0;             ///< v <= breakLinear: V = v * slope
     float slope = 1;

@@ -239,6 +239,40 @@ TEST_CASE("The kernel's curve is within 2.5e-7 of the exact curve over every 257
     }
 }
 
+TEST_CASE("8-bit codes: the curve of degree kPowerDegree8 moves a code only where the exact value is within 0.004 of a step") {
+    // Without dither, code = floor(255 V + 1/2): a code differs from the exact curve's only
+    // where 255 V_exact + 1/2 lies within 255 |V - V_exact| of an integer (kPowerDegree8's bound:
+    // 1.4e-5, 0.0036 of a code).
+    for (EncodingCurve curve : {EncodingCurve::Srgb, EncodingCurve::Gamma24}) {
+        DisplayKernel k;
+        k.matrix = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+        k.tables = &TablesFor(curve);
+        k.maxCode = 255;
+        k.dither = false;
+        const uint32_t one = 0x3F800000u;
+        std::vector<float> in;
+        for (uint32_t bits = 0; bits <= one; bits += 257) {
+            float v;
+            std::memcpy(&v, &bits, sizeof v);
+            in.insert(in.end(), {v, v, v, 1.0f});
+        }
+        std::vector<uint16_t> codes(in.size());
+        EncodeRowCodes(k, in.data(), in.size() / 4, 0, 0, codes.data());
+        double worstDistance = 0;
+        size_t moved = 0;
+        for (size_t i = 0; i < in.size(); i += 4) {
+            const double exact = 255.0 * ExactCurve(curve, in[i]) + 0.5;
+            if (codes[i] == uint16_t(std::floor(exact))) continue;
+            ++moved;
+            worstDistance = std::max(worstDistance, std::fabs(exact - std::round(exact)));
+        }
+        MESSAGE("curve " << int(curve) << ": " << moved << " of " << in.size() / 4
+                         << " codes moved, the farthest exact value " << worstDistance << " of a code from its step");
+        CHECK(worstDistance <= 0.004);
+        CHECK(moved * 10000 < in.size() / 4);  // under 0.01%
+    }
+}
+
 TEST_CASE("ColorPipeline on the built-in config agrees with OCIO's CPU processor within 0.5/65535 (D16)") {
     ScopedOcio noOcio(nullptr);
     const std::vector<std::array<float, 4>> sweep = Sweep();
