@@ -37,10 +37,10 @@ std::optional<DisplayTarget> DisplayByName(const std::string& name);
 double Encode(EncodingCurve curve, double linear);
 
 /// The dither noise for one channel of one pixel: TPDF in (-1, 1) LSB, n = r1 + r2 - 1 with r1, r2
-/// uniform in (0, 1) from an integer hash of (x, y, channel): its high and low 16 bits, each at the
-/// middle of its 2^-16 step, so n is a multiple of 2^-16, symmetric about 0. Deterministic: a
-/// static view does not shimmer and tests are reproducible. It repeats every kDitherPeriod pixels
-/// across and down.
+/// uniform in (0, 1) from an integer hash of (x mod kDitherPeriod, y mod kDitherPeriod, channel):
+/// its high and low 16 bits, each at the middle of its 2^-16 step, so n is a multiple of 2^-16,
+/// symmetric about 0. Deterministic: a static view does not shimmer and tests are reproducible.
+/// It repeats every kDitherPeriod pixels across and down.
 double DitherNoise(uint32_t x, uint32_t y, uint32_t channel);
 /// The dither noise's period: a tile of the hash's noise per channel, which ALGORITHMS §7.5's
 /// ordered and blue-noise matrices allow. The vector kernels load its rows instead of hashing

@@ -16,7 +16,8 @@
 namespace softcam::tonemap::detail {
 inline constexpr float kHuge = 1e30f;          // |colour| clamp before the matrix: keeps it finite
 inline constexpr uint32_t kChannelSeed = 0x9e3779b9U;
-// Pixels per vector, at most (AVX-512 floats): the tail buffer's size.
+// Pixels per vector, at most (AVX-512 floats): the tail buffer's size, and how far the dither
+// tile's rows run past kDitherPeriod.
 inline constexpr size_t kMaxLanes = 16;
 /// Hash(y ^ Hash(channel + seed)): the per-row part of the noise's seed.
 inline uint32_t RowSeed(uint32_t y, uint32_t channel) { return DitherHash(y ^ DitherHash(channel + kChannelSeed)); }
@@ -294,7 +295,6 @@ HWY_AFTER_NAMESPACE();
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <vector>
 
 #include <tbb/parallel_for.h>
 
@@ -450,15 +450,18 @@ float DitherNoiseFloat(uint32_t x, uint32_t y, uint32_t channel) {
 namespace detail {
 const float* DitherTileRow(uint32_t y, uint32_t channel) {
     constexpr size_t kRow = kDitherPeriod + kMaxLanes;
-    static const std::vector<float> tile = [] {
-        std::vector<float> t(3 * kDitherPeriod * kRow);
-        for (uint32_t c = 0; c < 3; ++c)
-            for (uint32_t row = 0; row < kDitherPeriod; ++row)
-                for (uint32_t x = 0; x < kRow; ++x)
-                    t[(c * kDitherPeriod + row) * kRow + x] = DitherNoiseFloat(x, row, c);
-        return t;
-    }();
-    return tile.data() + (size_t(channel) * kDitherPeriod + (y & (kDitherPeriod - 1))) * kRow;
+    // Built in place in static storage, and with nothing to destroy at exit: a thread still
+    // encoding while the program ends reads valid noise.
+    struct Tile {
+        float noise[3 * kDitherPeriod * kRow];
+        Tile() {
+            for (uint32_t c = 0; c < 3; ++c)
+                for (uint32_t row = 0; row < kDitherPeriod; ++row)
+                    for (uint32_t x = 0; x < kRow; ++x) noise[(c * kDitherPeriod + row) * kRow + x] = DitherNoiseFloat(x, row, c);
+        }
+    };
+    static const Tile tile;
+    return tile.noise + (size_t(channel) * kDitherPeriod + (y & (kDitherPeriod - 1))) * kRow;
 }
 }  // namespace detail
 

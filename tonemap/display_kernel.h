@@ -18,7 +18,8 @@
 //   "moncurve", whose linear toe meets the power segment with equal value and slope):
 //   V = v <= breakLinear ? v * slope : p - offset, and V = 1 exactly at v = 1.
 //   Max error against the exact curve in double: 1.7e-7 (sRGB), 1.5e-7 (Rec.2020), measured over
-//   every 257th float in [0, 1] by tests/tonemap/color_pipeline_test.cpp.
+//   every 257th float in [0, 1] by tests/tonemap/color_pipeline_test.cpp; the degree-4 curve of
+//   8-bit codes about 1.1e-5 (0.0027 of a code), inside its 1.4e-5 bound.
 // NaN colour -> 0; +-Inf and huge values are clamped to +-1e30 before the matrix, so the matrix
 // is finite; NaN alpha -> 0, alpha clamped to [0, 1].
 #pragma once
@@ -32,7 +33,7 @@
 namespace softcam::tonemap {
 
 /// The dither's 32-bit integer hash (the "lowbias32" finaliser by C. Wellons): DitherNoise
-/// (display.h) and the kernel's vector version hash the same way.
+/// (display.h) hashes with it, and the vector kernels' tile is built from DitherNoise.
 inline uint32_t DitherHash(uint32_t v) {
     v ^= v >> 16;
     v *= 0x7feb352dU;
@@ -53,6 +54,7 @@ inline constexpr int kPowerDegree = 7;
 /// are 2^-16 of one and its noise +-1. Three Mul and three Add fewer per channel: 12% of
 /// display_encode_rgba8's time on AVX3_DL (docs/benchmarks.md, 2026-12-22).
 inline constexpr int kPowerDegree8 = 4;
+static_assert(kPowerDegree8 < kPowerDegree, "the 8-bit curve is the shorter one");
 
 struct CurveTables {
     std::array<float, 128> scale{};    ///< S[e], e = biased float exponent 0..127

@@ -258,6 +258,17 @@ TEST_CASE("8-bit codes: the curve of degree kPowerDegree8 moves a code only wher
         }
         std::vector<uint16_t> codes(in.size());
         EncodeRowCodes(k, in.data(), in.size() / 4, 0, 0, codes.data());
+        // Every target and the scalar reference take the same polynomial: the same codes.
+        std::vector<uint16_t> scalar(in.size());
+        EncodeRowCodesScalar(k, in.data(), in.size() / 4, 0, 0, scalar.data());
+        CHECK(codes == scalar);
+        const std::vector<std::string> ran = test::ForEachSimdTarget([&](const std::string& target) {
+            std::vector<uint16_t> simd(in.size());
+            EncodeRowCodes(k, in.data(), in.size() / 4, 0, 0, simd.data());
+            CAPTURE(target);
+            CHECK(simd == scalar);
+        });
+        CHECK(!ran.empty());
         double worstDistance = 0;
         size_t moved = 0;
         for (size_t i = 0; i < in.size(); i += 4) {
@@ -351,8 +362,9 @@ TEST_CASE("The display kernel equals its scalar reference on every target, for e
                     CAPTURE(n);
                     CAPTURE(v.maxCode);
                     CAPTURE(input == &opaque);
-                    // Rows 11 and 779 (= 11 + 3 * 256): the dither tile's row wraps as its columns do.
-                    for (const uint32_t y : {11u, 779u}) {
+                    // Rows 200 and 456 (= 200 + 256; bits 3, 6 and 7 set, so a shorter row mask
+                    // shows) and the last row: the dither tile's rows wrap as its columns do.
+                    for (const uint32_t y : {11u, 200u, 456u, 0xFFFFFFFFu}) {
                         CAPTURE(y);
                         std::vector<uint16_t> simd(4 * n + 4, 7), scalar(4 * n + 4, 7);
                         EncodeRowCodes(k, pixels.data(), n, 5, y, simd.data());
