@@ -90,6 +90,7 @@ public:
         // twice (mesh stage 8.6-8.8 -> 8.0-8.2 ms at two threads).
         mesh_.vertices.reserve(size_t(1) << 17);
         latticePoints_.reserve(size_t(1) << 17);
+        cellLattices_.reserve(size_t(1) << 15);
         std::vector<Cell> frontier;
         for (int64_t j = 0; j < rootsV_; ++j)
             for (int64_t i = 0; i < rootsU_; ++i) frontier.push_back({0, i, j});
@@ -104,7 +105,12 @@ public:
         while (!frontier.empty()) {
             // The vertices the frontier needs (serial: the lattice index), their projections and
             // the cells' evaluations (parallel: pure functions), then the decisions (serial).
-            std::vector<CellLattice> lattices(frontier.size());
+            // This depth's lattices, kept for the emission (Evaluation::lattice) after the
+            // earlier depths': a leaf's triangles take their vertices from it, not from the
+            // lattice index (a hash lookup per vertex, a third of the emission's time).
+            const size_t latticeBase = cellLattices_.size();
+            cellLattices_.resize(latticeBase + frontier.size());
+            CellLattice* const lattices = cellLattices_.data() + latticeBase;
             // The roots wholly behind the cull threshold (most of a sphere's, in a narrow view) are
             // decided from their nine directions alone, before any of their vertices is made.
             const std::vector<char> behind = inherited.empty() ? RootsBehind(frontier) : std::vector<char>();
@@ -131,7 +137,8 @@ public:
             std::vector<size_t> splitting;  // indices into frontier
             for (size_t k = 0; k < frontier.size(); ++k) {
                 const Cell& c = frontier[k];
-                const Evaluation& e = evaluations[k];
+                Evaluation& e = evaluations[k];
+                if (!isBehind(k)) e.lattice = uint32_t(latticeBase + k);
                 evaluated_.TryEmplace(Key(c), e);
                 if (e.culled) culled_.Insert(Key(c));
                 if (e.split) splitting.push_back(k);
@@ -163,8 +170,10 @@ public:
 
 private:
     struct Evaluation {
+        static constexpr uint32_t kNoLattice = ~uint32_t{0};
         bool culled = false;
         bool split = false;
+        uint32_t lattice = kNoLattice;  ///< its lattice in cellLattices_ (none: decided without one)
         double error = 0;
     };
 
@@ -364,7 +373,10 @@ private:
     // Evaluations are remembered: the emission pass needs each leaf's error again.
     Evaluation Evaluate(const Cell& c) {
         if (const Evaluation* found = evaluated_.Find(Key(c))) return *found;
-        const Evaluation e = EvaluateCell(c);
+        const CellLattice lattice = Lattice(c);
+        Evaluation e = EvaluateCell(c, lattice);
+        e.lattice = uint32_t(cellLattices_.size());
+        cellLattices_.push_back(lattice);
         evaluated_.TryEmplace(Key(c), e);
         return e;
     }
@@ -394,8 +406,6 @@ private:
         const int x = k & 1, y = k >> 1;
         return {grid[y][x], grid[y][x + 1], grid[y + 1][x], grid[y + 1][x + 1]};
     }
-
-    Evaluation EvaluateCell(const Cell& c) { return EvaluateCell(c, Lattice(c)); }
 
     // Read-only: safe to run for many cells at once once their vertices are projected.
     Evaluation EvaluateCell(const Cell& c, const CellLattice& lattice) const {
@@ -726,7 +736,8 @@ private:
     };
 
     // The leaves' triangles, per root cell in parallel (read-only: every vertex a leaf uses is
-    // one of its lattice points, made when it was evaluated), joined in root order.
+    // one of its lattice points, made and stored with it when it was evaluated), joined in root
+    // order.
     void EmitAll() {
         std::vector<Emitted> emitted(RootCount());
         ForEachRootInParallel([&](const Cell& root, size_t r) { Emit(root, emitted[r]); });
@@ -744,12 +755,6 @@ private:
         }
     }
 
-    // An evaluated leaf's lattice point.
-    uint32_t ExistingVertex(int64_t I, int64_t J) const {
-        const uint32_t* id = vertexIndex_.Find(VertexKey(I, J));
-        SOFTCAM_CHECK(id != nullptr);
-        return *id;
-    }
 
     void Emit(const Cell& root, Emitted& out) const {
         MeshStats& stats = out.stats;
@@ -761,9 +766,11 @@ private:
                 ++stats.culledCells;
                 return;
             }
-            const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
-            const uint32_t c00 = ExistingVertex(I0, J0), c10 = ExistingVertex(I1, J0), c01 = ExistingVertex(I0, J1),
-                           c11 = ExistingVertex(I1, J1);
+            const Evaluation* e = evaluated_.Find(Key(c));
+            SOFTCAM_CHECK(e != nullptr && e->lattice != Evaluation::kNoLattice);  // every leaf was evaluated
+            // c00 c10 c01 c11, then the midpoints of the top, bottom, left and right edges, the centre.
+            const CellLattice& lattice = cellLattices_[e->lattice];
+            const uint32_t c00 = lattice[0], c10 = lattice[1], c01 = lattice[2], c11 = lattice[3];
             bool finer[4];  // top, right, bottom, left
             const int sides[4] = {2, 1, 3, 0};
             bool any = false;
@@ -772,8 +779,6 @@ private:
                 finer[k] = Neighbour(c, sides[k], &n) && split_.Contains(Key(n));
                 any = any || finer[k];
             }
-            const Evaluation* e = evaluated_.Find(Key(c));
-            SOFTCAM_CHECK(e != nullptr);  // every leaf was evaluated
             if (std::isinf(e->error)) {
                 ++stats.boundaryCells;
             } else if (e->error > maxError_) {
@@ -785,18 +790,17 @@ private:
                 return;
             }
             // A fan around the centre through the corners and the finer neighbours' midpoints.
-            const int64_t Im = I0 + s / 2, Jm = J0 + s / 2;
-            const uint32_t centre = ExistingVertex(Im, Jm);
+            const uint32_t centre = lattice[8];
             uint32_t ring[8];
             int n = 0;
             ring[n++] = c00;
-            if (finer[0]) ring[n++] = ExistingVertex(Im, J0);
+            if (finer[0]) ring[n++] = lattice[4];
             ring[n++] = c10;
-            if (finer[1]) ring[n++] = ExistingVertex(I1, Jm);
+            if (finer[1]) ring[n++] = lattice[7];
             ring[n++] = c11;
-            if (finer[2]) ring[n++] = ExistingVertex(Im, J1);
+            if (finer[2]) ring[n++] = lattice[5];
             ring[n++] = c01;
-            if (finer[3]) ring[n++] = ExistingVertex(I0, Jm);
+            if (finer[3]) ring[n++] = lattice[6];
             for (int k = 0; k < n; ++k) triangles.push_back({centre, ring[k], ring[(k + 1) % n]});
         });
     }
@@ -836,6 +840,7 @@ private:
     FlatHashSet split_{size_t(1) << 12};
     FlatHashSet culled_{size_t(1) << 12};
     FlatHashMap<Evaluation> evaluated_{size_t(1) << 15};
+    std::vector<CellLattice> cellLattices_;  ///< the evaluated cells' lattices (Evaluation::lattice)
     // Each vertex's lattice point, appended as vertices are: the projections read the new ones.
     // (A queue of pending points reused from level to level made the serial lattice index write
     // into memory the other workers had just read, a cache-line transfer per few points: at two
