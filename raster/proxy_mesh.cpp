@@ -60,8 +60,6 @@ public:
         mesh_.seamPeriodPixels = mesh_.outputSeam ? dmath::kTwoPi * view.focal : 0.0;
         mesh_.fisheyeRim = alpha == 1.0 && view.lens.curved == LensType::Fisheye;
         cullZ_ = CullThreshold(view);
-        maxError_ = options.maxErrorPixels;
-        minifiedError_ = options.maxErrorPixelsMinified;
         period_ = mesh_.seamPeriodPixels;
         cosBoundary_ = dmath::Cos(options.boundaryCellDegrees * kDegrees);
         cosRootCell_ = dmath::Cos(16.0 * kDegrees);
@@ -533,10 +531,11 @@ private:
         }
         // Screen-linear lenses: within maxErrorPixelsMinified of the sampled level's texels, in
         // pixels min(maxErrorPixels, maxErrorPixelsMinified / min(1, rho)) (MeshOptions).
+        const double minified = options_.maxErrorPixelsMinified;
         const bool overBound =
-            e.error > maxError_ ||
-            (!mesh_.perspective && e.error > minifiedError_ &&
-             !(e.error * e.error * LodScale2(c, lattice) <= minifiedError_ * minifiedError_));
+            e.error > options_.maxErrorPixels ||
+            (!mesh_.perspective && e.error > minified &&
+             !(e.error * e.error * LodScale2(c, lattice) <= minified * minified));
         e.split = canSplit && (overBound || OffsetsTooLarge(c00, c10, c01, c11));
         return e;
     }
@@ -755,7 +754,6 @@ private:
         }
     }
 
-
     void Emit(const Cell& root, Emitted& out) const {
         MeshStats& stats = out.stats;
         auto& triangles = out.triangles;
@@ -781,7 +779,7 @@ private:
             }
             if (std::isinf(e->error)) {
                 ++stats.boundaryCells;
-            } else if (e->error > maxError_) {
+            } else if (e->error > options_.maxErrorPixels) {
                 ++stats.cellsOverBound;
             }
             if (!any) {
@@ -825,8 +823,6 @@ private:
     ProxyMesh& mesh_;
     Mat3 worldToCamera_;
     double cullZ_ = -2;
-    double maxError_ = 0;       ///< MeshOptions::maxErrorPixels
-    double minifiedError_ = 0;  ///< MeshOptions::maxErrorPixelsMinified
     double period_ = 0;
     double cosBoundary_ = 1;
     double cosRootCell_ = 1;

@@ -9,6 +9,8 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include <type_traits>
+
 #include "tonemap/display_kernel.h"
 
 #ifndef SOFTCAM_TONEMAP_DISPLAY_KERNEL_CONSTANTS
@@ -63,7 +65,7 @@ HWY_INLINE KernelVectors MakeKernelVectors(DF df, const DisplayKernel& k) {
     const CurveTables& t = *k.tables;
     KernelVectors v;
     for (size_t i = 0; i < 9; ++i) v.matrix[i] = hn::Set(df, k.matrix[i]);
-    const float* const power = kDegree == kPowerDegree8 ? t.power8.data() : t.power.data();
+    const float* const power = t.Power(kDegree);
     for (size_t i = 0; i <= size_t(kDegree); ++i) v.power[i] = hn::Set(df, power[i]);
     constexpr size_t kLanes = hn::MaxLanes(DF());
     v.scaleWindow = (kLanes == 16 || kLanes == 8) && t.scaleWindow;
@@ -246,39 +248,45 @@ HWY_INLINE void ForEachVector(const float* rgba, size_t n, uint32_t x0, Out* out
     }
 }
 
-template <int kDegree>
-void EncodeRowCodesWith(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, uint16_t* out) {
-    const DF df;
-    const KernelVectors kv = MakeKernelVectors<kDegree>(df, k);
-    const float* const noiseRows[3] = {detail::DitherTileRow(y, 0), detail::DitherTileRow(y, 1),
-                                       detail::DitherTileRow(y, 2)};
-    ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint16_t* codes) {
-        CodesVector<kDegree>(df, kv, in, x, noiseRows, codes);
-    });
+// f(std::integral_constant<int, degree>) with G's degree for k's codes (CodesDegree), as a
+// constant the kernels are compiled for.
+template <typename F>
+HWY_INLINE void WithCodesDegree(const DisplayKernel& k, const F& f) {
+    if (k.CodesDegree() == kPowerDegree8) return f(std::integral_constant<int, kPowerDegree8>());
+    f(std::integral_constant<int, kPowerDegree>());
 }
+
+// Row y's rows of the three channels' dither tiles.
+struct NoiseRows {
+    explicit NoiseRows(uint32_t y)
+        : rows{detail::DitherTileRow(y, 0), detail::DitherTileRow(y, 1), detail::DitherTileRow(y, 2)} {}
+    const float* rows[3];
+};
 
 void EncodeRowCodesKernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y,
                           uint16_t* out) {
-    if (k.maxCode <= 255) return EncodeRowCodesWith<kPowerDegree8>(k, rgba, n, x0, y, out);
-    EncodeRowCodesWith<kPowerDegree>(k, rgba, n, x0, y, out);
-}
-
-template <int kDegree>
-void EncodeRowRgba8With(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
-                        bool bgra, uint8_t* out) {
     const DF df;
-    const KernelVectors kv = MakeKernelVectors<kDegree>(df, k);
-    const float* const noiseRows[3] = {detail::DitherTileRow(y, 0), detail::DitherTileRow(y, 1),
-                                       detail::DitherTileRow(y, 2)};
-    ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint8_t* pixels) {
-        Rgba8Vector<kDegree>(df, kv, in, x, noiseRows, shift, bgra, pixels);
+    const NoiseRows noise(y);
+    WithCodesDegree(k, [&](auto degree) {
+        constexpr int kDegree = decltype(degree)::value;
+        const KernelVectors kv = MakeKernelVectors<kDegree>(df, k);
+        ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint16_t* codes) {
+            CodesVector<kDegree>(df, kv, in, x, noise.rows, codes);
+        });
     });
 }
 
 void EncodeRowRgba8Kernel(const DisplayKernel& k, const float* rgba, size_t n, uint32_t x0, uint32_t y, int shift,
                           bool bgra, uint8_t* out) {
-    if (k.maxCode <= 255) return EncodeRowRgba8With<kPowerDegree8>(k, rgba, n, x0, y, shift, bgra, out);
-    EncodeRowRgba8With<kPowerDegree>(k, rgba, n, x0, y, shift, bgra, out);
+    const DF df;
+    const NoiseRows noise(y);
+    WithCodesDegree(k, [&](auto degree) {
+        constexpr int kDegree = decltype(degree)::value;
+        const KernelVectors kv = MakeKernelVectors<kDegree>(df, k);
+        ForEachVector(rgba, n, x0, out, [&](const float* in, uint32_t x, uint8_t* pixels) {
+            Rgba8Vector<kDegree>(df, kv, in, x, noise.rows, shift, bgra, pixels);
+        });
+    });
 }
 
 void EncodeRowFloatKernel(const DisplayKernel& k, const float* rgba, size_t n, float* out) {
@@ -373,14 +381,13 @@ CurveTables MakeTables(EncodingCurve curve) {
     return t;
 }
 
-// eightBit: G of kPowerDegree8 (codes of at most 8 bits), else of kPowerDegree.
-float CurveScalar(const CurveTables& t, float v, bool eightBit) {
+// degree: G's, kPowerDegree or kPowerDegree8.
+float CurveScalar(const CurveTables& t, float v, int degree) {
     uint32_t bits;
     std::memcpy(&bits, &v, sizeof bits);
     const int e = std::min(int(bits >> 23), 127);
     const float x = float(int(bits & 0x7FFFFF)) * 0x1p-23f - 0.5f;
-    const float* const power = eightBit ? t.power8.data() : t.power.data();
-    const int degree = eightBit ? kPowerDegree8 : kPowerDegree;
+    const float* const power = t.Power(degree);
     float g = power[degree];
     for (int k = degree - 1; k >= 0; --k) g = power[k] + x * g;
     float p = t.scale[size_t(e)] * g;
@@ -397,7 +404,7 @@ struct ScalarEncoded {
     float clipped[3], encoded[3], alpha;
 };
 
-ScalarEncoded EncodePixelScalar(const DisplayKernel& k, const float* p, bool eightBit) {
+ScalarEncoded EncodePixelScalar(const DisplayKernel& k, const float* p, int degree) {
     ScalarEncoded out;
     float a = std::isnan(p[3]) ? 0.0f : p[3];
     a = ClampScalar(a, 0.0f, 1.0f) + 0.0f;
@@ -412,7 +419,7 @@ ScalarEncoded EncodePixelScalar(const DisplayKernel& k, const float* p, bool eig
     for (int row = 0; row < 3; ++row) {
         const float lin = k.matrix[3 * row] * in[0] + k.matrix[3 * row + 1] * in[1] + k.matrix[3 * row + 2] * in[2];
         out.clipped[row] = ClampScalar(lin, 0.0f, 1.0f) + 0.0f;
-        out.encoded[row] = CurveScalar(*k.tables, out.clipped[row], eightBit);
+        out.encoded[row] = CurveScalar(*k.tables, out.clipped[row], degree);
     }
     return out;
 }
@@ -508,7 +515,7 @@ void EncodeRowCodesScalar(const DisplayKernel& k, const float* rgba, size_t n, u
                           uint16_t* out) {
     const float maxCode = float(k.maxCode);
     for (size_t i = 0; i < n; ++i) {
-        const ScalarEncoded e = EncodePixelScalar(k, rgba + 4 * i, k.maxCode <= 255);
+        const ScalarEncoded e = EncodePixelScalar(k, rgba + 4 * i, k.CodesDegree());
         const uint32_t x = uint32_t(x0 + i);
         for (int c = 0; c < 3; ++c) {
             float q = e.encoded[c] * maxCode + 0.5f;
@@ -524,7 +531,7 @@ void EncodeRowCodesScalar(const DisplayKernel& k, const float* rgba, size_t n, u
 
 void EncodeRowFloatScalar(const DisplayKernel& k, const float* rgba, size_t n, float* out) {
     for (size_t i = 0; i < n; ++i) {
-        const ScalarEncoded e = EncodePixelScalar(k, rgba + 4 * i, false);
+        const ScalarEncoded e = EncodePixelScalar(k, rgba + 4 * i, kPowerDegree);
         for (int c = 0; c < 3; ++c) out[4 * i + size_t(c)] = e.encoded[c];
         out[4 * i + 3] = e.alpha;
     }

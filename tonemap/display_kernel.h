@@ -65,6 +65,8 @@ struct CurveTables {
     std::array<float, kPowerDegree + 1> power{};
     /// The same of degree kPowerDegree8, for codes of at most 8 bits.
     std::array<float, kPowerDegree8 + 1> power8{};
+    /// G's coefficients of degree kPowerDegree or kPowerDegree8.
+    const float* Power(int degree) const { return degree == kPowerDegree8 ? power8.data() : power.data(); }
     bool linearToe = false;            ///< the sRGB moncurve's linear segment applies
     float breakLinear = 0;             ///< v <= breakLinear: V = v * slope
     float slope = 1;
@@ -87,6 +89,9 @@ struct DisplayKernel {
     /// TPDF dither of +-1 LSB before rounding (D15: not where the clipped value is exactly 0 or 1
     /// or alpha is 0).
     bool dither = true;
+
+    /// G's degree for this kernel's codes (the float values take kPowerDegree).
+    int CodesDegree() const { return maxCode <= 255 ? kPowerDegree8 : kPowerDegree; }
 };
 
 /// Encodes n pixels of one row (premultiplied float RGBA, any values) into codes (n * 4 values,
