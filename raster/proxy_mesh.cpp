@@ -1,6 +1,7 @@
 #include "raster/proxy_mesh.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -26,7 +27,6 @@ constexpr double kInfinity = std::numeric_limits<double>::infinity();
 // D4: float texture-coordinate offsets stay within +-2^12 texels of the level they are sampled at.
 constexpr double kMaxOffsetTexels = 4096;
 
-uint64_t VertexKey(int64_t I, int64_t J) { return (uint64_t(I) << 32) | uint64_t(J); }
 uint64_t CellKey(int depth, int64_t i, int64_t j) {
     return (uint64_t(depth) << 58) | (uint64_t(i) << 29) | uint64_t(j);
 }
@@ -84,10 +84,8 @@ public:
     void Build() {
         // Typical frames make tens of thousands of vertices and cells: growing the containers
         // from empty costs more than the projections. Room for the wide lenses' frames (91,541
-        // lattice points at 150 degrees, 1920x1080): growing from 2^15 copied and rehashed them
-        // twice (mesh stage 8.6-8.8 -> 8.0-8.2 ms at two threads).
+        // lattice points at 150 degrees, 1920x1080): growing from 2^15 copied them twice.
         mesh_.vertices.reserve(size_t(1) << 17);
-        latticePoints_.reserve(size_t(1) << 17);
         cellLattices_.reserve(size_t(1) << 15);
         std::vector<Cell> frontier;
         for (int64_t j = 0; j < rootsV_; ++j)
@@ -98,14 +96,18 @@ public:
         // before any of the next, so the budget cuts evenly and deterministically.
         size_t leafCount = frontier.size();
         // Per frontier cell below the roots: its corners, which are lattice points of its parent
-        // (looked up when the parent was), so that only its five new points are looked up.
+        // (numbered when the parent's were), so that only its five new points are numbered; and
+        // its parent's index in the previous depth's frontier.
         std::vector<Corners> inherited;
+        std::vector<uint32_t> parents;
+        // The previous depth's frontier: each cell's neighbours and its first child's index.
+        std::vector<FrontierNeighbours> parentNeighbours;
+        std::vector<uint32_t> parentFirstChild;
         while (!frontier.empty()) {
-            // The vertices the frontier needs (serial: the lattice index), their projections and
+            // The frontier's lattice points (numbered and projected in parallel, NumberLattice),
             // the cells' evaluations (parallel: pure functions), then the decisions (serial).
             // This depth's lattices, kept for the emission (Evaluation::lattice) after the
-            // earlier depths': a leaf's triangles take their vertices from it, not from the
-            // lattice index (a hash lookup per vertex, a third of the emission's time).
+            // earlier depths': a leaf's triangles take their vertices from it.
             const size_t latticeBase = cellLattices_.size();
             cellLattices_.resize(latticeBase + frontier.size());
             CellLattice* const lattices = cellLattices_.data() + latticeBase;
@@ -113,14 +115,13 @@ public:
             // decided from their nine directions alone, before any of their vertices is made.
             const std::vector<char> behind = inherited.empty() ? RootsBehind(frontier) : std::vector<char>();
             const auto isBehind = [&](size_t k) { return !behind.empty() && behind[k] != 0; };
-            deferring_ = true;
-            for (size_t k = 0; k < frontier.size(); ++k) {
-                if (isBehind(k)) continue;
-                lattices[k] = inherited.empty() ? Lattice(frontier[k]) : Lattice(frontier[k], inherited[k]);
+            std::vector<FrontierNeighbours> neighbours(frontier.size());
+            if (inherited.empty()) {
+                RootNeighbours(behind, neighbours);
+            } else {
+                ChildNeighbours(parents, parentNeighbours, parentFirstChild, neighbours);
             }
-            deferring_ = false;
-            PrepareTerms(frontier[0].depth, mesh_.vertices.size() - projected_);
-            ProjectPending();
+            NumberLattice(frontier, behind, inherited, neighbours, lattices);
             std::vector<Evaluation> evaluations(frontier.size());
             tbb::parallel_for(tbb::blocked_range<size_t>(0, frontier.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
                 ScopedFpEnvironment fp;
@@ -133,13 +134,17 @@ public:
                 }
             });
             std::vector<size_t> splitting;  // indices into frontier
+            std::vector<uint32_t> firstChild(frontier.size(), kNoCell);
             for (size_t k = 0; k < frontier.size(); ++k) {
                 const Cell& c = frontier[k];
                 Evaluation& e = evaluations[k];
                 if (!isBehind(k)) e.lattice = uint32_t(latticeBase + k);
                 evaluated_.TryEmplace(Key(c), e);
                 if (e.culled) culled_.Insert(Key(c));
-                if (e.split) splitting.push_back(k);
+                if (e.split) {
+                    firstChild[k] = uint32_t(4 * splitting.size());
+                    splitting.push_back(k);
+                }
             }
             if (splitting.empty()) break;
             if (leafCount + 3 * splitting.size() > options_.maxCells) {
@@ -149,18 +154,24 @@ public:
             leafCount += 3 * splitting.size();
             std::vector<Cell> next;
             std::vector<Corners> nextCorners;
+            std::vector<uint32_t> nextParents;
             next.reserve(4 * splitting.size());
             nextCorners.reserve(4 * splitting.size());
+            nextParents.reserve(4 * splitting.size());
             for (const size_t k : splitting) {
                 const Cell& c = frontier[k];
                 split_.Insert(Key(c));
                 for (int child = 0; child < 4; ++child) {
                     next.push_back(Child(c, child));
                     nextCorners.push_back(ChildCorners(lattices[k], child));
+                    nextParents.push_back(uint32_t(k));
                 }
             }
             frontier = std::move(next);
             inherited = std::move(nextCorners);
+            parents = std::move(nextParents);
+            parentNeighbours = std::move(neighbours);
+            parentFirstChild = std::move(firstChild);
         }
         Balance();
         EmitAll();
@@ -174,6 +185,11 @@ private:
         uint32_t lattice = kNoLattice;  ///< its lattice in cellLattices_ (none: decided without one)
         double error = 0;
     };
+
+    // The cell's nine lattice vertices: corners c00 c10 c01 c11, edge midpoints top, bottom,
+    // left, right, and the centre.
+    using CellLattice = std::array<uint32_t, 9>;
+    using Corners = std::array<uint32_t, 4>;  ///< c00 c10 c01 c11
 
     static uint64_t Key(const Cell& c) { return CellKey(c.depth, c.i, c.j); }
     static Cell Child(const Cell& c, int k) { return {c.depth + 1, 2 * c.i + (k & 1), 2 * c.j + (k >> 1)}; }
@@ -287,34 +303,181 @@ private:
         return behind;
     }
 
-    // The vertex of lattice point (I, J), created on first use. While `deferring_`, new vertices
-    // are only allocated, and ProjectPending() projects them (those from projected_ on) in
-    // parallel.
-    uint32_t Vertex(int64_t I, int64_t J) {
-        const auto [index, inserted] = vertexIndex_.TryEmplace(VertexKey(I, J), uint32_t(mesh_.vertices.size()));
-        const uint32_t id = *index;  // before anything else may grow the table
-        if (!inserted) return id;
-        latticePoints_.push_back({I, J});
-        if (deferring_) {
-            mesh_.vertices.emplace_back();
-            return id;
+    // The lattice's numbering. A cell's nine points are numbered in CellLattice's order (its
+    // slots), cell after cell in frontier order, each point the first time a cell has it: the
+    // numbering one serial walk with an index of the points would give, for any thread count.
+    // Where a point first appears, at the coarsest depth whose lattice has it, it is one cell's
+    // centre, or the midpoint of the edge two cells of that depth share, or (a root's corner)
+    // a corner of up to four roots; no other cell of that depth has it, and deeper cells only
+    // have it as a corner, taken from their parent (ChildCorners). So a frontier needs no index
+    // of the points: each cell knows which of its points an earlier cell of the frontier has
+    // from its neighbours along its edges.
+    static constexpr uint32_t kNoCell = ~uint32_t{0};
+    /// A frontier cell's neighbours of its own depth in the frontier (side 0 left, 1 right, 2
+    /// top, 3 bottom, as Neighbour), kNoCell where there is none. None wraps across a 360-degree
+    /// input's seam: column spanI_ is a point of its own, a copy of column 0 (D11).
+    using FrontierNeighbours = std::array<uint32_t, 4>;
+    // The slots of CellLattice: c00 c10 c01 c11, top, bottom, left, right, centre.
+    static constexpr int kTop = 4, kBottom = 5, kLeft = 6, kRight = 7, kCentre = 8;
+
+    void RootNeighbours(const std::vector<char>& behind, std::vector<FrontierNeighbours>& out) const {
+        const auto root = [&](int64_t i, int64_t j) {
+            if (i < 0 || i >= rootsU_ || j < 0 || j >= rootsV_) return kNoCell;
+            const size_t k = size_t(j * rootsU_ + i);
+            return !behind.empty() && behind[k] != 0 ? kNoCell : uint32_t(k);
+        };
+        for (int64_t j = 0; j < rootsV_; ++j) {
+            for (int64_t i = 0; i < rootsU_; ++i) {
+                out[size_t(j * rootsU_ + i)] = {root(i - 1, j), root(i + 1, j), root(i, j - 1), root(i, j + 1)};
+            }
         }
-        SOFTCAM_CHECK(projected_ == mesh_.vertices.size());  // none left unprojected
-        mesh_.vertices.push_back(ProjectLattice(I, J));
-        projected_ = mesh_.vertices.size();
-        return id;
     }
 
-    void ProjectPending() {
-        SOFTCAM_CHECK(latticePoints_.size() == mesh_.vertices.size());  // vertex k is lattice point k
-        const size_t begin = projected_, end = mesh_.vertices.size();
-        tbb::parallel_for(tbb::blocked_range<size_t>(begin, end, 256), [&](const tbb::blocked_range<size_t>& r) {
-            ScopedFpEnvironment fp;  // R23 on every worker
+    // Child ch (x = ch & 1, y = ch >> 1) of a cell is the neighbour of its siblings, and of the
+    // children of its parent's neighbours along the parent's sides.
+    static void ChildNeighbours(const std::vector<uint32_t>& parents, const std::vector<FrontierNeighbours>& parentNeighbours,
+                                const std::vector<uint32_t>& parentFirstChild, std::vector<FrontierNeighbours>& out) {
+        for (size_t k = 0; k < parents.size(); ++k) {
+            const uint32_t first = uint32_t(k & ~size_t(3));
+            const int ch = int(k & 3), x = ch & 1, y = ch >> 1;
+            const FrontierNeighbours& p = parentNeighbours[parents[k]];
+            // Child `facing` of the parent's neighbour on `side`.
+            const auto across = [&](int side, int facing) {
+                const uint32_t q = p[size_t(side)];
+                if (q == kNoCell || parentFirstChild[q] == kNoCell) return kNoCell;
+                return parentFirstChild[q] + uint32_t(facing);
+            };
+            out[k] = {x == 1 ? first + uint32_t(ch - 1) : across(0, ch + 1),
+                      x == 0 ? first + uint32_t(ch + 1) : across(1, ch - 1),
+                      y == 1 ? first + uint32_t(ch - 2) : across(2, ch + 2),
+                      y == 0 ? first + uint32_t(ch + 2) : across(3, ch - 2)};
+        }
+    }
+
+    // Which cell of the frontier numbers slot `slot` of cell k, and in which of its slots.
+    struct SlotOwner {
+        uint32_t cell;
+        int slot;
+    };
+    SlotOwner OwnerOf(size_t k, int slot, bool roots, const std::vector<char>& behind,
+                      const std::vector<FrontierNeighbours>& neighbours) const {
+        if (roots) {
+            // The roots around the point, in frontier (row) order; the first one made numbers it.
+            // Positions in half-cells: slot s of root (i, j) lies at (2 i + a, 2 j + b).
+            static constexpr int kA[9] = {0, 2, 0, 2, 1, 1, 0, 2, 1}, kB[9] = {0, 0, 2, 2, 0, 2, 1, 1, 1};
+            static constexpr int kSlotAt[3][3] = {{0, kTop, 1}, {kLeft, kCentre, kRight}, {2, kBottom, 3}};
+            const int64_t i = int64_t(k) % rootsU_, j = int64_t(k) / rootsU_;
+            const int64_t A = 2 * i + kA[slot], B = 2 * j + kB[slot];
+            for (int64_t jj = std::max<int64_t>(0, (B - 1) / 2); jj <= std::min(rootsV_ - 1, B / 2); ++jj) {
+                for (int64_t ii = std::max<int64_t>(0, (A - 1) / 2); ii <= std::min(rootsU_ - 1, A / 2); ++ii) {
+                    const size_t r = size_t(jj * rootsU_ + ii);
+                    if (!behind.empty() && behind[r] != 0) continue;
+                    return {uint32_t(r), kSlotAt[B - 2 * jj][A - 2 * ii]};
+                }
+            }
+            SOFTCAM_CHECK(false);  // cell k itself has the point
+        }
+        // An edge's midpoint: the neighbour across the edge has it in the facing slot.
+        static constexpr int kSide[9] = {-1, -1, -1, -1, 2, 3, 0, 1, -1};
+        static constexpr int kFacing[9] = {-1, -1, -1, -1, kBottom, kTop, kRight, kLeft, -1};
+        if (kSide[slot] >= 0) {
+            const uint32_t n = neighbours[k][size_t(kSide[slot])];
+            if (n != kNoCell && n < k) return {n, kFacing[slot]};
+        }
+        return {uint32_t(k), slot};
+    }
+
+    // Numbers, makes and projects the frontier's new lattice points (in parallel: which cell
+    // numbers which point is known from the neighbours alone, and how many points come before
+    // a cell's from a prefix sum), and writes each cell's lattice.
+    void NumberLattice(const std::vector<Cell>& frontier, const std::vector<char>& behind,
+                       const std::vector<Corners>& inherited, const std::vector<FrontierNeighbours>& neighbours,
+                       CellLattice* lattices) {
+        const bool roots = inherited.empty();
+        const size_t n = frontier.size();
+        const auto isBehind = [&](size_t k) { return !behind.empty() && behind[k] != 0; };
+        // Per cell: the slots it numbers (a bit each) and, after the sum, its first number.
+        std::vector<uint16_t> owned(n, 0);
+        std::vector<uint32_t> first(n + 1, 0);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t k = r.begin(); k < r.end(); ++k) {
-                mesh_.vertices[k] = ProjectLattice(latticePoints_[k].I, latticePoints_[k].J);
+                if (isBehind(k)) continue;
+                unsigned bits = 0;
+                for (int slot = roots ? 0 : kTop; slot < 9; ++slot) {
+                    if (OwnerOf(k, slot, roots, behind, neighbours).cell == k) bits |= 1u << slot;
+                }
+                owned[k] = uint16_t(bits);
             }
         });
-        projected_ = end;
+        uint32_t total = uint32_t(mesh_.vertices.size());
+        for (size_t k = 0; k < n; ++k) {
+            first[k] = total;
+            total += uint32_t(std::popcount(unsigned(owned[k])));
+        }
+        const size_t made = mesh_.vertices.size();
+        mesh_.vertices.resize(total);
+        PrepareTerms(frontier[0].depth, total - made);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
+            ScopedFpEnvironment fp;  // R23 on every worker
+            for (size_t k = r.begin(); k < r.end(); ++k) {
+                if (isBehind(k)) continue;
+                const Cell& c = frontier[k];
+                const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s;
+                CellLattice& lattice = lattices[k];
+                for (int slot = 0; slot < 9; ++slot) {
+                    if (!roots && slot < kTop) {
+                        lattice[size_t(slot)] = inherited[k][size_t(slot)];
+                        continue;
+                    }
+                    const SlotOwner o = OwnerOf(k, slot, roots, behind, neighbours);
+                    const uint32_t id =
+                        first[o.cell] + uint32_t(std::popcount(unsigned(owned[o.cell]) & ((1u << o.slot) - 1)));
+                    lattice[size_t(slot)] = id;
+                    if (o.cell == k) {
+                        const auto [I, J] = SlotPoint(I0, J0, s, slot);
+                        mesh_.vertices[id] = ProjectLattice(I, J);
+                    }
+                }
+            }
+        });
+    }
+
+    // The lattice point in slot `slot` of the cell at (I0, J0) with side s.
+    static std::pair<int64_t, int64_t> SlotPoint(int64_t I0, int64_t J0, int64_t s, int slot) {
+        static constexpr int kA[9] = {0, 2, 0, 2, 1, 1, 0, 2, 1}, kB[9] = {0, 0, 2, 2, 0, 2, 1, 1, 1};
+        return {I0 + kA[slot] * (s / 2), J0 + kB[slot] * (s / 2)};
+    }
+
+    // The vertex of lattice point (I, J) if a cell has made it: from the lattice of a cell of the
+    // depth the point first appears at (the numbering's comment above), found by its key.
+    bool FindVertex(int64_t I, int64_t J, uint32_t* id) const {
+        const auto from = [&](int depth, int64_t i, int64_t j, int slot) {
+            if (i < 0 || j < 0 || i >= (rootsU_ << depth) || j >= (rootsV_ << depth)) return false;
+            const Evaluation* e = evaluated_.Find(CellKey(depth, i, j));
+            if (e == nullptr || e->lattice == Evaluation::kNoLattice) return false;
+            *id = cellLattices_[e->lattice][size_t(slot)];
+            return true;
+        };
+        const int zeros = std::countr_zero(uint64_t(I) | uint64_t(J));  // 64 for (0, 0)
+        if (zeros >= kLatticeBits) {
+            const int64_t i = I >> kLatticeBits, j = J >> kLatticeBits;  // a corner of the roots around
+            return from(0, i - 1, j - 1, 3) || from(0, i, j - 1, 2) || from(0, i - 1, j, 1) || from(0, i, j, 0);
+        }
+        const int depth = kLatticeBits - 1 - zeros;
+        const int64_t s = int64_t(2) << zeros, i = I / s, j = J / s;
+        const bool oddI = ((I >> zeros) & 1) != 0, oddJ = ((J >> zeros) & 1) != 0;
+        if (oddI && oddJ) return from(depth, i, j, kCentre);
+        if (oddI) return from(depth, i, j, kTop) || from(depth, i, j - 1, kBottom);
+        return from(depth, i, j, kLeft) || from(depth, i - 1, j, kRight);
+    }
+
+    // The vertex of lattice point (I, J), made and projected on first use (the balance's cells;
+    // the frontiers' are NumberLattice's).
+    uint32_t Vertex(int64_t I, int64_t J) {
+        uint32_t id;
+        if (FindVertex(I, J, &id)) return id;
+        mesh_.vertices.push_back(ProjectLattice(I, J));
+        return uint32_t(mesh_.vertices.size() - 1);
     }
 
     // A pure function of (I, J): the same bits whichever cell or thread asks.
@@ -379,10 +542,6 @@ private:
         return e;
     }
 
-    // The cell's nine lattice vertices: corners c00 c10 c01 c11, edge midpoints top, bottom,
-    // left, right, and the centre.
-    using CellLattice = std::array<uint32_t, 9>;
-    using Corners = std::array<uint32_t, 4>;  ///< c00 c10 c01 c11
     CellLattice Lattice(const Cell& c) {
         const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
         return Lattice(c, {Vertex(I0, J0), Vertex(I1, J0), Vertex(I0, J1), Vertex(I1, J1)});
@@ -832,23 +991,12 @@ private:
     bool wrapU_ = false, topPole_ = false, bottomPole_ = false;
     // Sized for typical frames (tens of thousands of vertices and cells, the vertices as for
     // mesh_.vertices in Build): growing from empty costs more than the projections.
-    FlatHashMap<uint32_t> vertexIndex_{size_t(1) << 17};
     FlatHashSet split_{size_t(1) << 12};
     FlatHashSet culled_{size_t(1) << 12};
     FlatHashMap<Evaluation> evaluated_{size_t(1) << 15};
     std::vector<CellLattice> cellLattices_;  ///< the evaluated cells' lattices (Evaluation::lattice)
-    // Each vertex's lattice point, appended as vertices are: the projections read the new ones.
-    // (A queue of pending points reused from level to level made the serial lattice index write
-    // into memory the other workers had just read, a cache-line transfer per few points: at two
-    // threads that phase took half as long again as at one.)
-    struct LatticePoint {
-        int64_t I, J;
-    };
-    std::vector<LatticePoint> latticePoints_;
-    size_t projected_ = 0;  ///< vertices [0, projected_) are projected
     LatticeTerms latticeTerms_;
     CentroidTerms centroidTerms_;
-    bool deferring_ = false;
 };
 
 }  // namespace
