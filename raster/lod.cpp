@@ -147,8 +147,8 @@ HWY_INLINE VI Difference(VI b, VI a, hn::Mask<DI>* overflow) {
     return d;
 }
 
-// One vector of quads: u and v point at 4 offsets per quad, lambda8 at one int32 per quad and
-// selections at four (LevelSelection's fields) per quad.
+// One vector of quads: u and v point at 4 offsets per quad, lambda8 at one int32 per quad (null:
+// not wanted) and selections at four (LevelSelection's fields) per quad.
 HWY_INLINE void QuadLodVector(const int32_t* HWY_RESTRICT u, const int32_t* HWY_RESTRICT v, float scale, int32_t q,
                               int32_t* HWY_RESTRICT lambda8, int32_t* HWY_RESTRICT selections,
                               hn::Mask<DI>* overflow) {
@@ -169,12 +169,21 @@ HWY_INLINE void QuadLodVector(const int32_t* HWY_RESTRICT u, const int32_t* HWY_
     const VF rhoY2 = hn::Add(hn::Mul(dudy, dudy), hn::Mul(dvdy, dvdy));
     const auto nan = hn::RebindMask(di, hn::Or(hn::IsNaN(rhoX2), hn::IsNaN(rhoY2)));
     const VF rho2 = hn::IfThenElse(hn::Gt(rhoX2, rhoY2), rhoX2, rhoY2);
+    const VI top = hn::Set(di, q);
+    const VI one = hn::Set(di, 1);
+    if (lambda8 == nullptr && hn::AllFalse(df, hn::Ge(rho2, hn::Set(df, 1.0f)))) {
+        // Every quad magnified (rho2 < 1, or NaN, and so lambda8 <= 0 or -infinity): each
+        // selection is SelectLevels' of d = 0, level 0 alone (most quads of a magnified view,
+        // where the count below was most of the kernel's time).
+        const VI zero = hn::Zero(di);
+        hn::StoreInterleaved4(zero, hn::Min(one, top), zero, zero, di, selections);
+        return;
+    }
     // LodFromRho2.
     const VI bits = hn::BitCast(di, rho2);
     const VI biased = hn::BitCast(di, hn::ShiftRight<detail::kMantissaBits>(hn::BitCast(du, bits)));  // 0..511
     const auto valid = hn::AndNot(nan, hn::And(hn::Gt(biased, hn::Zero(di)), hn::Lt(biased, hn::Set(di, 255))));
     const VI m = hn::And(bits, hn::Set(di, int32_t(detail::kMantissaMask)));
-    const VI one = hn::Set(di, 1);
     // R11's threshold count through the tables, as LodFromRho2 counts.
     const auto countByTables = [&] {
         VI c = hn::GatherIndex(di, detail::kLod.bucketBase, hn::ShiftRight<detail::kBucketShift>(m));
@@ -202,9 +211,8 @@ HWY_INLINE void QuadLodVector(const int32_t* HWY_RESTRICT u, const int32_t* HWY_
     }
     const VI lambda = hn::Add(hn::ShiftLeft<7>(hn::Sub(biased, hn::Set(di, 127))), count);
     const VI l = hn::IfThenElse(valid, lambda, hn::Set(di, kLodMinusInfinity));
-    hn::StoreU(l, di, lambda8);
+    if (lambda8 != nullptr) hn::StoreU(l, di, lambda8);
     // SelectLevels.
-    const VI top = hn::Set(di, q);
     const VI d = hn::Min(hn::Max(l, hn::Zero(di)), hn::Set(di, 256 * q));
     const VI fine = hn::ShiftRight<kLodFractionBits>(d);
     const VI coarse = hn::Min(hn::Add(fine, one), top);
@@ -222,7 +230,7 @@ bool QuadLodsKernel(const int32_t* qu, const int32_t* qv, size_t quads, float sc
     auto overflow = hn::FirstN(di, 0);
     size_t k = 0;
     for (; k + lanes <= quads; k += lanes) {
-        QuadLodVector(qu + 4 * k, qv + 4 * k, scale, q, lambda8 + k, out + 4 * k, &overflow);
+        QuadLodVector(qu + 4 * k, qv + 4 * k, scale, q, lambda8 ? lambda8 + k : nullptr, out + 4 * k, &overflow);
     }
     if (k < quads) {
         // The tail through padded copies: zero offsets beyond the batch, results not stored.
@@ -231,8 +239,8 @@ bool QuadLodsKernel(const int32_t* qu, const int32_t* qv, size_t quads, float sc
         const size_t rest = quads - k;
         std::memcpy(u, qu + 4 * k, 4 * rest * sizeof(int32_t));
         std::memcpy(v, qv + 4 * k, 4 * rest * sizeof(int32_t));
-        QuadLodVector(u, v, scale, q, lambdas, chosen, &overflow);
-        std::memcpy(lambda8 + k, lambdas, rest * sizeof(int32_t));
+        QuadLodVector(u, v, scale, q, lambda8 ? lambdas : nullptr, chosen, &overflow);
+        if (lambda8 != nullptr) std::memcpy(lambda8 + k, lambdas, rest * sizeof(int32_t));
         std::memcpy(out + 4 * k, chosen, 4 * rest * sizeof(int32_t));
     }
     return hn::AllFalse(di, overflow);

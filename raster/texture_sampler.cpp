@@ -402,7 +402,9 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
 
     // R10-R12 per quad: derivatives from P0 (exact integer differences, scaled by a power of two);
     // by the SIMD kernel unless a difference overflows int32.
-    if (!QuadLods(batch.qu, batch.qv, batch.quads, batch.offsetLevel, count_, lambdas.data(), selections.data())) {
+    // The LODs themselves only for the debug output (`lods`).
+    if (!QuadLods(batch.qu, batch.qv, batch.quads, batch.offsetLevel, count_, lods ? lambdas.data() : nullptr,
+                  selections.data())) {
         const float derivativeScale = std::ldexp(1.0f, batch.offsetLevel - kSubtexelBits);
         for (size_t q = 0; q < batch.quads; ++q) {
             const int32_t* u = batch.qu + 4 * q;

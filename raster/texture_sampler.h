@@ -58,7 +58,8 @@ LevelSelection SelectLevels(int32_t lambda8, int levelCount);
 /// R10-R12 for `quads` quads at once (raster/lod.cpp, SIMD): quad q's offsets are qu[4q + p] and
 /// qv[4q + p] for pixels P0..P3 (as FrameSampler::QuadBatch), its derivatives the exact integer
 /// differences P1 - P0 and P2 - P0 times 2^(offsetLevel - 8) (level-0 texels); lambda8[q] =
-/// LodFromDerivatives of them and selections[q] = SelectLevels(lambda8[q], levelCount), the same
+/// LodFromDerivatives of them (unless lambda8 is null: only the selections are wanted, and
+/// magnified quads skip the LOD) and selections[q] = SelectLevels(lambda8[q], levelCount), the same
 /// bits on every Highway target. Returns false, with the outputs unspecified, where a difference
 /// does not fit int32: the caller then uses the scalar functions.
 bool QuadLods(const int32_t* qu, const int32_t* qv, size_t quads, int offsetLevel, int levelCount, int32_t* lambda8,

@@ -1068,13 +1068,16 @@ TEST_CASE("texture sampler: QuadLods' estimate window flags every threshold, whe
 }
 
 TEST_CASE("texture sampler: the SIMD QuadLods equals LodFromDerivatives and SelectLevels, on every target") {
-    size_t checked = 0, declined = 0, minusInfinity = 0, blended = 0;
+    size_t checked = 0, declined = 0, minusInfinity = 0, blended = 0, magnified = 0;
     const std::vector<std::string> ran = test::ForEachSimdTarget([&](const std::string& target) {
         std::mt19937_64 rng(5150);  // the same cases on every target
         size_t mismatches = 0, wrongVerdicts = 0;
         for (int trial = 0; trial < 3000; ++trial) {
             const size_t quads = 1 + rng() % 70;
-            const int offsetLevel = static_cast<int>(rng() % 21);
+            // Every fifth batch magnified throughout (differences of at most 2^(6 - offsetLevel)
+            // 1/256 texels: rho2 <= 1/8), where a whole vector can skip the LOD.
+            const bool magnifiedBatch = trial % 5 == 1;
+            const int offsetLevel = magnifiedBatch ? static_cast<int>(rng() % 7) : static_cast<int>(rng() % 21);
             const int levelCount = static_cast<int>(rng() % 16);
             // Offsets from near neighbours (magnified, level 0) to the whole int32 range, where
             // the differences overflow and the kernel must decline.
@@ -1082,7 +1085,7 @@ TEST_CASE("texture sampler: the SIMD QuadLods equals LodFromDerivatives and Sele
             std::vector<int32_t> qu(4 * quads), qv(4 * quads);
             for (size_t q = 0; q < quads; ++q) {
                 const int64_t centre = static_cast<int64_t>(rng() % uint64_t(2 * range + 1)) - range;
-                const int64_t spread = int64_t{1} << (rng() % 30);
+                const int64_t spread = magnifiedBatch ? int64_t{1} << (6 - offsetLevel) : int64_t{1} << (rng() % 30);
                 for (int p = 0; p < 4; ++p) {
                     const int64_t value = p == 0 || rng() % 8 == 0 ? centre
                                                                    : centre + static_cast<int64_t>(rng() % uint64_t(2 * spread + 1)) - spread;
@@ -1107,6 +1110,9 @@ TEST_CASE("texture sampler: the SIMD QuadLods equals LodFromDerivatives and Sele
             std::vector<int32_t> lambdas(quads, -7);
             std::vector<LevelSelection> selections(quads, LevelSelection{-7, -7, -7, -7});
             const bool accepted = QuadLods(qu.data(), qv.data(), quads, offsetLevel, levelCount, lambdas.data(), selections.data());
+            // The selections alone (no lambda8 wanted: magnified vectors take the short way).
+            std::vector<LevelSelection> alone(quads, LevelSelection{-7, -7, -7, -7});
+            wrongVerdicts += QuadLods(qu.data(), qv.data(), quads, offsetLevel, levelCount, nullptr, alone.data()) != accepted;
             bool overflows = false;
             for (size_t q = 0; q < quads; ++q) {
                 for (const std::vector<int32_t>* x : {&qu, &qv}) {
@@ -1133,8 +1139,11 @@ TEST_CASE("texture sampler: the SIMD QuadLods equals LodFromDerivatives and Sele
                 ++checked;
                 minusInfinity += want == kLodMinusInfinity;
                 blended += s.delta != 0;
+                const LevelSelection& gotAlone = alone[q];
+                magnified += s.fine == 0 && s.delta == 0;
                 if (lambdas[q] != want || got.fine != s.fine || got.coarse != s.coarse || got.delta != s.delta ||
-                    got.nearest != s.nearest) {
+                    got.nearest != s.nearest || gotAlone.fine != s.fine || gotAlone.coarse != s.coarse ||
+                    gotAlone.delta != s.delta || gotAlone.nearest != s.nearest) {
                     if (++mismatches <= 5)
                         MESSAGE(target << " trial " << trial << " quad " << q << ": lambda8 " << lambdas[q] << " want " << want
                                        << ", fine " << got.fine << " want " << s.fine);
@@ -1146,7 +1155,9 @@ TEST_CASE("texture sampler: the SIMD QuadLods equals LodFromDerivatives and Sele
         CHECK(wrongVerdicts == 0);  // declined exactly where a difference overflows int32
     });
     MESSAGE("QuadLods ran on " << test::Join(ran) << ": " << checked << " quads checked, " << declined
-                               << " batches declined, " << minusInfinity << " at -infinity, " << blended << " blended");
+                               << " batches declined, " << minusInfinity << " at -infinity, " << blended << " blended, "
+                               << magnified << " magnified");
+    CHECK(magnified > 0);
     CHECK(ran.size() > 1);
     CHECK(checked > 50000);
     CHECK(declined > 0);
