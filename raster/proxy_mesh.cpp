@@ -71,10 +71,9 @@ public:
         // lattice is uniform in texels, so a planar (or tall cylindrical) input's cells are wider
         // in angle near its centre; EvaluateCell splits those before judging them invisible.
         const double cellRadians = options.rootCellDegrees * kDegrees;
-        rootsU_ = std::max<int64_t>(1, int64_t(std::ceil(mapping.HorizontalExtent() / cellRadians - 1e-9)));
-        rootsV_ = std::max<int64_t>(1, int64_t(std::ceil(mapping.VerticalExtent() / cellRadians - 1e-9)));
-        spanI_ = rootsU_ << kLatticeBits;
-        spanJ_ = rootsV_ << kLatticeBits;
+        squareRootsU_ = std::max<int64_t>(1, int64_t(std::ceil(mapping.HorizontalExtent() / cellRadians - 1e-9)));
+        squareRootsV_ = std::max<int64_t>(1, int64_t(std::ceil(mapping.VerticalExtent() / cellRadians - 1e-9)));
+        SetRootAspect(0);
         wrapU_ = mapping.WrapU();
         const double halfPi = dmath::kPi / 2;
         topPole_ = mapping.projection == Projection::Spherical && std::fabs(mapping.top - halfPi) < 1e-12;
@@ -87,10 +86,10 @@ public:
         // lattice points at 150 degrees, 1920x1080): growing from 2^15 copied them twice.
         mesh_.vertices.reserve(size_t(1) << 17);
         cellLattices_.reserve(size_t(1) << 15);
-        std::vector<Cell> frontier;
-        for (int64_t j = 0; j < rootsV_; ++j)
-            for (int64_t i = 0; i < rootsU_; ++i) frontier.push_back({0, i, j});
-        mesh_.stats.rootCells = frontier.size();
+        std::vector<Cell> frontier = Roots();
+        // The square roots' evaluation chooses the grid's aspect (ChooseRootAspect); another
+        // aspect starts again from its own roots, before anything of the square ones is kept.
+        bool aspectChosen = !options_.chooseRootAspect;
 
         // Breadth-first refinement under the global budget: every cell of one depth is decided
         // before any of the next, so the budget cuts evenly and deterministically.
@@ -123,16 +122,35 @@ public:
             }
             NumberLattice(frontier, behind, inherited, neighbours, lattices);
             std::vector<Evaluation> evaluations(frontier.size());
+            const bool choosing = !aspectChosen;
+            std::vector<AspectLeaves> rootLeaves(choosing ? frontier.size() : 0);
             tbb::parallel_for(tbb::blocked_range<size_t>(0, frontier.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
                 ScopedFpEnvironment fp;
+                TestErrors errors;
                 for (size_t k = r.begin(); k < r.end(); ++k) {
                     if (isBehind(k)) {
                         evaluations[k].culled = true;  // as EvaluateCell culls it: no visible point
+                        if (choosing) rootLeaves[k] = RootLeaves(evaluations[k], errors, true);
                         continue;
                     }
-                    evaluations[k] = EvaluateCell(frontier[k], lattices[k]);
+                    evaluations[k] = EvaluateCell(frontier[k], lattices[k], choosing ? &errors : nullptr);
+                    if (choosing) rootLeaves[k] = RootLeaves(evaluations[k], errors, false);
                 }
             });
+            if (choosing) {
+                aspectChosen = true;
+                const int aspect = ChooseRootAspect(rootLeaves);
+                if (aspect != 0) {
+                    SetRootAspect(aspect);
+                    mesh_.vertices.clear();
+                    cellLattices_.clear();
+                    latticeTerms_.unit = 0;
+                    centroidTerms_.depth = -1;
+                    frontier = Roots();
+                    leafCount = frontier.size();
+                    continue;
+                }
+            }
             std::vector<size_t> splitting;  // indices into frontier
             std::vector<uint32_t> firstChild(frontier.size(), kNoCell);
             for (size_t k = 0; k < frontier.size(); ++k) {
@@ -301,6 +319,100 @@ private:
             behind[k] = AngularSizeOf(corner[0], corner[1], corner[2], corner[3]) >= cosRootCell_;
         }
         return behind;
+    }
+
+    // The root grid: the square one (cells of at most rootCellDegrees of extent on average,
+    // squareRootsU_ x squareRootsV_) with 2^aspect times as many rows (aspect > 0) or 2^-aspect
+    // times as many columns (aspect < 0).
+    void SetRootAspect(int aspect) {
+        rootsU_ = aspect < 0 ? squareRootsU_ << -aspect : squareRootsU_;
+        rootsV_ = aspect > 0 ? squareRootsV_ << aspect : squareRootsV_;
+        spanI_ = rootsU_ << kLatticeBits;
+        spanJ_ = rootsV_ << kLatticeBits;
+        mesh_.stats.rootAspect = aspect;
+    }
+    std::vector<Cell> Roots() {
+        std::vector<Cell> roots;
+        roots.reserve(size_t(rootsU_ * rootsV_));
+        for (int64_t j = 0; j < rootsV_; ++j)
+            for (int64_t i = 0; i < rootsU_; ++i) roots.push_back({0, i, j});
+        mesh_.stats.rootCells = roots.size();
+        return roots;
+    }
+
+    /// A cell's seven test points' errors as (dx, dy) in pixels, in EvaluateCell's order (the
+    /// top, bottom, left and right edges' midpoints, the centre, the two centroids); Inf where
+    /// unknown.
+    using TestErrors = std::array<double, 14>;
+
+    // The root grid's aspect, from the square roots' errors (MeshOptions::chooseRootAspect;
+    // RootLeaves, ChooseRootAspect).
+    // Over a cell with parameters (s, t) in [0, 1]^2, a quadratic map P misses by Q_ss / 8 at
+    // the midpoints of the edges along s, by Q_tt / 8 at those along t and by
+    // (Q_ss + 2 Q_st + Q_tt) / 8 at the diagonal's midpoint: so each root's errors give its
+    // second derivatives, and from those the depth at which the cells of a root of another
+    // aspect would meet the bound (their sides scale Q_ss, Q_st and Q_tt by the squares and the
+    // product). The estimate is 2^|aspect| roots of 4^depth leaves each, summed over the
+    // visible roots, and the roots themselves; roots whose model wants 8 levels or more (near a lens's singular point,
+    // where the map is not quadratic at this scale) do not count. Another aspect is taken only
+    // where it needs under 0.8 of the square grid's leaves. It changes how many cells meet the
+    // bound, never the bound: every cell is checked as before. Candidates: up to 8 times the rows
+    // (a cylindrical lens curves only along its axis) and twice the columns (measured on the
+    // sample's views, docs/rasterizer.md).
+    static constexpr int kFewestRows = -1, kMostRows = 3;  ///< the candidate aspects
+    /// Per candidate aspect (kFewestRows first): the leaves a square root's area would take.
+    using AspectLeaves = std::array<double, kMostRows - kFewestRows + 1>;
+
+    // One square root's share of ChooseRootAspect's estimate (in the evaluation's parallel
+    // loop): itself (about a leaf's cost; a tenth of that when behind, decided without
+    // vertices), and where its errors model it, the leaves of its area at each aspect.
+    AspectLeaves RootLeaves(const Evaluation& e, const TestErrors& t, bool behind) const {
+        constexpr int kMaxDepth = 8;
+        AspectLeaves leaves;
+        for (int aspect = kFewestRows; aspect <= kMostRows; ++aspect) {
+            leaves[size_t(aspect - kFewestRows)] = std::ldexp(behind ? 0.125 : 1.0, std::abs(aspect));
+        }
+        if (behind || e.culled || !std::isfinite(e.error)) return leaves;
+        for (const double x : t) {
+            if (!std::isfinite(x)) return leaves;
+        }
+        // Q_ss from the top and bottom edges, Q_tt from the left and right ones (averaged),
+        // Q_st from the centre.
+        const double ssX = -4 * (t[0] + t[2]), ssY = -4 * (t[1] + t[3]);
+        const double ttX = -4 * (t[4] + t[6]), ttY = -4 * (t[5] + t[7]);
+        const double stX = 0.5 * (-8 * t[8] - ssX - ttX), stY = 0.5 * (-8 * t[9] - ssY - ttY);
+        const double ss = Distance(ssX, ssY), tt = Distance(ttX, ttY);
+        // The largest of the three errors of a cell of sides (a, b) of the root's.
+        const auto error = [&](double a, double b) {
+            const double diagonal = Distance(ssX * a * a + 2 * stX * a * b + ttX * b * b,
+                                             ssY * a * a + 2 * stY * a * b + ttY * b * b);
+            return std::max({ss * a * a, tt * b * b, diagonal}) / 8;
+        };
+        const double bound = mesh_.perspective ? options_.maxErrorPixels : options_.maxErrorPixelsMinified;
+        AspectLeaves model;
+        for (int aspect = kFewestRows; aspect <= kMostRows; ++aspect) {
+            const double a0 = aspect < 0 ? std::ldexp(1.0, aspect) : 1.0, b0 = aspect > 0 ? std::ldexp(1.0, -aspect) : 1.0;
+            int depth = 0;
+            while (depth < kMaxDepth && error(std::ldexp(a0, -depth), std::ldexp(b0, -depth)) > bound) ++depth;
+            if (depth == kMaxDepth) return leaves;  // not quadratic at this scale: no say
+            model[size_t(aspect - kFewestRows)] = std::ldexp(1.0, std::abs(aspect) + 2 * depth);
+        }
+        for (size_t a = 0; a < leaves.size(); ++a) leaves[a] += model[a];
+        return leaves;
+    }
+
+    // The roots' estimates summed in root order, and the aspect they choose.
+    static int ChooseRootAspect(const std::vector<AspectLeaves>& roots) {
+        AspectLeaves total{};
+        for (const AspectLeaves& r : roots) {
+            for (size_t a = 0; a < total.size(); ++a) total[a] += r[a];
+        }
+        const auto leaves = [&](int aspect) { return total[size_t(aspect - kFewestRows)]; };
+        int best = 0;
+        for (int aspect = kFewestRows; aspect <= kMostRows; ++aspect) {
+            if (leaves(aspect) < leaves(best)) best = aspect;
+        }
+        return leaves(best) < 0.8 * leaves(0) ? best : 0;
     }
 
     // The lattice's numbering. A cell's nine points are numbered in CellLattice's order (its
@@ -565,7 +677,10 @@ private:
     }
 
     // Read-only: safe to run for many cells at once once their vertices are projected.
-    Evaluation EvaluateCell(const Cell& c, const CellLattice& lattice) const {
+    // With testErrors: each test point's error (TestErrors), where the cell has nine visible
+    // points and its test points are reached.
+    Evaluation EvaluateCell(const Cell& c, const CellLattice& lattice, TestErrors* testErrors = nullptr) const {
+        if (testErrors) testErrors->fill(kInfinity);
         Evaluation e;
         const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
         const int64_t Im = I0 + s / 2, Jm = J0 + s / 2;
@@ -660,6 +775,11 @@ private:
                 continue;
             }
             error2 = std::max(error2, Squared(tx - dx, ty - dy));
+            if (testErrors) {
+                const size_t index = size_t(&t - tests);
+                (*testErrors)[2 * index] = tx - dx;
+                (*testErrors)[2 * index + 1] = ty - dy;
+            }
             minX = std::min({minX, dx, tx}), maxX = std::max({maxX, dx, tx});
             minY = std::min({minY, dy, ty}), maxY = std::max({maxY, dy, ty});
         }
@@ -987,6 +1107,7 @@ private:
     double cosRootCell_ = 1;
     double minChord2_ = 0;
     double cosRim_ = 1;
+    int64_t squareRootsU_ = 1, squareRootsV_ = 1;  ///< the square root grid (SetRootAspect)
     int64_t rootsU_ = 1, rootsV_ = 1, spanI_ = 0, spanJ_ = 0;
     bool wrapU_ = false, topPole_ = false, bottomPole_ = false;
     // Sized for typical frames (tens of thousands of vertices and cells, the vertices as for

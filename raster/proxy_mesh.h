@@ -49,6 +49,11 @@ struct MeshOptions {
     size_t maxCells = size_t(1) << 17;
     /// Root cells of curved proxies span at most this many degrees in longitude and latitude.
     double rootCellDegrees = 8;
+    /// Let the view choose its root cells' aspect (MeshStats::rootAspect): up to 8 times as many
+    /// rows or twice as many columns, where the square roots' errors say that fewer cells will
+    /// meet the bound (a cylindrical lens's map is curved along one axis only). Every cell is
+    /// held to the same bound either way.
+    bool chooseRootAspect = true;
     /// Cells that straddle the cull threshold or the lens's domain are split until they are
     /// smaller than this angle (degrees), so that culling whole triangles leaves no hole on screen.
     double boundaryCellDegrees = 0.5;
@@ -76,6 +81,9 @@ struct MeshVertex {
 
 struct MeshStats {
     size_t rootCells = 0;
+    /// The root grid's aspect: 2^rootAspect times as many rows as the square grid (> 0), or
+    /// 2^-rootAspect times as many columns (< 0); MeshOptions::chooseRootAspect.
+    int rootAspect = 0;
     size_t leafCells = 0;       ///< leaves after balancing (emitted or culled)
     size_t culledCells = 0;     ///< leaves culled as invisible
     size_t balanceSplits = 0;   ///< splits added by the 2:1 balance

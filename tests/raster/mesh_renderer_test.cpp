@@ -77,12 +77,57 @@ const char* const kZoomViews[] = {
     "lens=spherical,fov=100,yaw=120,pitch=-70",
 };
 
+// The mesh's interpolation error at random points of its triangles that land on screen, each
+// weighted by its triangle's screen area, so that `over` / `samples` is a fraction of screen area
+// (the mesh is densest exactly where it is worst, at the singular points).
+struct SampledError {
+    double samples = 0, over = 0, worst = 0;
+};
+SampledError SampleInterpolationError(const ProxyMesh& mesh, const InputMapping& mapping, const View& view,
+                                      std::mt19937& rng) {
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    SampledError out;
+    for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+        const std::array<uint32_t, 3>& corners = mesh.triangles[t];
+        double sx[3], sy[3];
+        for (int k = 0; k < 3; ++k) {
+            const MeshVertex& p = mesh.vertices[corners[k]];
+            sx[k] = p.x / p.w, sy[k] = p.y / p.w;
+            // Unwrapped across the output seam, as the renderer draws it.
+            const double period = mesh.seamPeriodPixels;
+            if (period > 0 && k > 0) sx[k] += period * std::round((sx[0] - sx[k]) / period);
+        }
+        // The renderer culls the fisheye triangles that wrap around the antipode.
+        if (mesh.fisheyeRim && WrapsFisheyeAntipode(mesh, t)) continue;
+        const double area = 0.5 * std::fabs((sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0]));
+        if (!std::isfinite(area)) continue;
+        for (int k = 0; k < 4; ++k) {
+            double a = unit(rng), b = unit(rng);
+            if (a + b > 1) a = 1 - a, b = 1 - b;
+            const double e = InterpolationError(mesh, mapping, view, t, {1 - a - b, a, b});
+            if (e < 0) continue;
+            // Only points that land on screen matter.
+            const double u = (1 - a - b) * mesh.vertices[corners[0]].u + a * mesh.vertices[corners[1]].u +
+                             b * mesh.vertices[corners[2]].u;
+            const double v = (1 - a - b) * mesh.vertices[corners[0]].v + a * mesh.vertices[corners[1]].v +
+                             b * mesh.vertices[corners[2]].v;
+            Vec2 pixel;
+            if (!view.DirectionToPixel(mapping.TexelToDirection(u, v), &pixel) || pixel.x < 0 ||
+                pixel.x > view.width || pixel.y < 0 || pixel.y > view.height)
+                continue;
+            out.samples += area;
+            out.worst = std::max(out.worst, e);
+            if (e > 0.125) out.over += area;
+        }
+    }
+    return out;
+}
+
 }  // namespace
 
 TEST_CASE("proxy mesh: the interpolation error stays within 0.125 px (D13) away from lens singularities") {
     const InputMapping mapping = InputMapping::Spherical(4096, 2048);
     std::mt19937 rng(7);
-    std::uniform_real_distribution<double> unit(0.0, 1.0);
     for (const char* text : kViews) {
         INFO(std::string(text));
         const View view = MakeView(text, 640, 400);
@@ -90,51 +135,47 @@ TEST_CASE("proxy mesh: the interpolation error stays within 0.125 px (D13) away 
         CHECK(!mesh.stats.budgetReached);
         CHECK(mesh.triangles.size() > 0);
         CHECK(mesh.triangles.size() < 400000);
-        // Samples weighted by their triangle's screen area, so that the fraction is one of screen
-        // area (the mesh is densest exactly where it is worst, at the singular points).
-        double samples = 0, over = 0;
-        double worst = 0;
-        for (size_t t = 0; t < mesh.triangles.size(); ++t) {
-            const std::array<uint32_t, 3>& corners = mesh.triangles[t];
-            double sx[3], sy[3];
-            for (int k = 0; k < 3; ++k) {
-                const MeshVertex& p = mesh.vertices[corners[k]];
-                sx[k] = p.x / p.w, sy[k] = p.y / p.w;
-                // Unwrapped across the output seam, as the renderer draws it.
-                const double period = mesh.seamPeriodPixels;
-                if (period > 0 && k > 0) sx[k] += period * std::round((sx[0] - sx[k]) / period);
-            }
-            // The renderer culls the fisheye triangles that wrap around the antipode.
-            if (mesh.fisheyeRim && WrapsFisheyeAntipode(mesh, t)) continue;
-            const double area = 0.5 * std::fabs((sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0]));
-            if (!std::isfinite(area)) continue;
-            for (int k = 0; k < 4; ++k) {
-                double a = unit(rng), b = unit(rng);
-                if (a + b > 1) a = 1 - a, b = 1 - b;
-                const double e = InterpolationError(mesh, mapping, view, t, {1 - a - b, a, b});
-                if (e < 0) continue;
-                // Only points that land on screen matter.
-                const std::array<uint32_t, 3>& tri = mesh.triangles[t];
-                const double u = (1 - a - b) * mesh.vertices[tri[0]].u + a * mesh.vertices[tri[1]].u +
-                                 b * mesh.vertices[tri[2]].u;
-                const double v = (1 - a - b) * mesh.vertices[tri[0]].v + a * mesh.vertices[tri[1]].v +
-                                 b * mesh.vertices[tri[2]].v;
-                Vec2 pixel;
-                if (!view.DirectionToPixel(mapping.TexelToDirection(u, v), &pixel) || pixel.x < 0 ||
-                    pixel.x > view.width || pixel.y < 0 || pixel.y > view.height)
-                    continue;
-                samples += area;
-                worst = std::max(worst, e);
-                if (e > 0.125) over += area;
-            }
-        }
-        MESSAGE(std::string(text) << ": " << mesh.triangles.size() << " triangles, " << mesh.stats.cellsOverBound
-                     << " cells over the bound, worst sampled error " << worst << " px, screen fraction over "
-                     << over / samples);
-        CHECK(samples > 0);
+        const SampledError error = SampleInterpolationError(mesh, mapping, view, rng);
+        MESSAGE(std::string(text) << ": " << mesh.triangles.size() << " triangles (root aspect " << mesh.stats.rootAspect
+                                  << "), " << mesh.stats.cellsOverBound << " cells over the bound, worst sampled error "
+                                  << error.worst << " px, screen fraction over " << error.over / error.samples);
+        CHECK(error.samples > 0);
         // The exceptions are the cells at the lens's singular points (the spherical lens's poles,
         // the fisheye's antipode), where refinement stops at a quarter pixel.
-        CHECK(over <= 0.001 * samples);
+        CHECK(error.over <= 0.001 * error.samples);
+    }
+}
+
+TEST_CASE("proxy mesh: the root grid's aspect follows the map's curvature, with fewer triangles and the same bound") {
+    // A cylindrical lens at pitch 0 maps longitude linearly: its error lies along the rows alone,
+    // and roots with 4 or 8 times the rows meet the bound with a fraction of the cells. A
+    // perspective view of the sphere takes twice the columns; the full-sphere spherical lens,
+    // whose map is linear, keeps the square grid.
+    const InputMapping mapping = InputMapping::Spherical(4096, 2048);
+    MeshOptions square;
+    square.chooseRootAspect = false;
+    struct Case {
+        const char* view;
+        int aspect;  ///< the expected sign of MeshStats::rootAspect
+    };
+    std::mt19937 rng(11);
+    for (const Case& c : {Case{"lens=cylindrical,fov=300", 1}, Case{"lens=cylindrical,fov=150,yaw=30", 1},
+                          Case{"lens=perspective,fov=90", -1}, Case{"lens=spherical,fov=360", 0}}) {
+        INFO(std::string(c.view));
+        const View view = MakeView(c.view, 1920, 1080);
+        const ProxyMesh chosen = BuildProxyMesh(mapping, view);
+        const ProxyMesh squareMesh = BuildProxyMesh(mapping, view, square);
+        const SampledError error = SampleInterpolationError(chosen, mapping, view, rng);
+        MESSAGE(std::string(c.view) << ": root aspect " << chosen.stats.rootAspect << ", " << chosen.triangles.size()
+                                    << " triangles (square roots: " << squareMesh.triangles.size()
+                                    << "), worst sampled error " << error.worst << " px");
+        CHECK(squareMesh.stats.rootAspect == 0);
+        CHECK((chosen.stats.rootAspect > 0) - (chosen.stats.rootAspect < 0) == c.aspect);
+        CHECK(chosen.stats.rootCells == squareMesh.stats.rootCells << std::abs(chosen.stats.rootAspect));
+        if (c.aspect != 0) CHECK(chosen.triangles.size() < squareMesh.triangles.size());
+        CHECK(error.samples > 0);
+        CHECK(error.over <= 0.001 * error.samples);
+        CHECK(chosen.stats.cellsOverBound == 0);
     }
 }
 
@@ -322,7 +363,7 @@ TEST_CASE("mesh renderer: golden hashes of a set of scenes (R9, D3: equal under 
         {"lens=perspective,fov=75,yaw=40,pitch=-20,roll=5", false, 0x6811d0d962762e8cull},
         {"lens=auto,fov=140,yaw=-100,pitch=30", false, 0xa0da40130ec7a338ull},
         {"lens=spherical,fov=360,yaw=180,pitch=0", false, 0x6b86885b23954ba7ull},
-        {"lens=cylindrical,fov=200,yaw=10,pitch=10", false, 0xde668d5f02c0920aull},
+        {"lens=cylindrical,fov=200,yaw=10,pitch=10", false, 0xd0ff6198cf0a5ea2ull},
         {"lens=fisheye,fov=300,yaw=60,pitch=70", false, 0xb5cd58bb87318285ull},
         {"lens=perspective,fov=60,yaw=10,pitch=5", true, 0x69840094c576b8beull},
     };
