@@ -191,8 +191,7 @@ public:
             parentNeighbours = std::move(neighbours);
             parentFirstChild = std::move(firstChild);
         }
-        Balance();
-        EmitAll();
+        BalanceAndEmit();
     }
 
 private:
@@ -935,19 +934,31 @@ private:
         return extent > kMaxOffsetTexels * levelScale;
     }
 
+    // What one root cell's leaves emit.
+    struct Emitted {
+        std::vector<std::array<uint32_t, 3>> triangles;
+        MeshStats stats;
+    };
+
     // 2:1 balance: a leaf whose neighbour has children split again must split too, so that every
     // leaf edge carries at most one extra (midpoint) vertex and the fan triangulation closes.
-    void Balance() {
+    // Each round walks the leaves per root cell in parallel (read-only), finding the leaves to
+    // split (joined in root order, the order one walk over the roots would find them in) and
+    // emitting the leaves' triangles as it goes: the round that finds none has emitted the mesh
+    // (a separate walk for the emission took as long as the balance's).
+    void BalanceAndEmit() {
         for (;;) {
-            // Which leaves must split: read-only, so per root cell in parallel, joined in root
-            // order (the order one walk over the roots would find them in).
             std::vector<std::vector<Cell>> markedPerRoot(RootCount());
+            std::vector<Emitted> emitted(RootCount());
             ForEachRootInParallel([&](const Cell& root, size_t r) {
-                CollectLeavesFrom(root, [&](const Cell& leaf) { MarkIfUnbalanced(leaf, markedPerRoot[r]); });
+                CollectLeavesFrom(root, [&](const Cell& leaf) { VisitLeaf(leaf, markedPerRoot[r], emitted[r]); });
             });
             std::vector<Cell> marked;
             for (const std::vector<Cell>& m : markedPerRoot) marked.insert(marked.end(), m.begin(), m.end());
-            if (marked.empty()) return;
+            if (marked.empty()) {
+                JoinEmitted(emitted);
+                return;
+            }
             for (const Cell& c : marked) {
                 split_.Insert(Key(c));
                 ++mesh_.stats.balanceSplits;
@@ -970,12 +981,22 @@ private:
         });
     }
 
-    // A leaf whose neighbour's children along their shared edge are split again.
-    void MarkIfUnbalanced(const Cell& leaf, std::vector<Cell>& marked) const {
-        if (culled_.Contains(Key(leaf)) || leaf.depth + 2 > kLatticeBits) return;
+    // One leaf in a round of BalanceAndEmit: marked when a neighbour's children along their shared
+    // edge are split again, else (while its root has nothing marked: a marked root's emission is
+    // thrown away) its triangles emitted.
+    void VisitLeaf(const Cell& leaf, std::vector<Cell>& marked, Emitted& out) const {
+        MeshStats& stats = out.stats;
+        ++stats.leafCells;
+        stats.maxDepth = std::max(stats.maxDepth, leaf.depth);
+        if (culled_.Contains(Key(leaf))) {
+            ++stats.culledCells;
+            return;
+        }
+        bool finer[4];  // per side (Neighbour's): the neighbour there is split
         for (int side = 0; side < 4; ++side) {
             Cell n;
-            if (!Neighbour(leaf, side, &n) || !split_.Contains(Key(n))) continue;
+            finer[side] = Neighbour(leaf, side, &n) && split_.Contains(Key(n));
+            if (!finer[side] || leaf.depth + 2 > kLatticeBits) continue;
             // The neighbour's two children along the shared edge.
             const int facing = side ^ 1;  // 0 left, 1 right, 2 top, 3 bottom
             Cell a = Child(n, 0), b = Child(n, 0);
@@ -988,6 +1009,7 @@ private:
                 return;
             }
         }
+        if (marked.empty()) Emit(leaf, finer, out);
     }
 
     // side: 0 left (i - 1), 1 right (i + 1), 2 top (j - 1), 3 bottom (j + 1); wraps in i for
@@ -1007,18 +1029,8 @@ private:
         return true;
     }
 
-    // What one root cell's leaves emit.
-    struct Emitted {
-        std::vector<std::array<uint32_t, 3>> triangles;
-        MeshStats stats;
-    };
-
-    // The leaves' triangles, per root cell in parallel (read-only: every vertex a leaf uses is
-    // one of its lattice points, made and stored with it when it was evaluated), joined in root
-    // order.
-    void EmitAll() {
-        std::vector<Emitted> emitted(RootCount());
-        ForEachRootInParallel([&](const Cell& root, size_t r) { Emit(root, emitted[r]); });
+    // The roots' triangles joined in root order.
+    void JoinEmitted(const std::vector<Emitted>& emitted) {
         size_t total = mesh_.triangles.size();
         for (const Emitted& e : emitted) total += e.triangles.size();
         mesh_.triangles.reserve(total);
@@ -1033,53 +1045,41 @@ private:
         }
     }
 
-    void Emit(const Cell& root, Emitted& out) const {
+    // A visible leaf's triangles (read-only: every vertex it uses is one of its lattice points,
+    // made and stored with it when it was evaluated); finer[side]: the neighbour on that side
+    // (Neighbour's numbering) is split.
+    void Emit(const Cell& c, const bool finer[4], Emitted& out) const {
         MeshStats& stats = out.stats;
         auto& triangles = out.triangles;
-        CollectLeavesFrom(root, [&](const Cell& c) {
-            ++stats.leafCells;
-            stats.maxDepth = std::max(stats.maxDepth, c.depth);
-            if (culled_.Contains(Key(c))) {
-                ++stats.culledCells;
-                return;
-            }
-            const Evaluation* e = evaluated_.Find(Key(c));
-            SOFTCAM_CHECK(e != nullptr && e->lattice != Evaluation::kNoLattice);  // every leaf was evaluated
-            // c00 c10 c01 c11, then the midpoints of the top, bottom, left and right edges, the centre.
-            const CellLattice& lattice = cellLattices_[e->lattice];
-            const uint32_t c00 = lattice[0], c10 = lattice[1], c01 = lattice[2], c11 = lattice[3];
-            bool finer[4];  // top, right, bottom, left
-            const int sides[4] = {2, 1, 3, 0};
-            bool any = false;
-            for (int k = 0; k < 4; ++k) {
-                Cell n;
-                finer[k] = Neighbour(c, sides[k], &n) && split_.Contains(Key(n));
-                any = any || finer[k];
-            }
-            if (std::isinf(e->error)) {
-                ++stats.boundaryCells;
-            } else if (e->error > options_.maxErrorPixels) {
-                ++stats.cellsOverBound;
-            }
-            if (!any) {
-                triangles.push_back({c00, c10, c11});
-                triangles.push_back({c00, c11, c01});
-                return;
-            }
-            // A fan around the centre through the corners and the finer neighbours' midpoints.
-            const uint32_t centre = lattice[8];
-            uint32_t ring[8];
-            int n = 0;
-            ring[n++] = c00;
-            if (finer[0]) ring[n++] = lattice[4];
-            ring[n++] = c10;
-            if (finer[1]) ring[n++] = lattice[7];
-            ring[n++] = c11;
-            if (finer[2]) ring[n++] = lattice[5];
-            ring[n++] = c01;
-            if (finer[3]) ring[n++] = lattice[6];
-            for (int k = 0; k < n; ++k) triangles.push_back({centre, ring[k], ring[(k + 1) % n]});
-        });
+        const Evaluation* e = evaluated_.Find(Key(c));
+        SOFTCAM_CHECK(e != nullptr && e->lattice != Evaluation::kNoLattice);  // every leaf was evaluated
+        // c00 c10 c01 c11, then the midpoints of the top, bottom, left and right edges, the centre.
+        const CellLattice& lattice = cellLattices_[e->lattice];
+        const uint32_t c00 = lattice[0], c10 = lattice[1], c01 = lattice[2], c11 = lattice[3];
+        if (std::isinf(e->error)) {
+            ++stats.boundaryCells;
+        } else if (e->error > options_.maxErrorPixels) {
+            ++stats.cellsOverBound;
+        }
+        const bool top = finer[2], right = finer[1], bottom = finer[3], left = finer[0];
+        if (!(top || right || bottom || left)) {
+            triangles.push_back({c00, c10, c11});
+            triangles.push_back({c00, c11, c01});
+            return;
+        }
+        // A fan around the centre through the corners and the finer neighbours' midpoints.
+        const uint32_t centre = lattice[8];
+        uint32_t ring[8];
+        int n = 0;
+        ring[n++] = c00;
+        if (top) ring[n++] = lattice[4];
+        ring[n++] = c10;
+        if (right) ring[n++] = lattice[7];
+        ring[n++] = c11;
+        if (bottom) ring[n++] = lattice[5];
+        ring[n++] = c01;
+        if (left) ring[n++] = lattice[6];
+        for (int k = 0; k < n; ++k) triangles.push_back({centre, ring[k], ring[(k + 1) % n]});
     }
 
     template <typename F>
