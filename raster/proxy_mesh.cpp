@@ -300,23 +300,28 @@ private:
         if (!(view_.lens.EffectiveAlpha() < 1.0)) return {};
         PrepareTerms(0, 9 * roots.size());
         std::vector<char> behind(roots.size(), 0);
-        for (size_t k = 0; k < roots.size(); ++k) {
-            const Cell& c = roots[k];
-            const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s;
-            Vec3 corner[4];
-            bool anyVisible = false;
-            for (int p = 0; p < 9 && !anyVisible; ++p) {
-                const Vec3 d = worldToCamera_ * LatticeDirection(I0 + (p % 3) * (s / 2), J0 + (p / 3) * (s / 2));
-                const bool finite = std::isfinite(d.x) && std::isfinite(d.y) && std::isfinite(d.z);
-                anyVisible = finite && d.z > cullZ_;
-                if (p == 0) corner[0] = d;
-                if (p == 2) corner[1] = d;
-                if (p == 6) corner[2] = d;
-                if (p == 8) corner[3] = d;
+        // In parallel (pure functions of the roots; 2,070 roots of the perspective view took
+        // 0.12 ms serially).
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, roots.size(), 128), [&](const tbb::blocked_range<size_t>& r) {
+            ScopedFpEnvironment fp;  // R23 on every worker
+            for (size_t k = r.begin(); k < r.end(); ++k) {
+                const Cell& c = roots[k];
+                const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s;
+                Vec3 corner[4];
+                bool anyVisible = false;
+                for (int p = 0; p < 9 && !anyVisible; ++p) {
+                    const Vec3 d = worldToCamera_ * LatticeDirection(I0 + (p % 3) * (s / 2), J0 + (p / 3) * (s / 2));
+                    const bool finite = std::isfinite(d.x) && std::isfinite(d.y) && std::isfinite(d.z);
+                    anyVisible = finite && d.z > cullZ_;
+                    if (p == 0) corner[0] = d;
+                    if (p == 2) corner[1] = d;
+                    if (p == 6) corner[2] = d;
+                    if (p == 8) corner[3] = d;
+                }
+                if (anyVisible) continue;
+                behind[k] = AngularSizeOf(corner[0], corner[1], corner[2], corner[3]) >= cosRootCell_;
             }
-            if (anyVisible) continue;
-            behind[k] = AngularSizeOf(corner[0], corner[1], corner[2], corner[3]) >= cosRootCell_;
-        }
+        });
         return behind;
     }
 
