@@ -1,7 +1,8 @@
 // The quad filter (quad_filter.h), compiled once per Highway target (D25) through the
 // foreach_target re-inclusion pattern (STYLE C2). On AVX-512, lanes are the channels of a quad's
 // four pixels: a vector holds four RGBA texels, one per 128-bit block, each loaded from its own
-// address. Operations: 128-bit loads and stores, Combine, LowerHalf/UpperHalf, TableLookupLanes
+// address. Operations: 128-bit loads, 256-bit masked stores (BlendedStore), Combine,
+// LowerHalf/UpperHalf, TableLookupLanes
 // (the weights' broadcast to their pixel's block), float Sub, Mul, Add: the per-pixel filter's
 // operations in its order (texture_sampler.cpp: Lerp, BilinearTexelsWeighted), lane by lane.
 // Other targets decline (FilterQuads returns false): the caller's per-pixel filter is faster there.
@@ -43,15 +44,20 @@ HWY_INLINE VF LoadTexels(const float* HWY_RESTRICT texels, const uint32_t* o) {
     return hn::Combine(DF(), high, low);
 }
 
-// Each block stored at its pixel's address.
-HWY_INLINE void StoreTexels(VF v, float* const dst[4]) {
-    const D4 d4;
+// The quad's covered pixels stored at their addresses: P0 and P1 are adjacent in the top row, P2
+// and P3 in the next, so each row is one 256-bit store masked to the covered pixels' lanes (an
+// uncovered pixel's lanes are neither written nor, masked, able to fault: it may lie past the
+// frame's edge). Four 128-bit stores, each to its pixel or to a scratch pixel chosen by the mask,
+// took three extracts and the selects' integer work besides.
+HWY_INLINE void StoreCovered(VF v, uintptr_t p0, size_t rowFloats, unsigned mask) {
     const hn::Full256<float> d8;
-    const auto low = hn::LowerHalf(d8, v), high = hn::UpperHalf(d8, v);
-    hn::StoreU(hn::LowerHalf(d4, low), d4, dst[0]);
-    hn::StoreU(hn::UpperHalf(d4, low), d4, dst[1]);
-    hn::StoreU(hn::LowerHalf(d4, high), d4, dst[2]);
-    hn::StoreU(hn::UpperHalf(d4, high), d4, dst[3]);
+    // Per row's two pixels: the eight lanes' mask bits (pixel 0: lanes 0-3, pixel 1: 4-7).
+    static constexpr uint8_t kLanes[4] = {0x00, 0x0F, 0xF0, 0xFF};
+    float* const top = reinterpret_cast<float*>(p0);
+    float* const bottom = reinterpret_cast<float*>(p0 + sizeof(float) * rowFloats);
+    hn::BlendedStore(hn::LowerHalf(d8, v), hn::Mask256<float>{static_cast<__mmask8>(kLanes[mask & 3])}, d8, top);
+    hn::BlendedStore(hn::UpperHalf(d8, v), hn::Mask256<float>{static_cast<__mmask8>(kLanes[(mask >> 2) & 3])}, d8,
+                     bottom);
 }
 
 // A quad's four weights w[0..3], each over its pixel's block.
@@ -87,19 +93,15 @@ bool FilterQuadsKernel(const QuadFilterRun& run) {
     const LevelSelection* const selections = run.selections;
     const uint8_t* const masks = run.masks;
     const QuadPixels out = run.out;
-    float* const helper = run.helper;
     const size_t quads = run.quads;
     for (size_t q = 0; q < quads; ++q) {
         const unsigned mask = masks[q];
         const int delta = selections ? selections[q].delta : 0;
         const VF weight = hn::Set(df, static_cast<float>(delta) * (1.0f / 256.0f));
         const size_t k = 4 * q;
-        float* dst[4];
-        const uintptr_t p0 = QuadP0Address(out, q);
-        for (unsigned p = 0; p < 4; ++p) dst[p] = PixelDestination(p0, out.rowFloats, helper, mask, p);
         VF rgba = Bilinear(fine, fineOffsets, k);
         if (delta != 0) rgba = Lerp(rgba, Bilinear(coarse, coarseOffsets, k), weight);  // per quad
-        StoreTexels(rgba, dst);
+        StoreCovered(rgba, QuadP0Address(out, q), out.rowFloats, mask);
     }
     return true;
 }

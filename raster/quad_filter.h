@@ -30,14 +30,14 @@ struct QuadFilterRun {
     /// Per quad: which pixels are covered (bit p: pixel p).
     const uint8_t* masks = nullptr;
     /// Where the run's covered pixels go (its quad 0 is out's quad 0). Helpers are filtered too
-    /// (from valid texels: the addressing clamps or wraps every index) into `helper` and thrown
-    /// away.
+    /// (from valid texels: the addressing clamps or wraps every index) and not stored: each row's
+    /// store is masked to its covered pixels.
     QuadPixels out;
-    float* helper = nullptr;  ///< four floats
     size_t quads = 0;
 };
 
-/// The address of quad q's P0 in `out`, as an integer: formed once per quad, for PixelDestination.
+/// The address of quad q's P0 in `out`, as an integer: formed once per quad, for the kernel's
+/// masked stores and PixelDestination.
 inline uintptr_t QuadP0Address(const QuadPixels& out, size_t q) {
     return reinterpret_cast<uintptr_t>(out.frame) +
            sizeof(float) * (out.rowFloats * size_t(out.y[q]) + 4 * size_t(out.x[q]));
@@ -45,8 +45,8 @@ inline uintptr_t QuadP0Address(const QuadPixels& out, size_t q) {
 /// Where pixel p of the quad whose P0 is at `p0` goes: its pixel (rows rowFloats floats apart)
 /// where the quad's mask covers it, else `helper`. A select on the addresses, formed as integers
 /// (a helper's may lie outside the frame): GCC compiles the plain conditional to a branch, which
-/// mispredicted at every partly covered quad. Shared by the kernel and FrameSampler's per-pixel
-/// loops.
+/// mispredicted at every partly covered quad. FrameSampler's per-pixel loops (the kernel masks
+/// its stores instead).
 inline float* PixelDestination(uintptr_t p0, size_t rowFloats, float* helper, unsigned mask, unsigned p) {
     const uintptr_t pixel = p0 + sizeof(float) * (rowFloats * (p >> 1) + 4 * (p & 1));
     const uintptr_t scratch = reinterpret_cast<uintptr_t>(helper);
