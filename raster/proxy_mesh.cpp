@@ -329,11 +329,21 @@ private:
     // squareRootsU_ x squareRootsV_) with 2^aspect times as many rows (aspect > 0) or 2^-aspect
     // times as many columns (aspect < 0).
     void SetRootAspect(int aspect) {
+        SOFTCAM_CHECK(RootAspectFits(aspect));
         rootsU_ = aspect < 0 ? squareRootsU_ << -aspect : squareRootsU_;
         rootsV_ = aspect > 0 ? squareRootsV_ << aspect : squareRootsV_;
         spanI_ = rootsU_ << kLatticeBits;
         spanJ_ = rootsV_ << kLatticeBits;
         mesh_.stats.rootAspect = aspect;
+    }
+    // Whether the grid of that aspect keeps every cell's indices within CellKey's 29 bits at the
+    // deepest depth, and its roots within a quarter of the refinement's budget.
+    bool RootAspectFits(int aspect) const {
+        const int64_t u = aspect < 0 ? squareRootsU_ << -aspect : squareRootsU_;
+        const int64_t v = aspect > 0 ? squareRootsV_ << aspect : squareRootsV_;
+        constexpr int64_t kKeyLimit = int64_t(1) << 29;
+        return (u << (kLatticeBits - 1)) < kKeyLimit && (v << (kLatticeBits - 1)) < kKeyLimit &&
+               size_t(u * v) <= options_.maxCells / 4;
     }
     std::vector<Cell> Roots() {
         std::vector<Cell> roots;
@@ -392,7 +402,10 @@ private:
                                              ssY * a * a + 2 * stY * a * b + ttY * b * b);
             return std::max({ss * a * a, tt * b * b, diagonal}) / 8;
         };
-        const double bound = mesh_.perspective ? options_.maxErrorPixels : options_.maxErrorPixelsMinified;
+        // The curved lenses' bound where they minify (EvaluateCell: magnified cells may take up
+        // to maxErrorPixels; the estimate does not work out rho).
+        const double bound = mesh_.perspective ? options_.maxErrorPixels
+                                               : std::min(options_.maxErrorPixels, options_.maxErrorPixelsMinified);
         AspectLeaves model;
         for (int aspect = kFewestRows; aspect <= kMostRows; ++aspect) {
             const double a0 = aspect < 0 ? std::ldexp(1.0, aspect) : 1.0, b0 = aspect > 0 ? std::ldexp(1.0, -aspect) : 1.0;
@@ -405,8 +418,9 @@ private:
         return leaves;
     }
 
-    // The roots' estimates summed in root order, and the aspect they choose.
-    static int ChooseRootAspect(const std::vector<AspectLeaves>& roots) {
+    // The roots' estimates summed in root order, and the aspect they choose (among those that
+    // fit, RootAspectFits).
+    int ChooseRootAspect(const std::vector<AspectLeaves>& roots) const {
         AspectLeaves total{};
         for (const AspectLeaves& r : roots) {
             for (size_t a = 0; a < total.size(); ++a) total[a] += r[a];
@@ -414,7 +428,7 @@ private:
         const auto leaves = [&](int aspect) { return total[size_t(aspect - kFewestRows)]; };
         int best = 0;
         for (int aspect = kFewestRows; aspect <= kMostRows; ++aspect) {
-            if (leaves(aspect) < leaves(best)) best = aspect;
+            if (RootAspectFits(aspect) && leaves(aspect) < leaves(best)) best = aspect;
         }
         return leaves(best) < 0.8 * leaves(0) ? best : 0;
     }
@@ -514,7 +528,7 @@ private:
         const auto isBehind = [&](size_t k) { return !behind.empty() && behind[k] != 0; };
         // Per cell: the slots it numbers (a bit each) and, after the sum, its first number.
         std::vector<uint16_t> owned(n, 0);
-        std::vector<uint32_t> first(n + 1, 0);
+        std::vector<uint32_t> first(n, 0);
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t k = r.begin(); k < r.end(); ++k) {
                 if (isBehind(k)) continue;
@@ -647,7 +661,7 @@ private:
         return true;
     }
 
-    // Evaluations are remembered: the emission pass needs each leaf's error again.
+    // Evaluations are remembered: the balance's final round emits each leaf from its evaluation.
     Evaluation Evaluate(const Cell& c) {
         if (const Evaluation* found = evaluated_.Find(Key(c))) return *found;
         const CellLattice lattice = Lattice(c);

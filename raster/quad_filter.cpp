@@ -55,9 +55,8 @@ HWY_INLINE void StoreCovered(VF v, uintptr_t p0, size_t rowFloats, unsigned mask
     static constexpr uint8_t kLanes[4] = {0x00, 0x0F, 0xF0, 0xFF};
     float* const top = reinterpret_cast<float*>(p0);
     float* const bottom = reinterpret_cast<float*>(p0 + sizeof(float) * rowFloats);
-    hn::BlendedStore(hn::LowerHalf(d8, v), hn::Mask256<float>{static_cast<__mmask8>(kLanes[mask & 3])}, d8, top);
-    hn::BlendedStore(hn::UpperHalf(d8, v), hn::Mask256<float>{static_cast<__mmask8>(kLanes[(mask >> 2) & 3])}, d8,
-                     bottom);
+    hn::BlendedStore(hn::LowerHalf(d8, v), hn::LoadMaskBits(d8, &kLanes[mask & 3]), d8, top);
+    hn::BlendedStore(hn::UpperHalf(d8, v), hn::LoadMaskBits(d8, &kLanes[(mask >> 2) & 3]), d8, bottom);
 }
 
 // A quad's four weights w[0..3], each over its pixel's block.

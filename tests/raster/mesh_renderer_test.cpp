@@ -3,12 +3,15 @@
 // targets (D1), and accuracy against the exact renderer with the gpu footprint policy (D13).
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <random>
 
 #include <xmmintrin.h>
+
+#include <tbb/task_arena.h>
 
 #include "core/image_compare.h"
 #include "core/image_io.h"
@@ -36,6 +39,9 @@ uint64_t Fnv1a(const ImageRGBA& image) {
     for (size_t i = 0; i < image.PixelCount() * 4 * sizeof(float); ++i) h = (h ^ bytes[i]) * 1099511628211ull;
     return h;
 }
+
+// Bit equality of doubles (NaN payloads and signed zeros included).
+bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
 // The default raster frame, with its per-pixel debug buffers.
 ImageRGBA RenderWithDebug(const MipChain& chain, const InputMapping& mapping, const View& view, RasterDebug* debug) {
@@ -177,6 +183,68 @@ TEST_CASE("proxy mesh: the root grid's aspect follows the map's curvature, with 
         CHECK(error.over <= 0.001 * error.samples);
         CHECK(chosen.stats.cellsOverBound == 0);
     }
+}
+
+TEST_CASE("proxy mesh: the same vertices and triangles for any thread count, each lattice point made once") {
+    // The lattice's numbering is worked out per depth in parallel (NumberLattice) and must be the
+    // one a serial walk gives: renders do not show a vertex's number, so compare the meshes
+    // themselves. Views with 2:1 balance splits (their cells find made points by FindVertex),
+    // a root aspect other than square (the refinement starts again from other roots), the input
+    // seam and a pole; a planar and a partial cylindrical input besides the sphere.
+    const InputMapping sphere = InputMapping::Spherical(2048, 1024);
+    const InputMapping plane = InputMapping::Planar(2048, 1024, 120 * kDegrees, std::nan(""), std::nan(""));
+    const InputMapping cylinder = InputMapping::Cylindrical(2048, 1024, -100 * kDegrees, 100 * kDegrees, 50 * kDegrees,
+                                                            -50 * kDegrees);
+    struct Case {
+        const InputMapping* mapping;
+        const char* view;
+    };
+    const Case cases[] = {
+        {&sphere, "lens=perspective,fov=150,yaw=30,pitch=10"}, {&sphere, "lens=fisheye,fov=300"},
+        {&sphere, "lens=cylindrical,fov=300"},                 {&sphere, "lens=perspective,fov=90,yaw=180"},
+        {&sphere, "lens=perspective,fov=40,pitch=80"},         {&plane, "lens=perspective,fov=90"},
+        {&plane, "lens=auto,fov=110,yaw=-20,pitch=5"},         {&cylinder, "lens=perspective,fov=150,yaw=20,pitch=10"},
+    };
+    size_t balanced = 0, reshaped = 0;
+    for (const Case& c : cases) {
+        INFO(std::string(c.view));
+        const View view = MakeView(c.view, 1280, 720, c.mapping->projection);
+        std::vector<ProxyMesh> meshes;
+        for (int threads : {1, 2, 7}) {
+            tbb::task_arena arena(threads);
+            arena.execute([&] { meshes.push_back(BuildProxyMesh(*c.mapping, view)); });
+        }
+        const ProxyMesh& one = meshes[0];
+        balanced += one.stats.balanceSplits > 0;
+        reshaped += one.stats.rootAspect != 0;
+        for (size_t m = 1; m < meshes.size(); ++m) {
+            const ProxyMesh& other = meshes[m];
+            CHECK(other.triangles == one.triangles);
+            REQUIRE(other.vertices.size() == one.vertices.size());
+            size_t differing = 0;
+            for (size_t k = 0; k < one.vertices.size(); ++k) {
+                const MeshVertex& a = one.vertices[k];
+                const MeshVertex& b = other.vertices[k];
+                differing += !(SameBits(a.u, b.u) && SameBits(a.v, b.v) && SameBits(a.x, b.x) && SameBits(a.y, b.y) &&
+                               SameBits(a.w, b.w) && SameBits(a.cx, b.cx) && SameBits(a.cy, b.cy) &&
+                               SameBits(a.cz, b.cz) && a.status == b.status);
+            }
+            CHECK(differing == 0);
+        }
+        // A lattice point's texture coordinate is a pure function of it and tells it apart
+        // (the seam's column has u = W, not 0): two vertices with one (u, v) would be one point
+        // made twice.
+        std::vector<std::pair<double, double>> points;
+        points.reserve(one.vertices.size());
+        for (const MeshVertex& v : one.vertices) points.emplace_back(v.u, v.v);
+        std::sort(points.begin(), points.end());
+        CHECK(std::adjacent_find(points.begin(), points.end()) == points.end());
+        MESSAGE(std::string(c.view) << ": " << one.vertices.size() << " vertices, " << one.triangles.size()
+                                    << " triangles, " << one.stats.balanceSplits << " balance splits, root aspect "
+                                    << one.stats.rootAspect);
+    }
+    CHECK(balanced > 0);
+    CHECK(reshaped > 0);
 }
 
 TEST_CASE("proxy mesh: refines with zoom and stays bounded for a terapixel input") {

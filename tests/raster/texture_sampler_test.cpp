@@ -1140,7 +1140,8 @@ TEST_CASE("texture sampler: the SIMD QuadLods equals LodFromDerivatives and Sele
                 minusInfinity += want == kLodMinusInfinity;
                 blended += s.delta != 0;
                 const LevelSelection& gotAlone = alone[q];
-                magnified += s.fine == 0 && s.delta == 0;
+                // Quads of the magnified batches where the short way's coarse level (1) shows.
+                magnified += magnifiedBatch && levelCount >= 2 && s.fine == 0 && s.delta == 0;
                 if (lambdas[q] != want || got.fine != s.fine || got.coarse != s.coarse || got.delta != s.delta ||
                     got.nearest != s.nearest || gotAlone.fine != s.fine || gotAlone.coarse != s.coarse ||
                     gotAlone.delta != s.delta || gotAlone.nearest != s.nearest) {
