@@ -458,7 +458,8 @@ void BenchKernels() {
     // 2 kQuads pixels.
     std::vector<int32_t> quadX(kQuads), quadY(kQuads, 0);
     for (size_t q = 0; q < kQuads; ++q) quadX[q] = int32_t(2 * q);
-    const raster::QuadPixels quadPixels{samples[0].data(), 8 * kQuads, quadX.data(), quadY.data()};
+    const raster::QuadPixels quadPixels{samples[0].data(), 8 * kQuads, quadX.data(), quadY.data(),
+                                        samples[0].data() + samples[0].size()};
 
     struct ResetTargets {
         ~ResetTargets() { hwy::SetSupportedTargetsForTest(0); }

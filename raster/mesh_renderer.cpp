@@ -365,7 +365,8 @@ public:
         batch.qv = qv;
         batch.masks = quads.mask;
         // Each covered pixel's address is formed where it is written (PixelDestination).
-        batch.out = {out_.Pixel(0, 0), 4 * size_t(out_.Width()), quads.x, quads.y};
+        batch.out = {out_.Pixel(0, 0), 4 * size_t(out_.Width()), quads.x, quads.y,
+                     out_.Pixel(0, 0) + 4 * size_t(out_.Width()) * size_t(out_.Height())};
         batch.quads = quads.size();
         sampler_.SampleQuads(batch, debug_ ? ScratchOf(lods, quads.size()) : nullptr);
         if (!debug_) return;

@@ -45,18 +45,35 @@ HWY_INLINE VF LoadTexels(const float* HWY_RESTRICT texels, const uint32_t* o) {
 }
 
 // The quad's covered pixels stored at their addresses: P0 and P1 are adjacent in the top row, P2
-// and P3 in the next, so each row is one 256-bit store masked to the covered pixels' lanes (an
-// uncovered pixel's lanes are neither written nor, masked, able to fault: it may lie past the
-// frame's edge). Four 128-bit stores, each to its pixel or to a scratch pixel chosen by the mask,
-// took three extracts and the selects' integer work besides.
-HWY_INLINE void StoreCovered(VF v, uintptr_t p0, size_t rowFloats, unsigned mask) {
+// and P3 in the next, so each row is one 256-bit store masked to the covered pixels' lanes (four
+// 128-bit stores, each to its pixel or to a scratch pixel chosen by the mask, took three extracts
+// and the selects' integer work besides). A row store spans two pixels whether or not they are
+// covered, so it is used only where both lie inside the frame's memory (`end`): an uncovered
+// pixel past the frame's last row or column may lie on an unmapped page, and a masked store
+// faulted there on this machine's CPU although its lanes were masked off. Near the end each
+// pixel is stored on its own, a helper into `helper`.
+HWY_NOINLINE void StorePixels(VF v, uintptr_t p0, size_t rowFloats, unsigned mask, float* helper) {
+    const D4 d4;
     const hn::Full256<float> d8;
-    // Per row's two pixels: the eight lanes' mask bits (pixel 0: lanes 0-3, pixel 1: 4-7).
-    static constexpr uint8_t kLanes[4] = {0x00, 0x0F, 0xF0, 0xFF};
-    float* const top = reinterpret_cast<float*>(p0);
-    float* const bottom = reinterpret_cast<float*>(p0 + sizeof(float) * rowFloats);
-    hn::BlendedStore(hn::LowerHalf(d8, v), hn::LoadMaskBits(d8, &kLanes[mask & 3]), d8, top);
-    hn::BlendedStore(hn::UpperHalf(d8, v), hn::LoadMaskBits(d8, &kLanes[(mask >> 2) & 3]), d8, bottom);
+    const auto low = hn::LowerHalf(d8, v), high = hn::UpperHalf(d8, v);
+    hn::StoreU(hn::LowerHalf(d4, low), d4, PixelDestination(p0, rowFloats, helper, mask, 0));
+    hn::StoreU(hn::UpperHalf(d4, low), d4, PixelDestination(p0, rowFloats, helper, mask, 1));
+    hn::StoreU(hn::LowerHalf(d4, high), d4, PixelDestination(p0, rowFloats, helper, mask, 2));
+    hn::StoreU(hn::UpperHalf(d4, high), d4, PixelDestination(p0, rowFloats, helper, mask, 3));
+}
+
+HWY_INLINE void StoreCovered(VF v, uintptr_t p0, size_t rowFloats, unsigned mask, uintptr_t end, float* helper) {
+    const hn::Full256<float> d8;
+    const uintptr_t bottom = p0 + sizeof(float) * rowFloats;
+    if (HWY_LIKELY(bottom + 8 * sizeof(float) <= end)) {
+        // Per row's two pixels: the eight lanes' mask bits (pixel 0: lanes 0-3, pixel 1: 4-7).
+        static constexpr uint8_t kLanes[4] = {0x00, 0x0F, 0xF0, 0xFF};
+        hn::BlendedStore(hn::LowerHalf(d8, v), hn::LoadMaskBits(d8, &kLanes[mask & 3]), d8, reinterpret_cast<float*>(p0));
+        hn::BlendedStore(hn::UpperHalf(d8, v), hn::LoadMaskBits(d8, &kLanes[(mask >> 2) & 3]), d8,
+                         reinterpret_cast<float*>(bottom));
+        return;
+    }
+    StorePixels(v, p0, rowFloats, mask, helper);  // out of line: rare, and the loop stays tight
 }
 
 // A quad's four weights w[0..3], each over its pixel's block.
@@ -92,6 +109,8 @@ bool FilterQuadsKernel(const QuadFilterRun& run) {
     const LevelSelection* const selections = run.selections;
     const uint8_t* const masks = run.masks;
     const QuadPixels out = run.out;
+    float* const helper = run.helper;
+    const uintptr_t end = reinterpret_cast<uintptr_t>(out.end);  // 0: unknown, every pixel on its own
     const size_t quads = run.quads;
     for (size_t q = 0; q < quads; ++q) {
         const unsigned mask = masks[q];
@@ -100,7 +119,7 @@ bool FilterQuadsKernel(const QuadFilterRun& run) {
         const size_t k = 4 * q;
         VF rgba = Bilinear(fine, fineOffsets, k);
         if (delta != 0) rgba = Lerp(rgba, Bilinear(coarse, coarseOffsets, k), weight);  // per quad
-        StoreCovered(rgba, QuadP0Address(out, q), out.rowFloats, mask);
+        StoreCovered(rgba, QuadP0Address(out, q), out.rowFloats, mask, end, helper);
     }
     return true;
 }

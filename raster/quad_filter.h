@@ -31,8 +31,10 @@ struct QuadFilterRun {
     const uint8_t* masks = nullptr;
     /// Where the run's covered pixels go (its quad 0 is out's quad 0). Helpers are filtered too
     /// (from valid texels: the addressing clamps or wraps every index) and not stored: each row's
-    /// store is masked to its covered pixels.
+    /// store is masked to its covered pixels, except within two rows of out.end, where each pixel
+    /// is stored on its own, a helper into `helper`.
     QuadPixels out;
+    float* helper = nullptr;  ///< four floats
     size_t quads = 0;
 };
 
@@ -45,8 +47,8 @@ inline uintptr_t QuadP0Address(const QuadPixels& out, size_t q) {
 /// Where pixel p of the quad whose P0 is at `p0` goes: its pixel (rows rowFloats floats apart)
 /// where the quad's mask covers it, else `helper`. A select on the addresses, formed as integers
 /// (a helper's may lie outside the frame): GCC compiles the plain conditional to a branch, which
-/// mispredicted at every partly covered quad. FrameSampler's per-pixel loops (the kernel masks
-/// its stores instead).
+/// mispredicted at every partly covered quad. FrameSampler's per-pixel loops, and the kernel
+/// near the frame's end.
 inline float* PixelDestination(uintptr_t p0, size_t rowFloats, float* helper, unsigned mask, unsigned p) {
     const uintptr_t pixel = p0 + sizeof(float) * (rowFloats * (p >> 1) + 4 * (p & 1));
     const uintptr_t scratch = reinterpret_cast<uintptr_t>(helper);

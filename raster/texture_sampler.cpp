@@ -566,6 +566,7 @@ void FrameSampler::SampleQuads(const QuadBatch& batch, QuadLod* lods) const {
             run.selections = anyBlended ? selections.data() + q0 : nullptr;
             run.masks = masks + q0;
             run.out = out.From(q0);
+            run.helper = helperPixel;
             run.quads = q1 - q0;
             return FilterQuads(run);  // declined if a test changed the target since
         };

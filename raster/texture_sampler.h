@@ -144,8 +144,13 @@ struct QuadPixels {
     size_t rowFloats = 0;  ///< 4 x the frame's width
     const int32_t* x = nullptr;
     const int32_t* y = nullptr;
+    /// One past the frame's last float: no store may reach beyond it, not even masked off (the
+    /// quad filter's row stores span two pixels; an AVX-512 masked store faulted on this
+    /// machine's CPU where its masked-off lanes lay on an unmapped page). Null: unknown, every
+    /// pixel stored on its own.
+    const float* end = nullptr;
     /// The same pixels for the quads from q on.
-    QuadPixels From(size_t q) const { return {frame, rowFloats, x + q, y + q}; }
+    QuadPixels From(size_t q) const { return {frame, rowFloats, x + q, y + q, end}; }
 };
 
 /// The rasterizer's per-quad sampler for one frame: exactly SampleTrilinearFixed's and

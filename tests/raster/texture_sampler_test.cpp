@@ -4,6 +4,9 @@
 // header's formulas, filtered values from a re-implementation of the lerps.
 #include <doctest/doctest.h>
 
+#include <sys/mman.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <array>
 #include <bit>
@@ -119,7 +122,7 @@ public:
     std::array<float, 4>& At(size_t q, int p) {
         return pixels_[size_t(y_[q] + (p >> 1)) * 2 * quads_ + 2 * q + size_t(p & 1)];
     }
-    QuadPixels Out() { return {pixels_[0].data(), 8 * quads_, x_.data(), y_.data()}; }
+    QuadPixels Out() { return {pixels_[0].data(), 8 * quads_, x_.data(), y_.data(), pixels_.back().data() + 4}; }
 
 private:
     size_t quads_;
@@ -1243,6 +1246,58 @@ TEST_CASE("texture sampler: SampleQuads equals SampleTrilinearFixed and SampleBi
         CHECK(lodMismatches == 0);
     });
     MESSAGE("SampleQuads ran on " << test::Join(ran) << ", " << pixels << " pixels");
+    CHECK(ran.size() > 1);
+}
+
+TEST_CASE("texture sampler: SampleQuads stores nothing past the frame's end, where the next page is not mapped") {
+    // A 3 x 3 frame ending at a page boundary with an inaccessible page after it: the quads of its
+    // last column and row have pixels past the frame (at the last row's end, past its memory).
+    // The quad filter's row stores span two pixels; there they must not be used (an AVX-512
+    // masked store faulted on such a page although those lanes were masked off).
+    std::mt19937_64 rng(71);
+    const MipChain chain(RandomImage(64, 32, rng));
+    const MipChainTexels texels(chain);
+    const size_t page = size_t(sysconf(_SC_PAGESIZE));
+    void* const mapping = mmap(nullptr, 2 * page, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    REQUIRE(mapping != MAP_FAILED);
+    REQUIRE(mprotect(static_cast<char*>(mapping) + page, page, PROT_NONE) == 0);
+    constexpr int kSide = 3;
+    float* const frame = reinterpret_cast<float*>(static_cast<char*>(mapping) + page) - 4 * kSide * kSide;
+    // Quads at (0, 0), (2, 0), (0, 2), (2, 2), each masked to its pixels inside the frame.
+    const std::vector<int32_t> x = {0, 2, 0, 2}, y = {0, 0, 2, 2};
+    const std::vector<uint8_t> masks = {0xF, 0x5, 0x3, 0x1};
+    std::vector<int32_t> qu(4 * x.size() + kAddressBlock, 0), qv(qu.size(), 0);
+    for (size_t q = 0; q < x.size(); ++q) {
+        for (int p = 0; p < 4; ++p) {
+            qu[4 * q + size_t(p)] = 256 * (3 + 2 * x[q] + (p & 1)) + 77;
+            qv[4 * q + size_t(p)] = 256 * (5 + 2 * y[q] + (p >> 1)) + 131;
+        }
+    }
+    // The same quads into a frame with room to spare after it (every store kind allowed).
+    std::vector<float> roomy(4 * kSide * (kSide + 2), -1.0f);
+    const std::vector<std::string> ran = test::ForEachSimdTarget([&](const std::string& target) {
+        CAPTURE(target);
+        std::fill(frame, frame + 4 * kSide * kSide, -1.0f);
+        std::fill(roomy.begin(), roomy.end(), -1.0f);
+        const FrameSampler sampler(texels, true, false);
+        FrameSampler::QuadBatch batch;
+        batch.originU = 256 * 10;
+        batch.originV = 256 * 7;
+        batch.qu = qu.data();
+        batch.qv = qv.data();
+        batch.masks = masks.data();
+        batch.quads = x.size();
+        batch.out = {frame, 4 * kSide, x.data(), y.data(), frame + 4 * kSide * kSide};
+        sampler.SampleQuads(batch);  // faults here if a store reaches the next page
+        batch.out = {roomy.data(), 4 * kSide, x.data(), y.data(), roomy.data() + roomy.size()};
+        sampler.SampleQuads(batch);
+        size_t mismatches = 0;
+        for (int k = 0; k < 4 * kSide * kSide; ++k) mismatches += std::bit_cast<uint32_t>(frame[k]) != std::bit_cast<uint32_t>(roomy[size_t(k)]);
+        CHECK(mismatches == 0);
+        // Every pixel of the frame is covered by one quad: nothing is left at -1.
+        CHECK(std::count(frame, frame + 4 * kSide * kSide, -1.0f) == 0);
+    });
+    munmap(mapping, 2 * page);
     CHECK(ran.size() > 1);
 }
 
