@@ -364,7 +364,8 @@ public:
         batch.qu = qu;
         batch.qv = qv;
         batch.masks = quads.mask;
-        // Each covered pixel's address is formed where it is written (PixelDestination).
+        // Each quad's addresses are formed where it is written (QuadP0Address); `end` keeps the
+        // quad filter's row stores inside the frame.
         batch.out = {out_.Pixel(0, 0), 4 * size_t(out_.Width()), quads.x, quads.y,
                      out_.Pixel(0, 0) + 4 * size_t(out_.Width()) * size_t(out_.Height())};
         batch.quads = quads.size();

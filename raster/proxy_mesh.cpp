@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <tuple>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -328,10 +329,12 @@ private:
     // The root grid: the square one (cells of at most rootCellDegrees of extent on average,
     // squareRootsU_ x squareRootsV_) with 2^aspect times as many rows (aspect > 0) or 2^-aspect
     // times as many columns (aspect < 0).
+    std::pair<int64_t, int64_t> RootGrid(int aspect) const {
+        return {aspect < 0 ? squareRootsU_ << -aspect : squareRootsU_, aspect > 0 ? squareRootsV_ << aspect : squareRootsV_};
+    }
     void SetRootAspect(int aspect) {
         SOFTCAM_CHECK(RootAspectFits(aspect));
-        rootsU_ = aspect < 0 ? squareRootsU_ << -aspect : squareRootsU_;
-        rootsV_ = aspect > 0 ? squareRootsV_ << aspect : squareRootsV_;
+        std::tie(rootsU_, rootsV_) = RootGrid(aspect);
         spanI_ = rootsU_ << kLatticeBits;
         spanJ_ = rootsV_ << kLatticeBits;
         mesh_.stats.rootAspect = aspect;
@@ -339,8 +342,7 @@ private:
     // Whether the grid of that aspect keeps every cell's indices within CellKey's 29 bits at the
     // deepest depth, and its roots within a quarter of the refinement's budget.
     bool RootAspectFits(int aspect) const {
-        const int64_t u = aspect < 0 ? squareRootsU_ << -aspect : squareRootsU_;
-        const int64_t v = aspect > 0 ? squareRootsV_ << aspect : squareRootsV_;
+        const auto [u, v] = RootGrid(aspect);
         constexpr int64_t kKeyLimit = int64_t(1) << 29;
         return (u << (kLatticeBits - 1)) < kKeyLimit && (v << (kLatticeBits - 1)) < kKeyLimit &&
                size_t(u * v) <= options_.maxCells / 4;
@@ -447,8 +449,10 @@ private:
     /// top, 3 bottom, as Neighbour), kNoCell where there is none. None wraps across a 360-degree
     /// input's seam: column spanI_ is a point of its own, a copy of column 0 (D11).
     using FrontierNeighbours = std::array<uint32_t, 4>;
-    // The slots of CellLattice: c00 c10 c01 c11, top, bottom, left, right, centre.
+    // The slots of CellLattice: c00 c10 c01 c11, top, bottom, left, right, centre; slot s lies
+    // kSlotColumn[s] and kSlotRow[s] half sides from the cell's c00.
     static constexpr int kTop = 4, kBottom = 5, kLeft = 6, kRight = 7, kCentre = 8;
+    static constexpr int kSlotColumn[9] = {0, 2, 0, 2, 1, 1, 0, 2, 1}, kSlotRow[9] = {0, 0, 2, 2, 0, 2, 1, 1, 1};
 
     void RootNeighbours(const std::vector<char>& behind, std::vector<FrontierNeighbours>& out) const {
         const auto root = [&](int64_t i, int64_t j) {
@@ -493,11 +497,10 @@ private:
                       const std::vector<FrontierNeighbours>& neighbours) const {
         if (roots) {
             // The roots around the point, in frontier (row) order; the first one made numbers it.
-            // Positions in half-cells: slot s of root (i, j) lies at (2 i + a, 2 j + b).
-            static constexpr int kA[9] = {0, 2, 0, 2, 1, 1, 0, 2, 1}, kB[9] = {0, 0, 2, 2, 0, 2, 1, 1, 1};
+            // Positions in half-cells: slot s of root (i, j) lies at (2 i + column, 2 j + row).
             static constexpr int kSlotAt[3][3] = {{0, kTop, 1}, {kLeft, kCentre, kRight}, {2, kBottom, 3}};
             const int64_t i = int64_t(k) % rootsU_, j = int64_t(k) / rootsU_;
-            const int64_t A = 2 * i + kA[slot], B = 2 * j + kB[slot];
+            const int64_t A = 2 * i + kSlotColumn[slot], B = 2 * j + kSlotRow[slot];
             for (int64_t jj = std::max<int64_t>(0, (B - 1) / 2); jj <= std::min(rootsV_ - 1, B / 2); ++jj) {
                 for (int64_t ii = std::max<int64_t>(0, (A - 1) / 2); ii <= std::min(rootsU_ - 1, A / 2); ++ii) {
                     const size_t r = size_t(jj * rootsU_ + ii);
@@ -574,8 +577,7 @@ private:
 
     // The lattice point in slot `slot` of the cell at (I0, J0) with side s.
     static std::pair<int64_t, int64_t> SlotPoint(int64_t I0, int64_t J0, int64_t s, int slot) {
-        static constexpr int kA[9] = {0, 2, 0, 2, 1, 1, 0, 2, 1}, kB[9] = {0, 0, 2, 2, 0, 2, 1, 1, 1};
-        return {I0 + kA[slot] * (s / 2), J0 + kB[slot] * (s / 2)};
+        return {I0 + kSlotColumn[slot] * (s / 2), J0 + kSlotRow[slot] * (s / 2)};
     }
 
     // The vertex of lattice point (I, J) if a cell has made it: from the lattice of a cell of the
@@ -672,17 +674,16 @@ private:
         return e;
     }
 
+    // Its points found or made in slot order (the balance's cells; the frontiers' are
+    // NumberLattice's, which numbers them in the same order).
     CellLattice Lattice(const Cell& c) {
-        const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
-        return Lattice(c, {Vertex(I0, J0), Vertex(I1, J0), Vertex(I0, J1), Vertex(I1, J1)});
-    }
-    // The same, given the corners' vertices (which exist): the other five are created in the
-    // order above, so the vertices' numbering does not depend on which form ran.
-    CellLattice Lattice(const Cell& c, const Corners& corners) {
-        const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s, I1 = I0 + s, J1 = J0 + s;
-        const int64_t Im = I0 + s / 2, Jm = J0 + s / 2;
-        return {corners[0],      corners[1],      corners[2],      corners[3],     Vertex(Im, J0),
-                Vertex(Im, J1), Vertex(I0, Jm), Vertex(I1, Jm), Vertex(Im, Jm)};
+        const int64_t s = Step(c), I0 = c.i * s, J0 = c.j * s;
+        CellLattice lattice;
+        for (int slot = 0; slot < 9; ++slot) {
+            const auto [I, J] = SlotPoint(I0, J0, s, slot);
+            lattice[size_t(slot)] = Vertex(I, J);
+        }
+        return lattice;
     }
     // Child k's corners among its parent's lattice points, a 3x3 grid: c00 top c10 / left centre
     // right / c01 bottom c11.
